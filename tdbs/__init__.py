@@ -22,11 +22,12 @@ from .errors import (
     FrameNotFound,
     OutputExists,
     RobotModelError,
+    ContinueError,
     SingularJacobian,
     TaskError,
     TdbsError,
 )
-from .experiment import Experiment, build, run_experiment
+from .experiment import Experiment, build, continue_run, run_experiment
 from .model import (
     DCMotor,
     Disturbance,
@@ -44,7 +45,7 @@ from .model import (
 )
 from .model.ik import check_reachable, inverse_kinematics
 from .results import Result
-from .sim import Plant, simulate
+from .sim import Plant, Sensors, simulate
 from .trajectories import (
     Circle,
     Line,
@@ -58,14 +59,14 @@ from .trajectories import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "Circle", "ComputedTorque", "ConfigError", "Controller", "JacobianTransposePD", "JointPID",
+    "Circle", "ComputedTorque", "ConfigError", "ContinueError", "Controller", "JacobianTransposePD", "JointPID",
     "DCMotor", "DampedLeastSquares", "Disturbance",
     "Drive", "Drives", "Experiment", "FrameNotFound", "InverseJacobian", "JointFriction",
     "Line", "MinimumJerk", "OutputExists", "Plant", "Pose", "PseudoInverseJacobian", "Result",
-    "Robot", "RobotModelError", "RunConfig", "SingularJacobian", "TDCBackstepping",
+    "Robot", "RobotModelError", "RunConfig", "Sensors", "SingularJacobian", "TDCBackstepping",
     "TaskError", "TaskSpace", "TdbsError", "TimeDelayEstimator", "Trajectory",
     "TransposeJacobian", "Uncertainty", "build", "check_reachable", "estimate",
     "inverse_kinematics", "load_actuators", "load_arm", "load_config", "load_robot",
     "paper_circle", "write_robot_folder",
-    "run_experiment", "simulate", "singular_circle", "__version__",
+    "continue_run", "run_experiment", "simulate", "singular_circle", "__version__",
 ]

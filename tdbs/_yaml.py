@@ -120,7 +120,9 @@ def _item_type(annotation):
 
 
 def _translate(schema, exc: ValidationError, *, file, lines, error, prefix, overridden=()):
-    err = exc.errors()[0]
+    errors = exc.errors()
+    # an unknown key is most often a misspelt one: report it before the key it misses
+    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
     loc = _clean_loc(schema, err["loc"])
     key = ".".join(str(p) for p in loc)
     if prefix:

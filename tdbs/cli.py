@@ -30,6 +30,15 @@ def _parser() -> argparse.ArgumentParser:
                      help="also write a self-contained HTML replay (default FILE: "
                           "replay.html in the run folder)")
 
+    cont = sub.add_parser("continue", help="continue a run folder from its last sample")
+    cont.add_argument("run_dir", help="a run folder written by 'tdbs run' (status ok or "
+                                      "interrupted)")
+    cont.add_argument("--until", type=float, metavar="T",
+                      help="simulated time to end at [s] (default: the configured duration)")
+    cont.add_argument("--out", help="write the whole run there instead of back into RUN_DIR")
+    cont.add_argument("--force", action="store_true", help="overwrite an earlier run in --out")
+    cont.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
     sweep = sub.add_parser("sweep", help="run configs over lists of values, in parallel")
     sweep.add_argument("configs", nargs="+", help="one or more run configurations")
     sweep.add_argument("--set", dest="sets", action="append", default=[],
@@ -137,7 +146,42 @@ def cmd_run(args) -> int:
                                 plots=False if args.no_plots else None)
     finally:
         close()
-    s = result.summary
+    _print_summary(config, result.summary)
+    if args.html:
+        from .replay import export_html
+
+        html = Path(args.html)
+        html = html if html.is_absolute() or args.html != "replay.html" else out / html
+        export_html(out, html)
+        print(f"  replay: {html}")
+    print(f"  written to {out}/")
+    return STATUS_EXIT.get(result.summary["status"], 1)
+
+
+def cmd_continue(args) -> int:
+    from .experiment import continue_run
+
+    stop = _StopFlag()
+    stop.install()
+    update, close = _progress_bar(Path(args.run_dir).name)
+    try:
+        result = continue_run(args.run_dir, until=args.until, out=args.out, force=args.force,
+                              progress=update, stop=stop,
+                              plots=False if args.no_plots else None)
+    finally:
+        close()
+    from .config import RunConfig
+
+    config = RunConfig.model_validate({**result.summary["config"],
+                                       "base_dir": result.summary["config_dir"]})
+    _print_summary(config, result.summary)
+    print(f"  in {len(result.summary['pieces'])} pieces; written to "
+          f"{args.out or args.run_dir}/")
+    return STATUS_EXIT.get(result.summary["status"], 1)
+
+
+def _print_summary(config, s: dict) -> None:
+    """The figures of a run's summary, a few lines."""
     print(f"{config.name}: status {s['status']}" + (f" ({s['message']})" if s["message"] else ""))
     if s.get("steps"):
         late = s.get("max_error_after_transient_m")
@@ -157,15 +201,6 @@ def cmd_run(args) -> int:
         rtf = s.get("real_time_factor")
         print(f"  {s['duration_s']:.3f} s simulated in {s['wall_time_s']:.2f} s"
               + (f" (real-time factor {rtf:.0f})" if rtf else ""))
-    if args.html:
-        from .replay import export_html
-
-        html = Path(args.html)
-        html = html if html.is_absolute() or args.html != "replay.html" else out / html
-        export_html(out, html)
-        print(f"  replay: {html}")
-    print(f"  written to {out}/")
-    return STATUS_EXIT.get(s["status"], 1)
 
 
 def cmd_sweep(args) -> int:
@@ -293,8 +328,9 @@ def cmd_compare(args) -> int:
     return compare(args)
 
 
-COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "info": cmd_info, "robots": cmd_robots,
-            "replay": cmd_replay, "montecarlo": cmd_montecarlo, "compare": cmd_compare}
+COMMANDS = {"run": cmd_run, "continue": cmd_continue, "sweep": cmd_sweep, "info": cmd_info,
+            "robots": cmd_robots, "replay": cmd_replay, "montecarlo": cmd_montecarlo,
+            "compare": cmd_compare}
 
 
 def main(argv=None) -> int:

@@ -11,13 +11,14 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import yaml
-from pydantic import Field, PositiveFloat, field_validator, model_validator
+from pydantic import Field, PositiveFloat, PositiveInt, field_validator, model_validator
 
 from ._yaml import Strict, read_yaml, validate
 from .errors import ConfigError
 
-__all__ = ["RunConfig", "ControllerConfig", "TDCBacksteppingConfig", "ComputedTorqueConfig",
-           "JacobianTransposePDConfig", "JointPIDConfig", "MonteCarloConfig", "SampledParameter",
+__all__ = ["RunConfig", "ControllerConfig", "TDCBacksteppingConfig", "SensorsConfig",
+           "ComputedTorqueConfig", "JacobianTransposePDConfig", "JointPIDConfig",
+           "MonteCarloConfig", "SampledParameter",
            "CONTROLLER_TYPES", "load_config", "parse_overrides", "apply_overrides",
            "split_values"]
 
@@ -49,6 +50,13 @@ class PayloadConfig(Strict):
     offset: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3)  # [m]
 
 
+class AccelerationFilterConfig(Strict):
+    """Butterworth low-pass on the q̈(t − λ) estimate of the time-delay term (not in the paper)."""
+
+    cutoff: PositiveFloat               # [Hz], below the Nyquist frequency 1/(2λ)
+    order: Literal[1, 2] = 1
+
+
 class TDCBacksteppingConfig(Strict):
     """Laws (34)/(36) of the paper: time-delay control with a backstepping sliding surface."""
 
@@ -68,6 +76,7 @@ class TDCBacksteppingConfig(Strict):
     posture_gain: NonNegative = 0.0                       # null-space k_p [1/s²]; 0 = off
     posture_damping: NonNegative | None = None            # k_d [1/s]; default 2√k_p
     q_rest: list[float] | None = None                     # [rad]; default mid-limits
+    acceleration_filter: AccelerationFilterConfig | None = None   # on q̈ of Eq. (8); None: off
 
     def jacobian_options(self) -> dict:
         return _jacobian_options(self)
@@ -236,6 +245,33 @@ class SimulationConfig(Strict):
     initial: InitialConfig = InitialConfig()
 
 
+class EncoderConfig(Strict):
+    """Quantised joint positions: the nearest of N counts per revolution."""
+
+    counts_per_rev: PositiveInt         # [counts/rev], after quadrature decoding
+    side: Literal["motor", "joint"] = "motor"   # motor: resolution 2π r / N at the joint
+
+
+class VisionConfig(Strict):
+    """The task-position sensor: noise, frame rate, latency (tdbs.sim.sensors)."""
+
+    noise: NonNegative = 0.0            # [m], standard deviation of each position axis
+    orientation_noise: NonNegative = 0.0   # [rad], pose tasks
+    velocity: Literal["sensor", "difference"] = "sensor"   # Ẋ: the sensor's, or of frames
+    velocity_noise: NonNegative = 0.0   # [m/s] (rad/s for ω), velocity: sensor
+    rate: PositiveFloat | None = None   # [Hz]; None: every control period
+    latency: NonNegative = 0.0          # [s], a whole number of control periods
+
+
+class SensorsConfig(Strict):
+    """What the controller measures; every option off (exact sensors, the paper's) by default."""
+
+    encoder: EncoderConfig | None = None                  # None: exact joint positions
+    joint_velocity: Literal["exact", "difference"] = "exact"   # difference: of encoder q
+    vision: VisionConfig = VisionConfig()
+    seed: int = 0                                         # of the sensor noise
+
+
 class OutputConfig(Strict):
     plots: bool = True
 
@@ -251,6 +287,7 @@ class RunConfig(Strict):
     controller: ControllerConfig = TDCBacksteppingConfig()
     trajectory: TrajectoryConfig
     simulation: SimulationConfig = SimulationConfig()
+    sensors: SensorsConfig = SensorsConfig()
     output: OutputConfig = OutputConfig()
     montecarlo: MonteCarloConfig | None = None
     #: folder the relative paths are resolved from (set by load_config, not a YAML key)

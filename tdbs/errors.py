@@ -16,6 +16,7 @@ __all__ = [
     "SingularJacobian",
     "OutputExists",
     "ReplayError",
+    "ContinueError",
     "EXIT_CODES",
 ]
 
@@ -99,6 +100,12 @@ class ReplayError(TdbsError):
     exit_code = 7
 
 
+class ContinueError(TdbsError):
+    """A run folder cannot be continued: no checkpoint, or nothing left to run."""
+
+    exit_code = 8
+
+
 #: Exit codes of the ``tdbs`` command, also listed in docs/troubleshooting.md.
 EXIT_CODES = {
     0: "success (run status 'ok')",
@@ -109,6 +116,7 @@ EXIT_CODES = {
     5: "task error (TaskError): unreachable path or start off the path",
     6: "output folder exists (OutputExists): pass --force to overwrite",
     7: "replay error (ReplayError): the run or its robot cannot be shown",
+    8: "continue error (ContinueError): the run folder cannot be continued",
     10: "run stopped at a singular Jacobian (status 'singular'); results so far saved",
     11: "run diverged (status 'diverged'); results so far saved",
     12: "sweep finished with failed cases (see the table)",

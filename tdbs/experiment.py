@@ -14,15 +14,16 @@ from .control import Controller, TDCBackstepping
 from .control.computed_torque import ComputedTorque
 from .control.joint_pid import JointPID
 from .control.transpose_pd import JacobianTransposePD
-from .errors import ConfigError, OutputExists, TaskError
+from .errors import ConfigError, ContinueError, OutputExists, TaskError
 from .model import Disturbance, Robot, Uncertainty, estimate, load_robot
 from .model.ik import check_reachable, inverse_kinematics
-from .results import Result
+from .results import Result, summarize
 from .sim import simulate
+from .sim.sensors import Sensors
 from .trajectories import Circle, Line, MinimumJerk, Pose, Trajectory
 
-__all__ = ["Experiment", "build", "build_controller", "run_experiment", "prepare_output",
-           "CONTROLLER_BUILDERS"]
+__all__ = ["Experiment", "build", "build_controller", "build_sensors", "run_experiment",
+           "continue_run", "prepare_output", "CONTROLLER_BUILDERS"]
 
 
 @dataclass
@@ -37,16 +38,22 @@ class Experiment:
     q0: np.ndarray
     #: initial joint velocity [rad/s] (None: at rest)
     dq0: np.ndarray | None = None
+    #: the measurement model (None: exact sensors)
+    sensors: Sensors | None = None
 
-    def simulate(self, progress=None, stop=None) -> Result:
+    def simulate(self, progress=None, stop=None, start=None) -> Result:
+        """The closed loop; ``start``: an earlier run's checkpoint to continue."""
         sim = self.config.simulation
         result = simulate(self.plant, self.controller, self.trajectory,
                           duration=sim.duration, period=self.config.controller.period,
                           substeps=self.config.substeps, q0=self.q0, dq0=self.dq0,
                           voltage_limit=sim.voltage_limit, max_error=sim.max_error,
-                          transient=sim.transient, progress=progress, stop=stop)
+                          transient=sim.transient, progress=progress, stop=stop,
+                          sensors=self.sensors, start=start)
         result.summary["q0_rad"] = self.q0.tolist()
         result.summary["config"] = self.config.model_dump(exclude={"base_dir"})
+        # where the config's relative paths start, for 'tdbs continue'
+        result.summary["config_dir"] = self.config.base_dir
         return result
 
 
@@ -116,7 +123,14 @@ def _tdc_backstepping(c, estimated: Robot, voltage_limit: bool) -> Controller:
         estimated, mu=c.mu, sigma=c.sigma, rho=c.rho, period=c.period, jacobian=c.jacobian,
         velocity=c.velocity, inertia=c.inertia, inertia_diagonal=c.inertia_diagonal,
         voltage_limit=voltage_limit, jacobian_options=c.jacobian_options(),
-        posture_gain=c.posture_gain, posture_damping=c.posture_damping, q_rest=c.q_rest)
+        posture_gain=c.posture_gain, posture_damping=c.posture_damping, q_rest=c.q_rest,
+        **_filter_options(c.acceleration_filter))
+
+
+def _filter_options(f) -> dict:
+    if f is None:
+        return {}
+    return {"acceleration_cutoff": f.cutoff, "acceleration_filter_order": f.order}
 
 
 def _computed_torque(c, estimated: Robot, voltage_limit: bool) -> Controller:
@@ -153,6 +167,23 @@ def build_controller(config: RunConfig, estimated: Robot) -> Controller:
         raise ConfigError(str(exc), key="controller") from None
 
 
+def build_sensors(config: RunConfig, plant: Robot) -> Sensors | None:
+    """The sensors of ``config.sensors`` on the true plant; None when they are exact."""
+    c = config.sensors
+    try:
+        sensors = Sensors(
+            plant, config.controller.period,
+            counts_per_rev=None if c.encoder is None else c.encoder.counts_per_rev,
+            encoder_side="motor" if c.encoder is None else c.encoder.side,
+            joint_velocity=c.joint_velocity, noise=c.vision.noise,
+            orientation_noise=c.vision.orientation_noise, task_velocity=c.vision.velocity,
+            velocity_noise=c.vision.velocity_noise, rate=c.vision.rate,
+            latency=c.vision.latency, seed=c.seed)
+    except ValueError as exc:
+        raise ConfigError(str(exc), key="sensors") from None
+    return None if sensors.ideal else sensors
+
+
 def true_plant(config: RunConfig, robot: Robot) -> Robot:
     """The simulated robot: the loaded one with the payload and the disturbance factor."""
     plant = robot
@@ -180,7 +211,8 @@ def _build(config: RunConfig) -> Experiment:
         check_reachable(plant, trajectory, config.simulation.duration, q0)
     dq0 = config.simulation.initial.dq0
     return Experiment(config, plant, estimated, controller, trajectory, q0,
-                      None if dq0 is None else np.array(dq0, dtype=float))
+                      None if dq0 is None else np.array(dq0, dtype=float),
+                      build_sensors(config, plant))
 
 
 def start_guess(config: RunConfig, plant: Robot) -> np.ndarray:
@@ -245,9 +277,98 @@ def run_experiment(config: RunConfig, out, *, force=False, overrides=(), progres
     result.summary["overrides"] = [f"{k}={json.dumps(v)}" for k, v in overrides]
     result.summary["robot"] = experiment.plant.name
     result.summary["robot_path"] = str(config.robot_path)
+    _save(result, experiment, out, plots)
+    return result
+
+
+def _save(result: Result, experiment: Experiment, out, plots) -> None:
+    config = experiment.config
     result.save(out)
     if config.output.plots if plots is None else plots:
         from .plots import plot_run
 
         plot_run(result, out, u_max=experiment.plant.u_max, title=config.name)
+
+
+def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, stop=None,
+                 plots=None) -> Result:
+    """Continue the run in ``run_dir`` from its last sample to ``until`` [s] (default: the
+    duration it was configured with) and save the whole run, earlier samples and new ones,
+    into ``out`` (default: ``run_dir`` itself, replaced file by file, atomically).
+
+    The result equals one run of the same config to ``until``, sample for sample (the
+    plant's state, the held voltages and the controller's and sensors' memory come from the
+    run's ``checkpoint.json``); the figures of the summary cover the whole run.
+
+    Raises:
+        ContinueError: no result or checkpoint in ``run_dir``, or nothing left to run.
+    """
+    run_dir = Path(run_dir)
+    if not (run_dir / "result.npz").exists():
+        raise ContinueError("no result.npz here: not a run folder", file=run_dir,
+                            hint="give the folder a 'tdbs run' wrote")
+    try:
+        earlier = Result.load(run_dir)
+    except (OSError, ValueError) as exc:
+        raise ContinueError(f"cannot read the run: {exc}", file=run_dir) from None
+    status = earlier.summary.get("status", "?")
+    if earlier.checkpoint is None:
+        raise ContinueError(f"no checkpoint.json: a run that stopped '{status}' cannot be "
+                            "continued (only runs that ended 'ok' or were interrupted)",
+                            file=run_dir, hint="start a new run with 'tdbs run'")
+    config = _config_of(earlier.summary, run_dir)
+    period = config.controller.period
+    t_last = float(earlier.checkpoint["t"])
+    until = config.simulation.duration if until is None else float(until)
+    if until < t_last + 0.5 * period:
+        raise ContinueError(f"the run already reached t = {t_last:g} s; nothing to run to "
+                            f"t = {until:g} s", file=run_dir,
+                            hint=f"pass --until a time after {t_last:g} s to extend it")
+    if out is not None and Path(out).resolve() != run_dir.resolve():
+        out = prepare_output(out, force)
+    out = run_dir if out is None else Path(out)
+    config = config.model_copy(update={"simulation": config.simulation.model_copy(
+        update={"duration": until})})
+    experiment = build(config)
+    try:
+        piece = experiment.simulate(progress=progress, stop=stop, start=earlier.checkpoint)
+    except ValueError as exc:          # the checkpoint does not fit this config
+        raise ContinueError(f"the checkpoint does not fit the run's config: {exc}",
+                            file=run_dir) from None
+    result = Result.concatenate(earlier, piece)
+    pieces = earlier.summary.get("pieces") or [_piece(earlier.summary, earlier.arrays)]
+    pieces = [*pieces, _piece(piece.summary, piece.arrays)]
+    summary = {key: earlier.summary[key] for key in ("overrides", "robot", "robot_path",
+                                                     "q0_rad") if key in earlier.summary}
+    summary.update(status=piece.summary["status"], message=piece.summary["message"])
+    summary.update(summarize(result.arrays, experiment.plant.u_max,
+                             transient=config.simulation.transient))
+    wall = sum(p["wall_time_s"] for p in pieces)
+    summary["wall_time_s"] = wall
+    summary["real_time_factor"] = summary["duration_s"] / wall if wall > 0 else None
+    summary["config"] = piece.summary["config"]
+    summary["config_dir"] = piece.summary["config_dir"]
+    summary["pieces"] = pieces
+    result.summary = summary
+    _save(result, experiment, out, plots)
     return result
+
+
+def _piece(summary: dict, arrays) -> dict:
+    t = arrays["t"]
+    return {"t_start_s": float(t[0]) if t.size else None,
+            "t_end_s": float(t[-1]) if t.size else None,
+            "status": summary.get("status"), "wall_time_s": summary.get("wall_time_s", 0.0)}
+
+
+def _config_of(summary: dict, run_dir: Path) -> RunConfig:
+    """The RunConfig a run folder was made with, from its summary."""
+    data = summary.get("config")
+    if not isinstance(data, dict) or "config_dir" not in summary:
+        raise ContinueError("summary.json does not record the run's config", file=run_dir,
+                            hint="runs written by an older tdbs cannot be continued")
+    try:
+        return RunConfig.model_validate({**data, "base_dir": summary["config_dir"]})
+    except ValueError as exc:
+        raise ContinueError(f"the recorded config is not valid any more: {exc}",
+                            file=run_dir) from None

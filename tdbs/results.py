@@ -1,8 +1,11 @@
 """Results of a run: named arrays in SI units plus a summary, saved atomically.
 
-A run folder holds ``result.npz`` (the arrays below) and ``summary.json``. Both are written to
-a temporary file and renamed, so a killed run never leaves a half-written file that looks
-complete.
+A run folder holds ``result.npz`` (the arrays below), ``summary.json`` and, when the run can be
+continued (it ended ``ok`` or was interrupted between two periods), ``checkpoint.json``: the
+plant's state, the last voltages and the controller's and sensors' memory at the last sample,
+exact floats in JSON (``tdbs continue``). Each is written to a temporary file and renamed, so a
+killed run never leaves a half-written file that looks complete; the checkpoint is written
+last and removed first, so it never belongs to other arrays.
 
 Arrays (sample k at time t[k]; ``u[k]`` is the voltage applied from t[k] to t[k+1]):
 
@@ -11,14 +14,19 @@ name       shape       meaning
 ========== =========== ===============================================
 t          (N,)        time [s]
 q, dq      (N, n)      joint positions [rad] and velocities [rad/s]
-x          (N, s)      measured task position [m]; pose tasks: (p [m], quaternion x,y,z,w)
-dx         (N, m)      measured task velocity [m/s]; pose tasks: (v [m/s], ω [rad/s])
+x          (N, s)      task position of the true plant [m]; pose tasks: (p [m], quaternion
+                       x,y,z,w)
+dx         (N, m)      task velocity of the true plant [m/s]; pose tasks: (v [m/s], ω [rad/s])
 x_des      (N, s)      desired task position X_d, as x
 dx_des     (N, m)      desired task velocity Ẋ_d, as dx
 u          (N, n)      applied voltages [V]
 error_norm (N,)        position error ‖p − p_d‖ [m]
 orientation_error (N,) ‖log₃(R R_dᵀ)‖ [rad], pose tasks only
 h_hat      (N, n)      the controller's time-delay estimate ĥ [N·m] (TDC only)
+q_meas     (N, n)      what the controller read, with a sensor model (``sensors`` in the
+dq_meas    (N, n)      config, tdbs.sim.sensors): encoder q [rad], q̇ [rad/s], vision X, Ẋ;
+x_meas     (N, s)      absent with exact sensors (then they equal q, dq, x, dx)
+dx_meas    (N, m)
 ========== =========== ===============================================
 """
 
@@ -35,6 +43,7 @@ import numpy as np
 __all__ = ["Result", "summarize", "atomic_write_bytes", "atomic_write_text", "STATUSES"]
 
 STATUSES = ("ok", "singular", "diverged", "interrupted")
+CHECKPOINT = "checkpoint.json"
 
 
 @dataclass
@@ -43,6 +52,8 @@ class Result:
 
     arrays: dict[str, np.ndarray]
     summary: dict = field(default_factory=dict)
+    #: the state to continue the run from (see :func:`tdbs.sim.simulate`), or None
+    checkpoint: dict | None = None
 
     def __getattr__(self, name):
         arrays = self.__dict__.get("arrays", {})
@@ -58,9 +69,13 @@ class Result:
         """Write ``result.npz`` and ``summary.json`` into ``folder`` (created) atomically."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
+        checkpoint = folder / CHECKPOINT
+        checkpoint.unlink(missing_ok=True)
         atomic_write(folder / "result.npz", lambda f: np.savez_compressed(f, **self.arrays))
         atomic_write_text(folder / "summary.json",
                           json.dumps(_jsonable(self.summary), indent=2) + "\n")
+        if self.checkpoint is not None:   # json writes floats by repr: they read back exact
+            atomic_write_text(checkpoint, json.dumps(self.checkpoint) + "\n")
         return folder
 
     @classmethod
@@ -70,7 +85,20 @@ class Result:
             arrays = {k: data[k] for k in data.files}
         summary_path = folder / "summary.json"
         summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-        return cls(arrays, summary)
+        checkpoint_path = folder / CHECKPOINT
+        checkpoint = (json.loads(checkpoint_path.read_text()) if checkpoint_path.exists()
+                      else None)
+        return cls(arrays, summary, checkpoint)
+
+    @classmethod
+    def concatenate(cls, first: Result, second: Result) -> Result:
+        """``second`` (a continuation of ``first``) appended to ``first``: the arrays joined,
+        the checkpoint and status of ``second``; the caller re-summarises."""
+        missing = set(first.arrays) ^ set(second.arrays)
+        if missing:
+            raise ValueError(f"the two parts do not log the same arrays: {sorted(missing)}")
+        arrays = {k: np.concatenate([first.arrays[k], second.arrays[k]]) for k in first.arrays}
+        return cls(arrays, dict(second.summary), second.checkpoint)
 
 
 def summarize(arrays, u_max, *, transient: float = 1.0) -> dict:

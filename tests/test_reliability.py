@@ -52,6 +52,13 @@ def test_signal_stops_the_run_and_saves_results(tmp_path, sig):
     assert result.t.size == summary["steps"] > 100
     assert np.all(np.isfinite(result.q))
     assert "Traceback" not in stderr
+    # the interrupted run goes on from where it stopped (tests/test_continue.py: bit for bit)
+    until = result.t[-1] + 0.2
+    assert main(["continue", str(out), "--until", str(until), "--no-plots"]) == 0
+    continued = Result.load(out)
+    assert continued.t[-1] == pytest.approx(until)
+    assert np.allclose(np.diff(continued.t), 1e-3) and continued.t.size == result.t.size + 200
+    assert np.array_equal(continued.q[:result.t.size], result.q)
 
 
 def test_divergence_stops_with_status_and_keeps_data(tmp_path):

@@ -44,6 +44,43 @@ class Controller(ABC):
             Joint voltages u [V], shape (n,), within ±u_max unless the limit is lifted.
         """
 
+    #: the attributes (dotted for nested objects) that carry a run from one period to the
+    #: next: what :meth:`state` saves and :meth:`restore` sets to continue a run
+    state_attributes: tuple[str, ...] = ("u",)
+
+    def state(self) -> dict:
+        """The controller's memory after the last :meth:`step`, as JSON-ready values (arrays
+        as lists, exact floats): with :meth:`restore`, a run continued later gives the same
+        commands as one run."""
+        out = {}
+        for name in self.state_attributes:
+            value = _get(self, name)
+            out[name] = value.tolist() if isinstance(value, np.ndarray) else value
+        return out
+
+    def restore(self, state: dict) -> None:
+        """Set the memory saved by :meth:`state` (on a controller built with the same
+        settings and :meth:`reset`)."""
+        missing = set(self.state_attributes) - set(state)
+        if missing:
+            raise ValueError(f"the saved controller state lacks {sorted(missing)}")
+        for name in self.state_attributes:
+            owner, _, attr = name.rpartition(".")
+            obj = _get(self, owner) if owner else self
+            value, current = state[name], getattr(obj, attr)
+            if isinstance(current, np.ndarray) or isinstance(value, list):
+                value = np.array(value, dtype=float)
+                if isinstance(current, np.ndarray) and current.shape == value.shape:
+                    current[...] = value          # buffers other objects may hold views of
+                    continue
+            setattr(obj, attr, value)
+
+
+def _get(obj, dotted: str):
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
+
 
 def task_velocity(source: str, J: np.ndarray, dq: np.ndarray, dx: np.ndarray | None):
     """The task velocity a law uses [m/s]: the measured Ẋ (``measured``, law 34) or Ĵ q̇

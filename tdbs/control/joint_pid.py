@@ -43,6 +43,8 @@ class JointPID(Controller):
         voltage_limit: clip u to ±u_max (Constraint 2.1).
     """
 
+    state_attributes = ("u", "integral", "q_des", "dq_des", "_guess")
+
     def __init__(self, model: Robot, *, kp=30000.0, ki=300000.0, kd=300.0, period=1e-3,
                  gravity=False, voltage_limit=True):
         if not kp > 0 or not ki >= 0 or not kd >= 0 or not period > 0:

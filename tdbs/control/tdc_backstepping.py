@@ -23,6 +23,9 @@ derivation, ν = w − J̇̂ q̇ (text above Eq. 14, from Eq. 13), so the term i
 Discrete time: q̈(t − λ) is (q̇ₖ − q̇ₖ₋₁)/λ, the mean acceleration over the last period, during
 which uₖ₋₁ was applied; K u(t − λ) is K̂ times the voltage actually applied (after the
 saturation of Constraint 2.1), so the estimate stays consistent when the amplifier limits.
+With measured (noisy, quantised) velocities, q̈ can pass a Butterworth low-pass filter
+(``acceleration_cutoff``, :mod:`~tdbs.control.filters`) before it enters Eq. (8); the paper
+has none (docs/sensors.md measures what it costs and buys).
 
 The step is written for a 1 kHz loop (docs/performance.md): the model terms come from one
 forward-kinematics pass (:meth:`~tdbs.model.Robot.jacobian_and_drift`), intermediate vectors
@@ -39,6 +42,7 @@ import numpy as np
 
 from ..model.robot import Robot
 from .base import Controller
+from .filters import LowPass
 from .jacobian import InverseJacobian, JacobianStrategy, TransposeJacobian, make_strategy
 
 __all__ = ["TDCBackstepping", "TimeDelayEstimator"]
@@ -104,12 +108,19 @@ class TDCBackstepping(Controller):
             0 (default) turns it off. Not part of the paper, which treats n = m.
         posture_damping: k_d [1/s]; default 2√k_p (critical damping of the self-motion).
         q_rest: the rest posture [rad]; default the middle of the joint limits.
+        acceleration_cutoff: cut-off [Hz] of a low-pass filter on q̈(t − λ) in Eq. (8);
+            None (default): no filter, as in the paper.
+        acceleration_filter_order: 1 or 2 (Butterworth).
     """
+
+    state_attributes = ("u", "Z", "h_hat", "_t_prev", "_diag", "estimator.dq_prev",
+                        "estimator.tau_prev", "estimator.ddq_prev")
 
     def __init__(self, model: Robot, *, mu=10.0, sigma=0.1, rho=5.0, period=1e-3,
                  jacobian: str | JacobianStrategy = "inverse", velocity="measured",
                  inertia="estimated", inertia_diagonal=None, voltage_limit=True,
-                 jacobian_options=None, posture_gain=0.0, posture_damping=None, q_rest=None):
+                 jacobian_options=None, posture_gain=0.0, posture_damping=None, q_rest=None,
+                 acceleration_cutoff=None, acceleration_filter_order=1):
         for name, value in (("mu", mu), ("sigma", sigma), ("period", period)):
             if not value > 0:
                 raise ValueError(f"{name} must be > 0, got {value}")
@@ -145,6 +156,11 @@ class TDCBackstepping(Controller):
             raise ValueError(f"q_rest needs {self.n} values")
         self._posture = self.n > self.m and (self.posture_gain > 0 or self.posture_damping > 0)
         self.estimator = TimeDelayEstimator(self.n)
+        self.acceleration_filter = (None if acceleration_cutoff is None else
+                                    LowPass(acceleration_cutoff, self.period, self.n,
+                                            acceleration_filter_order))
+        if self.acceleration_filter is not None:
+            self.state_attributes = (*type(self).state_attributes, "acceleration_filter.z")
         self._t_prev = None
         self.u = np.zeros(self.n)
         #: last values, for logging: sliding variable Z [m/s] and ĥ [N·m]
@@ -194,11 +210,18 @@ class TDCBackstepping(Controller):
         u = np.zeros(self.n) if u is None else np.asarray(u, dtype=float)
         self.u = u.copy()
         self.estimator.reset(dq, self.K * u)
+        if self.acceleration_filter is not None:
+            self.acceleration_filter.reset()
         self._t_prev = None
         self._t0 = t
         if self.inertia == "diagonal":
             if self._diag is None:
                 self._diag = np.diag(self.model.inertia(q)).copy()
+            self._D_diag = np.diag(self._diag)
+
+    def restore(self, state):
+        super().restore(state)
+        if self._diag is not None:
             self._D_diag = np.diag(self._diag)
 
     def _inertia(self, q):
@@ -243,6 +266,8 @@ class TDCBackstepping(Controller):
             dt = t - self._t_prev
         ddq = np.subtract(dq, estimator.dq_prev, out=estimator.ddq_prev)
         ddq /= dt                                                       # q̈(t − λ)
+        if self.acceleration_filter is not None:
+            ddq = self.acceleration_filter(ddq)
         h_hat = D.dot(ddq)
         np.subtract(estimator.tau_prev, h_hat, out=h_hat)               # ĥ, (8)
         tau = D.dot(ddq_cmd)

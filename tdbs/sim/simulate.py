@@ -13,69 +13,95 @@ from ..model.robot import Robot
 from ..results import Result, summarize
 from ..trajectories import Trajectory
 from .plant import Plant
+from .sensors import Sensors
 
-__all__ = ["simulate"]
+__all__ = ["simulate", "CHECKPOINT_FORMAT"]
+
+#: version of the checkpoint a result carries (see :func:`simulate`'s ``start``)
+CHECKPOINT_FORMAT = 1
 
 
 def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, duration: float,
-             period: float, substeps: int = 1, q0, dq0=None, voltage_limit: bool = True,
+             period: float, substeps: int = 1, q0=None, dq0=None, voltage_limit: bool = True,
              max_error: float = 1.0, transient: float = 1.0, progress=None,
-             stop=None) -> Result:
+             stop=None, sensors: Sensors | None = None, start: dict | None = None) -> Result:
     """Run the controller on the true plant ``robot`` along ``trajectory``.
 
-    Each period λ (= ``period`` [s]) the controller reads q, q̇ (encoders), X and Ẋ from the
-    true kinematics (the paper's vision sensor) and the reference at t; its voltages are held
-    (zero-order hold) over ``substeps`` RK4 steps of λ/substeps.
+    Each period λ (= ``period`` [s]) the controller reads q, q̇ (encoders), X and Ẋ (the
+    paper's vision sensor) and the reference at t; its voltages are held (zero-order hold)
+    over ``substeps`` RK4 steps of λ/substeps. Without ``sensors`` (or with ideal ones) the
+    readings are the true plant's values; otherwise :class:`~tdbs.sim.sensors.Sensors` makes
+    them, and the log keeps both.
 
     The q, q̇, X and Ẋ handed to ``controller.step`` are rows of the log: they keep their
     values after the step (docs/performance.md describes the loop's costs).
 
     Args:
         robot: the true plant (the controller must hold the estimated model, not this one).
-        duration: simulated time [s].
+        duration: the simulated time at which the run ends [s] (from t = 0, also when it
+            continues an earlier run).
         q0, dq0: initial state [rad], [rad/s] (dq0 defaults to rest).
         voltage_limit: the amplifier clips to ±u_max.
         max_error: ‖X − X_d‖ [m] beyond which the run stops with status ``diverged``.
         progress: a callable(k, N) told the step count now and then, or None.
         stop: a callable returning True to stop now with status ``interrupted``.
+        sensors: the measurement model, or None for exact measurements.
+        start: the :attr:`Result.checkpoint` of an earlier run of the same setup, to continue
+            it from its last sample (q0, dq0 are then ignored): the samples after it equal
+            those of one uninterrupted run.
 
     Returns:
         A :class:`Result` whose summary has ``status`` (ok, singular, diverged, interrupted),
         ``message`` and the figures of :func:`~tdbs.results.summarize`. Samples computed
-        before a stop are kept.
+        before a stop are kept. Its ``checkpoint`` (for runs that end ok or are stopped by
+        ``stop``) lets :func:`simulate` continue the run.
     """
     n, m, size = robot.n, robot.m, robot.task.size
-    N = int(round(duration / period)) + 1
+    N = int(round(duration / period)) + 1       # samples of the whole run, from t = 0
     plant = Plant(robot, period / substeps, voltage_limit)
-    q0 = np.asarray(q0, dtype=float)
-    plant.reset(0.0, q0, np.zeros(n) if dq0 is None else dq0)
-    controller.reset(0.0, plant.q, plant.dq)
+    if sensors is not None and sensors.ideal:
+        sensors = None
+    if start is None:
+        k0 = 0
+        q0 = np.asarray(q0, dtype=float)
+        plant.reset(0.0, q0, np.zeros(n) if dq0 is None else dq0)
+        if sensors is None:
+            controller.reset(0.0, plant.q, plant.dq)
+        else:
+            controller.reset(0.0, *sensors.reset(plant.q, plant.dq))
+    else:
+        k0 = _resume(start, plant, controller, sensors, period, substeps, N)
+    count = N - k0
     # The log: rows are written as the run goes and only the first k are returned, so np.empty
     # (pages are committed as they are written); (q̇, q) share one array, copied from the
     # plant's state in one call, and the controller reads its row as the measured state.
-    state_log = np.empty((N, 2 * n))
-    log = {name: np.empty((N, width)) for name, width in
-           (("x", size), ("dx", m), ("x_des", size), ("dx_des", m), ("u", n), ("h_hat", n))}
+    state_log = np.empty((count, 2 * n))
+    widths = [("x", size), ("dx", m), ("x_des", size), ("dx_des", m), ("u", n), ("h_hat", n)]
+    if sensors is not None:
+        widths += [("q_meas", n), ("dq_meas", n), ("x_meas", size), ("dx_meas", m)]
+    log = {name: np.empty((count, width)) for name, width in widths}
     log_x, log_dx, log_x_des, log_dx_des, log_u, log_h = (
         log[name] for name in ("x", "dx", "x_des", "dx_des", "u", "h_hat"))
     state = plant.state
     measure, apply, step, advance = robot.measure, plant.apply, controller.step, plant.step
     position = robot.task.kind == "position"
-    t_log = np.arange(N) * period
+    t_log = np.arange(k0, N) * period
     status, message = "ok", ""
     every = max(N // 100, 1)
-    k = 0
+    k = k0
+    clean = False                  # the loop left between two periods: a checkpoint is valid
     wall = time.perf_counter()
     try:
-        for k in range(N):
+        for k in range(k0, N):
+            i = k - k0
             t = k * period
-            row = state_log[k]
+            row = state_log[i]
             row[...] = state
             dq, q = row[:n], row[n:]
             if not math.isfinite(state.dot(state)) and not np.all(np.isfinite(state)):
                 status, message = "diverged", f"non-finite joint state at t = {t:.4f} s"
                 break
-            x, dx = measure(q, dq, (log_x[k], log_dx[k]))     # logged as measured
+            x, dx = measure(q, dq, (log_x[i], log_dx[i]))     # of the true plant
             x_des, dx_des, ddx_des = trajectory(t)
             e = x - x_des if position else x[:3] - x_des[:3]
             error = math.sqrt(e.dot(e))
@@ -84,19 +110,24 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                 message = (f"tracking error {error:.3g} m exceeds the bound {max_error} m at "
                            f"t = {t:.4f} s")
                 break
+            if sensors is not None:
+                q, dq, x, dx = sensors(k, q, dq, x, dx)
+                log["q_meas"][i], log["dq_meas"][i] = q, dq
+                log["x_meas"][i], log["dx_meas"][i] = x, dx
             try:
                 u = apply(step(t, q, dq, x, x_des, dx_des, ddx_des, dx=dx))
             except SingularJacobian as exc:
                 status, message = "singular", str(exc)
                 break
-            log_x_des[k] = x_des
-            log_dx_des[k] = dx_des
-            log_u[k] = u
+            log_x_des[i] = x_des
+            log_dx_des[i] = dx_des
+            log_u[i] = u
             h_hat = getattr(controller, "h_hat", None)
-            log_h[k] = np.nan if h_hat is None else h_hat
+            log_h[i] = np.nan if h_hat is None else h_hat
             if stop is not None and stop():
                 status, message = "interrupted", f"stopped at t = {t:.4f} s"
                 k += 1
+                clean = True
                 break
             if k < N - 1:
                 plant.t = t
@@ -105,12 +136,20 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                 progress(k, N)
         else:
             k = N
+            clean = True
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted at t = {k * period:.4f} s"
     wall = time.perf_counter() - wall
-    arrays = {"q": state_log[:k, n:], "dq": state_log[:k, :n]}
-    arrays.update((name, value[:k]) for name, value in log.items())
-    arrays["t"] = t_log[:k]
+    count = k - k0
+    checkpoint = None
+    if clean and count > 0:
+        checkpoint = {"format": CHECKPOINT_FORMAT, "k": k, "t": float(t_log[count - 1]),
+                      "period": period, "state": state_log[count - 1].tolist(),
+                      "u": log_u[count - 1].tolist(), "controller": controller.state(),
+                      "sensors": None if sensors is None else sensors.state()}
+    arrays = {"q": state_log[:count, n:], "dq": state_log[:count, :n]}
+    arrays.update((name, value[:count]) for name, value in log.items())
+    arrays["t"] = t_log[:count]
     # ‖p − p_d‖ row by row, with one (k, 3) temporary
     error = np.subtract(arrays["x"][:, :3], arrays["x_des"][:, :3])
     error *= error
@@ -122,9 +161,35 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     summary = {"status": status, "message": message}
     summary.update(summarize(arrays, robot.u_max, transient=transient))
     summary["wall_time_s"] = wall
-    summary["real_time_factor"] = (float(arrays["t"][-1]) / wall if k > 1 and wall > 0
-                                   else None)
-    return Result(arrays, summary)
+    summary["real_time_factor"] = (
+        float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
+        if count > 1 and wall > 0 else None)
+    return Result(arrays, summary, checkpoint)
+
+
+def _resume(start: dict, plant: Plant, controller: Controller, sensors, period: float,
+            substeps: int, N: int) -> int:
+    """Set the plant, controller and sensors to an earlier run's last sample and hold its
+    voltages over the period that follows; the index of the next sample."""
+    if start.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"checkpoint format {start.get('format')!r} is not "
+                         f"{CHECKPOINT_FORMAT}")
+    if start["period"] != period:
+        raise ValueError(f"the checkpoint's control period {start['period']} s differs from "
+                         f"{period} s")
+    if (start["sensors"] is None) != (sensors is None):
+        raise ValueError("the checkpoint was made with other sensor settings")
+    k_next = int(start["k"])
+    if k_next >= N:
+        raise ValueError(f"the run already reached t = {start['t']} s")
+    n = plant.robot.n
+    y = np.array(start["state"], dtype=float)
+    plant.reset(start["t"], y[n:], y[:n])
+    controller.restore(start["controller"])
+    if sensors is not None:
+        sensors.restore(start["sensors"])
+    plant.step(np.array(start["u"], dtype=float), substeps)   # the last voltages, held
+    return k_next
 
 
 def _rotation_angle(quat, quat_des) -> np.ndarray:

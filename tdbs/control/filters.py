@@ -1,0 +1,56 @@
+r"""A discrete Butterworth low-pass filter run one sample at a time, on vectors.
+
+Used on the joint-acceleration estimate q̈(t − λ) of the time-delay term (Eq. 8): with
+encoders, q̈ is a second difference of quantised positions and its noise (Δ/λ² for a
+resolution Δ) reaches the command through D̂ q̈. The coefficients are scipy.signal.butter's
+(bilinear transform, cut-off pre-warped); the filter runs in direct form II transposed,
+state zero (the input at rest) at reset.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["LowPass"]
+
+
+class LowPass:
+    """Butterworth low-pass of ``order`` 1 or 2 with cut-off ``cutoff`` [Hz], sampled every
+    ``period`` [s], on vectors of ``size``.
+
+    Raises:
+        ValueError: the cut-off is not below the Nyquist frequency 1/(2·period).
+    """
+
+    def __init__(self, cutoff: float, period: float, size: int, order: int = 1):
+        nyquist = 0.5 / period
+        if not 0 < cutoff < nyquist:
+            raise ValueError(f"the filter cut-off must be in (0, {nyquist:g}) Hz (below the "
+                             f"Nyquist frequency of the control period), got {cutoff} Hz")
+        if order not in (1, 2):
+            raise ValueError(f"the filter order must be 1 or 2, got {order}")
+        from scipy.signal import butter
+
+        b, a = butter(order, cutoff, fs=1.0 / period)
+        self.cutoff, self.order, self.period = float(cutoff), order, float(period)
+        self.b, self.a = b / a[0], a / a[0]
+        self.z = np.zeros((order, size))        # the delay line of direct form II transposed
+        self._out = np.zeros(size)
+        self._tmp = np.zeros(size)
+
+    def reset(self) -> None:
+        self.z[...] = 0.0
+
+    def __call__(self, x) -> np.ndarray:
+        """The filtered value for input ``x``; the returned array is reused at the next call."""
+        b, a, z, y = self.b, self.a, self.z, self._out
+        np.multiply(b[0], x, out=y)
+        y += z[0]
+        tmp = self._tmp
+        for i in range(1, self.order + 1):     # zᵢ₋₁ = bᵢ x − aᵢ y + zᵢ
+            np.multiply(b[i], x, out=tmp)
+            tmp -= a[i] * y
+            if i < self.order:
+                tmp += z[i]
+            z[i - 1] = tmp
+        return y

@@ -1,0 +1,204 @@
+r"""What the controller measures of the true plant: encoders and a vision sensor.
+
+The paper assumes exact measurements of q, q̇ (encoders) and X, Ẋ (a vision sensor). A real
+arm gives less; :class:`Sensors` models the usual losses, each off by default:
+
+- **encoder quantisation**: q̃ = Δ · round(q / Δ), the nearest count, with Δ = 2π r / N for an
+  encoder of N counts per revolution on the motor (gear ratio r = link speed / motor speed
+  from the actuator file) or Δ = 2π / N on the joint;
+- **joint velocity from position differences**: q̇̃ₖ = (q̃ₖ − q̃ₖ₋₁) / λ (the backward
+  difference a drive computes; it lags by λ/2 and amplifies the quantisation to Δ/λ);
+- **vision**: white Gaussian noise on each axis of the task position [m] (and, for pose
+  tasks, a rotation exp(n) with n ~ N(0, σ_R² I) [rad] applied to the measured orientation),
+  a frame rate below the control rate (the last frame is held) and a latency (a frame taken
+  at t reaches the controller at t + latency). The task velocity is the sensor's own
+  (true Ẋ at the frame's time, plus noise) or the difference of successive frames.
+
+Before the first frame has arrived (t < latency) the controller sees the frame taken at
+t = 0: the arm is taken to have been at its start state before the run. The noise comes from
+one seeded generator, drawn in a fixed order for every frame whatever the noise levels, so
+the same seed gives the same run, and two runs that differ only in a noise level share their
+random numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import pinocchio as pin
+
+from ..model.robot import Robot
+
+__all__ = ["Sensors"]
+
+JOINT_VELOCITY_SOURCES = ("exact", "difference")
+TASK_VELOCITY_SOURCES = ("sensor", "difference")
+
+
+def _whole_periods(value: float, period: float, what: str) -> int:
+    ratio = value / period
+    count = int(round(ratio))
+    if abs(ratio - count) > 1e-6 * max(1.0, ratio):
+        raise ValueError(f"{what} must be a whole number of control periods λ = {period} s, "
+                         f"got {value / period:.6g} periods")
+    return count
+
+
+class Sensors:
+    """Encoders and a vision sensor between the true plant and the controller.
+
+    Args:
+        robot: the true plant (its gear ratios give a motor encoder's resolution at the joint).
+        period: the control period λ [s]; the sensors are read once per period.
+        counts_per_rev: encoder counts per revolution (after quadrature decoding); None: exact
+            joint positions.
+        encoder_side: ``motor`` (resolution 2π r / N at the joint) or ``joint`` (2π / N).
+        joint_velocity: ``exact`` or ``difference`` (q̇ from successive encoder readings).
+        noise: standard deviation of each task-position axis [m].
+        orientation_noise: standard deviation of each axis of the orientation error [rad]
+            (pose tasks).
+        task_velocity: ``sensor`` (the sensor's Ẋ) or ``difference`` (of successive frames).
+        velocity_noise: standard deviation of each axis of the sensor's Ẋ [m/s; rad/s for
+            the angular part of a pose task] (``task_velocity: sensor``).
+        rate: vision frames per second [Hz]; None: one per control period. 1/rate must be a
+            whole number of periods.
+        latency: the vision sensor's delay [s], a whole number of periods.
+        seed: seed of the noise.
+    """
+
+    def __init__(self, robot: Robot, period: float, *, counts_per_rev=None,
+                 encoder_side="motor", joint_velocity="exact", noise=0.0,
+                 orientation_noise=0.0, task_velocity="sensor", velocity_noise=0.0,
+                 rate=None, latency=0.0, seed=0):
+        if joint_velocity not in JOINT_VELOCITY_SOURCES:
+            raise ValueError(f"joint_velocity must be one of {JOINT_VELOCITY_SOURCES}")
+        if task_velocity not in TASK_VELOCITY_SOURCES:
+            raise ValueError(f"task_velocity must be one of {TASK_VELOCITY_SOURCES}")
+        if encoder_side not in ("motor", "joint"):
+            raise ValueError("encoder_side must be 'motor' or 'joint'")
+        for name, value in (("noise", noise), ("orientation_noise", orientation_noise),
+                            ("velocity_noise", velocity_noise), ("latency", latency)):
+            if not value >= 0:
+                raise ValueError(f"{name} must be >= 0, got {value}")
+        if counts_per_rev is not None and not counts_per_rev > 0:
+            raise ValueError(f"counts_per_rev must be > 0, got {counts_per_rev}")
+        if rate is not None and not rate > 0:
+            raise ValueError(f"rate must be > 0 Hz, got {rate}")
+        self.period = float(period)
+        self.n, self.m, self.size = robot.n, robot.m, robot.task.size
+        self._pose = robot.task.kind == "pose"
+        self.resolution = None
+        if counts_per_rev is not None:
+            gear = np.array([d.motor.r for d in robot.drives.drives])
+            scale = gear if encoder_side == "motor" else np.ones(self.n)
+            #: encoder resolution Δ at the joint [rad]
+            self.resolution = 2.0 * math.pi * scale / float(counts_per_rev)
+        self.joint_velocity = joint_velocity
+        self.task_velocity = task_velocity
+        self.noise, self.orientation_noise = float(noise), float(orientation_noise)
+        self.velocity_noise = float(velocity_noise)
+        if rate is not None and rate * self.period > 1 + 1e-9:
+            raise ValueError(f"the vision rate {rate} Hz is above the control rate "
+                             f"{1 / self.period:g} Hz")
+        self.every = 1 if rate is None else _whole_periods(1.0 / rate, self.period,
+                                                           "1 / vision rate")
+        self.delay = _whole_periods(latency, self.period, "the vision latency")
+        self.seed = seed
+        self.ideal = (counts_per_rev is None and joint_velocity == "exact"
+                      and task_velocity == "sensor" and self.every == 1 and self.delay == 0
+                      and not (noise or orientation_noise or velocity_noise))
+        self._rng = np.random.default_rng(seed)
+
+    # --- the run ----------------------------------------------------------------------------
+    def reset(self, q, dq):
+        """Start from the true state q [rad], q̇ [rad/s] at t = 0; the first joint readings
+        (q̃, q̇̃): the quantised q and the initial velocity (no earlier reading to differ)."""
+        self._rng = np.random.default_rng(self.seed)
+        self._q_prev = self._quantise(np.asarray(q, dtype=float))
+        self._dq0 = np.array(dq, dtype=float)
+        self._frames = deque()
+        self._frame_prev = None
+        self._current = None
+        self._first = True
+        return self._q_prev.copy(), self._dq0.copy()
+
+    def __call__(self, k: int, q, dq, x, dx):
+        """The readings (q̃, q̇̃, X̃, Ẋ̃) at sample k, from the true values at that time."""
+        q_m = self._quantise(q)
+        if self.joint_velocity == "exact":
+            dq_m = np.array(dq, dtype=float)
+        elif self._first:
+            dq_m = self._dq0.copy()      # no earlier reading: the initial velocity
+        else:
+            dq_m = (q_m - self._q_prev) / self.period
+        self._q_prev = q_m
+        self._first = False
+        if k % self.every == 0:
+            self._frames.append((k, *self._frame(x, dx)))
+        while self._frames and (self._current is None or self._frames[0][0] + self.delay <= k):
+            self._current = self._frames.popleft()
+        _, x_m, dx_m = self._current
+        return q_m, dq_m, x_m.copy(), dx_m.copy()
+
+    def _quantise(self, q):
+        if self.resolution is None:
+            return np.array(q, dtype=float)
+        return self.resolution * np.rint(q / self.resolution)
+
+    def _frame(self, x, dx):
+        """One vision frame from the true X, Ẋ: noise, and Ẋ from the previous frame."""
+        rng = self._rng
+        x_m = np.array(x, dtype=float)
+        p = 3 if self._pose else self.m
+        x_m[:p] += self.noise * rng.standard_normal(p)
+        if self._pose:
+            rotation = pin.exp3(self.orientation_noise * rng.standard_normal(3))
+            quat = pin.Quaternion(x_m[6], x_m[3], x_m[4], x_m[5]).toRotationMatrix()
+            x_m[3:] = pin.Quaternion(rotation @ quat).coeffs()
+        velocity_noise = self.velocity_noise * rng.standard_normal(self.m)
+        if self.task_velocity == "sensor":
+            dx_m = np.asarray(dx, dtype=float) + velocity_noise
+        elif self._frame_prev is None:
+            dx_m = np.array(dx, dtype=float)          # the first frame: the sensor at rest
+        else:
+            dt = self.every * self.period
+            prev = self._frame_prev
+            dx_m = np.empty(self.m)
+            dx_m[:p] = (x_m[:p] - prev[:p]) / dt
+            if self._pose:                             # ω from R_j R_{j−1}ᵀ, world axes
+                R = pin.Quaternion(x_m[6], x_m[3], x_m[4], x_m[5]).toRotationMatrix()
+                R_prev = pin.Quaternion(prev[6], prev[3], prev[4], prev[5]).toRotationMatrix()
+                dx_m[3:] = pin.log3(R @ R_prev.T) / dt
+        self._frame_prev = x_m
+        return x_m, dx_m
+
+    # --- continuing a run -------------------------------------------------------------------
+    def state(self) -> dict:
+        """Everything the next reading depends on, as JSON-ready values (exact floats)."""
+        frames = list(self._frames)
+        return {
+            "q_prev": self._q_prev.tolist(), "dq0": self._dq0.tolist(), "first": self._first,
+            "frames": [[k, x.tolist(), dx.tolist()] for k, x, dx in frames],
+            "current": (None if self._current is None else
+                        [self._current[0], self._current[1].tolist(),
+                         self._current[2].tolist()]),
+            "frame_prev": None if self._frame_prev is None else self._frame_prev.tolist(),
+            "rng": self._rng.bit_generator.state,
+        }
+
+    def restore(self, state: dict) -> None:
+        """Continue from :meth:`state` of an earlier run with the same settings."""
+        self._q_prev = np.array(state["q_prev"], dtype=float)
+        self._dq0 = np.array(state["dq0"], dtype=float)
+        self._first = bool(state["first"])
+        self._frames = deque((k, np.array(x, float), np.array(dx, float))
+                             for k, x, dx in state["frames"])
+        current = state["current"]
+        self._current = (None if current is None else
+                         (current[0], np.array(current[1], float), np.array(current[2], float)))
+        prev = state["frame_prev"]
+        self._frame_prev = None if prev is None else np.array(prev, dtype=float)
+        self._rng = np.random.default_rng()
+        self._rng.bit_generator.state = state["rng"]
