@@ -15,6 +15,7 @@ import csv
 import io
 import itertools
 import json
+import multiprocessing
 import os
 import re
 import sys
@@ -22,9 +23,11 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from .config import load_config, parse_overrides, split_values
 from .errors import ConfigError, TdbsError
-from .results import Result, atomic_write_bytes, atomic_write_text
+from .results import atomic_write_bytes, atomic_write_text
 
 __all__ = ["Case", "make_cases", "run_cases", "run_sweep", "pending_cases", "progress_bar",
            "scheduler_address", "TABLE_COLUMNS", "FINISHED"]
@@ -208,6 +211,12 @@ def _run_local(todo, out: Path, jobs, plots, progress) -> dict[str, dict]:
             if progress:
                 progress(case.name)
         return rows
+    if plots is not False and multiprocessing.get_start_method() == "fork":
+        # matplotlib's import and first figure, once here instead of in each worker (forked
+        # workers inherit them), and this process needs them for the overlay anyway
+        from .plots import preload
+
+        preload()
     pool = ProcessPoolExecutor(max_workers=jobs)
     try:
         futures = {pool.submit(_run_case, c, str(out / c.name), True, plots): c for c in todo}
@@ -292,13 +301,20 @@ def write_table(table, out: Path, columns=TABLE_COLUMNS, name: str = "sweep") ->
     atomic_write_text(out / f"{name}.json", json.dumps(slim, indent=2) + "\n")
 
 
+@dataclass(frozen=True)
+class _Curve:
+    t: np.ndarray
+    error_norm: np.ndarray
+
+
 def _overlay(cases, table, out: Path) -> None:
     from .plots import plot_error_overlay
 
-    results = {}
+    curves = {}
     for case, row in zip(cases, table, strict=True):
         path = out / case.name / "result.npz"
         if row.get("status") not in (None, "error") and path.exists():
-            results[case.name] = Result.load(out / case.name)
-    if results:
-        plot_error_overlay(results, out / "errors.png", title="tracking error")
+            with np.load(path) as data:  # only the two arrays drawn, not the whole Result
+                curves[case.name] = _Curve(data["t"], data["error_norm"])
+    if curves:
+        plot_error_overlay(curves, out / "errors.png", title="tracking error")

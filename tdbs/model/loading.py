@@ -2,13 +2,21 @@
 actuator YAML, checked and turned into a :class:`Robot`.
 
 The URDF is first read by yourdfpy, which reports what is wrong with it (syntax, missing mesh
-files, non-physical inertia) before Pinocchio builds the dynamics from it. The file formats are
-described in ``docs/models.md``.
+files, non-physical inertia) before Pinocchio builds the dynamics from it; a file that passed is
+remembered by its content in the user's cache folder, so that loading it again skips yourdfpy
+(see :func:`check_urdf`). The file formats are described in ``docs/models.md``.
 """
 
 from __future__ import annotations
 
+import hashlib
+import importlib.util
+import io
+import json
 import math
+import os
+import sys
+import tempfile
 from pathlib import Path
 from typing import Literal
 
@@ -178,12 +186,32 @@ def check_urdf(path: Path, package_dirs=(), check_meshes: bool = True) -> None:
     Checks: the XML parses as a URDF; each mesh file exists; each link with an ``<inertial>``
     has mass > 0 (or mass 0 with zero inertia: a massless dummy) and a positive-definite
     inertia that satisfies the triangle inequality.
+
+    A file that passed is remembered by the SHA-256 of its bytes (see :func:`_check_cache`):
+    the same bytes again skip yourdfpy (and its import of trimesh, half a second), and only
+    the existence of its mesh files is checked again. Any change to the file is a new check.
     """
+    path = Path(path)
+    data = path.read_bytes()  # checked and remembered from the same bytes
+    cache = _check_cache()
+    key = _check_key(data) if cache is not None else None
+    if key is not None:
+        meshes = _cached_meshes(cache, key)
+        if meshes is not None and (not check_meshes or all(
+                _mesh_found(uri, path, package_dirs) for _, uri in meshes)):
+            return
+    meshes = _check_urdf(path, data, package_dirs, check_meshes)
+    if key is not None:
+        _remember(cache, key, meshes)
+
+
+def _check_urdf(path: Path, data: bytes, package_dirs, check_meshes: bool) -> list:
+    """The check itself; returns the (link, mesh URI) pairs of the file, in link order."""
     import yourdfpy
     from lxml import etree
 
     try:  # strict XML first: yourdfpy and urdfdom recover from some errors, or print them
-        root = etree.parse(str(path)).getroot()
+        root = etree.parse(io.BytesIO(data), base_url=str(path)).getroot()
     except etree.XMLSyntaxError as exc:
         line = f"line {exc.lineno}: " if exc.lineno else ""
         raise RobotModelError(f"URDF does not parse: {line}{exc.msg}", file=path,
@@ -191,14 +219,15 @@ def check_urdf(path: Path, package_dirs=(), check_meshes: bool = True) -> None:
     if root.tag != "robot":
         raise RobotModelError(f"URDF root element is <{root.tag}>, not <robot>", file=path)
     try:
-        urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
-                                  load_collision_meshes=False)
+        urdf = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False,
+                                  load_meshes=False, load_collision_meshes=False)
     except Exception as exc:  # yourdfpy raises lxml, ValueError, KeyError... for bad files
         what = (f"a required attribute {exc} is missing" if isinstance(exc, KeyError)
                 else str(exc))
         raise RobotModelError(f"URDF does not parse: {what}", file=path,
                               hint="check that the file is a valid URDF (XML) robot") from None
     robot = urdf.robot
+    meshes = []
     for link in robot.links:
         inertial = link.inertial
         if inertial is not None:
@@ -215,20 +244,88 @@ def check_urdf(path: Path, package_dirs=(), check_meshes: bool = True) -> None:
                     raise RobotModelError(
                         f"inertia is not physical (principal moments {np.round(eig, 9)} kg·m²)",
                         **where, hint="moments must be > 0 and satisfy the triangle inequality")
-        if check_meshes:
-            for item in list(link.visuals or []) + list(link.collisions or []):
-                mesh = getattr(item.geometry, "mesh", None)
-                if mesh is None:
-                    continue
-                found = resolve_uri(mesh.filename, path.parent, package_dirs)
-                if found is None or not found.exists():
-                    package = (mesh.filename[len("package://"):].split("/", 1)[0]
-                               if mesh.filename.startswith("package://") else None)
-                    hint = (f"give the folder that holds the folder '{package}' in robot.yaml "
-                            "'package_dirs'" if package else "fix the path (relative to the "
-                            "URDF's folder)")
-                    raise RobotModelError(f"mesh file not found: {mesh.filename}", file=path,
-                                          key=f"link '{link.name}'", hint=hint)
+        for item in list(link.visuals or []) + list(link.collisions or []):
+            mesh = getattr(item.geometry, "mesh", None)
+            if mesh is None:
+                continue
+            meshes.append((link.name, mesh.filename))
+            if check_meshes and not _mesh_found(mesh.filename, path, package_dirs):
+                package = (mesh.filename[len("package://"):].split("/", 1)[0]
+                           if mesh.filename.startswith("package://") else None)
+                hint = (f"give the folder that holds the folder '{package}' in robot.yaml "
+                        "'package_dirs'" if package else "fix the path (relative to the "
+                        "URDF's folder)")
+                raise RobotModelError(f"mesh file not found: {mesh.filename}", file=path,
+                                      key=f"link '{link.name}'", hint=hint)
+    return meshes
+
+
+def _mesh_found(uri: str, urdf: Path, package_dirs) -> bool:
+    found = resolve_uri(uri, urdf.parent, package_dirs)
+    return found is not None and found.exists()
+
+
+# --- the cache of passed URDF checks --------------------------------------------------------
+#: bump when check_urdf checks more, so that files passed by an older check are checked again
+_CHECK_VERSION = 1
+
+
+def _check_cache() -> Path | None:
+    """The folder of remembered URDF checks: ``$TDBS_CACHE_DIR/urdf-check``, else the user's
+    cache folder (``$XDG_CACHE_HOME/tdbs``, ``~/.cache/tdbs``; ``~/Library/Caches/tdbs`` on
+    macOS, ``%LOCALAPPDATA%\\tdbs`` on Windows). ``TDBS_NO_CACHE=1``: none (always check)."""
+    if os.environ.get("TDBS_NO_CACHE", "").strip() not in ("", "0"):
+        return None
+    root = os.environ.get("TDBS_CACHE_DIR", "").strip()
+    if root:
+        return Path(root).expanduser() / "urdf-check"
+    if sys.platform == "win32":
+        base = os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local"
+    elif sys.platform == "darwin":
+        base = Path.home() / "Library" / "Caches"
+    else:
+        base = os.environ.get("XDG_CACHE_HOME", "").strip() or Path.home() / ".cache"
+    return Path(base) / "tdbs" / "urdf-check"
+
+
+def _check_key(data: bytes) -> str | None:
+    """SHA-256 of the URDF's bytes, of this check's version and of the installed yourdfpy's
+    parser (size and time of its source, found without importing it). None: no yourdfpy."""
+    spec = importlib.util.find_spec("yourdfpy")
+    if spec is None or not spec.origin:
+        return None
+    try:
+        parser = os.stat(Path(spec.origin).with_name("urdf.py"))
+    except OSError:
+        parser = os.stat(spec.origin)
+    salt = f"tdbs urdf check {_CHECK_VERSION}; yourdfpy {parser.st_size} {parser.st_mtime_ns}\n"
+    return hashlib.sha256(salt.encode() + data).hexdigest()
+
+
+def _cached_meshes(cache: Path, key: str) -> list | None:
+    """The mesh URIs of a remembered file, or None when it was not checked (or unreadable)."""
+    try:
+        entry = json.loads((cache / f"{key}.json").read_text(encoding="utf-8"))
+        if entry["key"] != key:
+            return None
+        return [(str(link), str(uri)) for link, uri in entry["meshes"]]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _remember(cache: Path, key: str, meshes) -> None:
+    """Record a passed check (atomically; a cache that cannot be written is skipped)."""
+    text = json.dumps({"key": key, "meshes": [list(m) for m in meshes]})
+    tmp = None
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{key[:16]}.", suffix=".tmp", dir=cache)
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, cache / f"{key}.json")
+    except OSError:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
 
 
 # --- robot ----------------------------------------------------------------------------------
@@ -246,13 +343,31 @@ def _example_robot_data_urdf(name: str, where) -> tuple[Path, list[Path]]:
     if name not in loaders:
         raise RobotModelError(f"example-robot-data has no robot '{name}'", **where,
                               hint="names: " + ", ".join(sorted(loaders)))
-    loader = loaders[name]()
-    if loader.free_flyer:
+    urdf, model_path, free_flyer = _loader_paths(loaders[name])
+    if free_flyer:
         raise RobotModelError(f"'{name}' is a floating-base robot; tdbs drives fixed-base arms",
                               **where)
-    urdf = Path(loader.df_path)
     # URIs read package://example-robot-data/robots/...: the package folder is share/.
-    return urdf, [Path(loader.model_path).parent.parent]
+    return urdf, [model_path.parent.parent]
+
+
+def _loader_paths(loader) -> tuple[Path, Path, bool]:
+    """The URDF, model folder and floating base of an example-robot-data loader.
+
+    A loader with the library's own constructor and a URDF has them as class attributes,
+    located as its constructor locates them (without building the robot and loading its
+    meshes, half a second for the Panda); any other loader is instantiated.
+    """
+    from example_robot_data.utils import RobotLoader, getModelPath
+
+    if (isinstance(loader, type) and issubclass(loader, RobotLoader)
+            and loader.__init__ is RobotLoader.__init__ and loader.urdf_filename
+            and not loader.sdf_filename):
+        relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+        model_path = loader.model_path or getModelPath(relative)
+        return Path(model_path, relative), Path(model_path), bool(loader.free_flyer)
+    built = loader()
+    return Path(built.df_path), Path(built.model_path), bool(built.free_flyer)
 
 
 def load_robot(source, *, check_meshes: bool = True) -> Robot:
