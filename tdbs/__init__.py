@@ -19,10 +19,10 @@ from .control import (
 )
 from .errors import (
     ConfigError,
+    ContinueError,
     FrameNotFound,
     OutputExists,
     RobotModelError,
-    ContinueError,
     SingularJacobian,
     TaskError,
     TdbsError,
@@ -59,8 +59,8 @@ from .trajectories import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "Circle", "ComputedTorque", "ConfigError", "ContinueError", "Controller", "JacobianTransposePD", "JointPID",
-    "DCMotor", "DampedLeastSquares", "Disturbance",
+    "Circle", "ComputedTorque", "ConfigError", "ContinueError", "Controller",
+    "JacobianTransposePD", "JointPID", "DCMotor", "DampedLeastSquares", "Disturbance",
     "Drive", "Drives", "Experiment", "FrameNotFound", "InverseJacobian", "JointFriction",
     "Line", "MinimumJerk", "OutputExists", "Plant", "Pose", "PseudoInverseJacobian", "Result",
     "Robot", "RobotModelError", "RunConfig", "Sensors", "SingularJacobian", "TDCBackstepping",

@@ -50,11 +50,12 @@ class PayloadConfig(Strict):
     offset: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3)  # [m]
 
 
-class AccelerationFilterConfig(Strict):
-    """Butterworth low-pass on the q̈(t − λ) estimate of the time-delay term (not in the paper)."""
+class TDEFilterConfig(Strict):
+    """Butterworth low-pass on the time-delay estimate (not in the paper; docs/sensors.md)."""
 
     cutoff: PositiveFloat               # [Hz], below the Nyquist frequency 1/(2λ)
     order: Literal[1, 2] = 1
+    input: Literal["estimate", "acceleration"] = "estimate"   # ĥ of Eq. (8), or q̈ in it
 
 
 class TDCBacksteppingConfig(Strict):
@@ -76,7 +77,7 @@ class TDCBacksteppingConfig(Strict):
     posture_gain: NonNegative = 0.0                       # null-space k_p [1/s²]; 0 = off
     posture_damping: NonNegative | None = None            # k_d [1/s]; default 2√k_p
     q_rest: list[float] | None = None                     # [rad]; default mid-limits
-    acceleration_filter: AccelerationFilterConfig | None = None   # on q̈ of Eq. (8); None: off
+    tde_filter: TDEFilterConfig | None = None   # low-pass on the estimate of Eq. (8); None: off
 
     def jacobian_options(self) -> dict:
         return _jacobian_options(self)

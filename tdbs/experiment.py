@@ -124,13 +124,14 @@ def _tdc_backstepping(c, estimated: Robot, voltage_limit: bool) -> Controller:
         velocity=c.velocity, inertia=c.inertia, inertia_diagonal=c.inertia_diagonal,
         voltage_limit=voltage_limit, jacobian_options=c.jacobian_options(),
         posture_gain=c.posture_gain, posture_damping=c.posture_damping, q_rest=c.q_rest,
-        **_filter_options(c.acceleration_filter))
+        **_filter_options(c.tde_filter))
 
 
 def _filter_options(f) -> dict:
     if f is None:
         return {}
-    return {"acceleration_cutoff": f.cutoff, "acceleration_filter_order": f.order}
+    return {"tde_filter_cutoff": f.cutoff, "tde_filter_order": f.order,
+            "tde_filter_input": f.input}
 
 
 def _computed_torque(c, estimated: Robot, voltage_limit: bool) -> Controller:

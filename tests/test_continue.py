@@ -20,13 +20,18 @@ def _pieces(config_path, ends, overrides=(), stop_after=None):
     for end in ends:
         experiment = build(load_config(config_path, [*overrides, ("simulation.duration", end)]))
         start = None if joined is None else json.loads(json.dumps(joined.checkpoint))
-        calls = iter(range(10**9))
         stop = None
         if stop_after is not None and joined is None:
-            stop = lambda: next(calls) >= stop_after  # noqa: E731
+            stop = _stop_after(stop_after)
         piece = experiment.simulate(start=start, stop=stop)
         joined = piece if joined is None else Result.concatenate(joined, piece)
     return whole, joined
+
+
+def _stop_after(calls: int):
+    """A ``stop`` callable that says stop at its ``calls``-th call (as a signal would)."""
+    count = iter(range(10**9))
+    return lambda: next(count) >= calls
 
 
 def _assert_equal(whole, joined):
@@ -45,7 +50,7 @@ SETUPS = {
         ("sensors.encoder", {"counts_per_rev": 4096}), ("sensors.joint_velocity", "difference"),
         ("sensors.vision", {"noise": 1e-4, "rate": 250, "latency": 0.004,
                             "velocity": "difference"}),
-        ("sensors.seed", 7), ("controller.acceleration_filter", {"cutoff": 50, "order": 2})]),
+        ("sensors.seed", 7), ("controller.tde_filter", {"cutoff": 50, "order": 2})]),
     "joint PID": (CONFIGS / "elbow.yaml", [("controller", {"type": "joint_pid"})]),
     "computed torque": (CONFIGS / "elbow.yaml", [("controller", {"type": "computed_torque"})]),
     "planar3, pinv + posture": (CONFIGS / "planar3.yaml", []),

@@ -111,7 +111,7 @@ def test_sensor_settings_that_cannot_work_are_config_errors(capsys):
         build(load_config(CONFIGS / "elbow.yaml", [("sensors.vision.latency", 0.0015)]))
     with pytest.raises(ConfigError, match="Nyquist"):
         build(load_config(CONFIGS / "elbow.yaml",
-                          [("controller.acceleration_filter", {"cutoff": 500})]))
+                          [("controller.tde_filter", {"cutoff": 500})]))
     code = main(["run", str(CONFIGS / "elbow.yaml"), "--set", "sensors.encoder.counts=10"])
     assert code == 3
     assert "did you mean 'counts_per_rev'" in capsys.readouterr().err
@@ -132,33 +132,65 @@ def test_low_pass_filter_equals_scipy_lfilter(order):
     assert np.allclose(out, 1.0, atol=1e-9)
 
 
-def test_filtered_time_delay_estimate_follows_eq_8(elbow, elbow_estimated):
-    """ĥₖ = K̂ uₖ₋₁ − D̂(qₖ) q̈_f,k with q̈_f the Butterworth-filtered (q̇ₖ − q̇ₖ₋₁)/λ,
-    recomputed from the log of a run with encoders and differenced velocities."""
+@pytest.mark.parametrize("target", ["estimate", "acceleration"])
+def test_filtered_time_delay_estimate_follows_eq_8(elbow, elbow_estimated, target):
+    """With q̈ₖ = (q̇ₖ − q̇ₖ₋₁)/λ from encoders and differenced velocities, ĥ is the
+    Butterworth-filtered K̂ uₖ₋₁ − D̂(qₖ) q̈ₖ (``estimate``) or K̂ uₖ₋₁ − D̂(qₖ) q̈_f,k
+    (``acceleration``), recomputed here from the run's log."""
     from scipy.signal import butter, lfilter
 
     from tdbs import paper_circle
 
     path = paper_circle()
-    controller = TDCBackstepping.law34(elbow_estimated, acceleration_cutoff=60.0,
-                                       acceleration_filter_order=2)
+    controller = TDCBackstepping.law34(elbow_estimated, tde_filter_cutoff=60.0,
+                                       tde_filter_order=2, tde_filter_input=target)
     sensors = Sensors(elbow, PERIOD, counts_per_rev=4096, joint_velocity="difference")
     q0, _ = inverse_kinematics(elbow, path(0.0)[0], q_guess=[1.6, -1.6])
     r = simulate(elbow, controller, path, duration=0.2, period=PERIOD, q0=q0, sensors=sensors)
-    raw = np.vstack([np.zeros(2), np.diff(r.dq_meas, axis=0) / PERIOD])
     b, a = butter(2, 60.0, fs=1 / PERIOD)
-    filtered = lfilter(b, a, raw, axis=0)
+    ddq = np.vstack([np.zeros(2), np.diff(r.dq_meas, axis=0) / PERIOD])
     K = elbow_estimated.K
-    for k in range(1, r.t.size):
-        D = elbow_estimated.inertia(r.q_meas[k])
-        expected = K * r.u[k - 1] - D @ filtered[k]
-        assert np.allclose(r.h_hat[k], expected, rtol=1e-9, atol=1e-9), k
+    D = np.array([elbow_estimated.inertia(q) for q in r.q_meas])
+    tau_prev = np.vstack([np.zeros(2), K * r.u[:-1]])
+    if target == "estimate":
+        expected = lfilter(b, a, tau_prev - np.einsum("kij,kj->ki", D, ddq), axis=0)
+    else:
+        expected = tau_prev - np.einsum("kij,kj->ki", D, lfilter(b, a, ddq, axis=0))
+    assert np.allclose(r.h_hat, expected, rtol=1e-9, atol=1e-9)
+    assert np.abs(r.h_hat).max() > 1.0                      # a real estimate, not zeros
 
 
 def test_the_filter_option_reaches_the_controller():
     config = load_config(CONFIGS / "elbow.yaml",
-                         [("controller.acceleration_filter", {"cutoff": 50, "order": 2})])
+                         [("controller.tde_filter", {"cutoff": 50, "order": 2})])
     assert isinstance(config.controller, TDCBacksteppingConfig)
     controller = build(config).controller
-    assert controller.acceleration_filter.cutoff == 50 and controller.acceleration_filter.order == 2
-    assert build(load_config(CONFIGS / "elbow.yaml")).controller.acceleration_filter is None
+    f = controller.tde_filter
+    assert (f.cutoff, f.order, controller.tde_filter_input) == (50, 2, "estimate")
+    assert build(load_config(CONFIGS / "elbow.yaml")).controller.tde_filter is None
+    with pytest.raises(ConfigError, match="Input should be 'estimate' or 'acceleration'"):
+        load_config(CONFIGS / "elbow.yaml",
+                    [("controller.tde_filter", {"cutoff": 50, "input": "velocity"})])
+
+
+def test_the_sensor_study_of_the_docs_runs():
+    """docs/examples/sensor_study.py (docs/sensors.md's table), on 50 ms runs."""
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    out = subprocess.run([sys.executable, str(REPO / "docs" / "examples" / "sensor_study.py"),
+                          "--duration", "0.05", "--jobs", "2"], capture_output=True,
+                         text=True, check=True, cwd=REPO).stdout
+    rows = [line for line in out.splitlines() if line.startswith("| ") and "law (3" in line]
+    from importlib.util import module_from_spec, spec_from_file_location
+
+    spec = spec_from_file_location("sensor_study", REPO / "docs/examples/sensor_study.py")
+    study = module_from_spec(spec)
+    spec.loader.exec_module(study)
+    assert len(rows) == 2 * len(study.CASES)
+    assert all("| ok |" in row for row in rows)
+    docs = (REPO / "docs" / "sensors.md").read_text()
+    for label in study.CASES:                     # the docs' table has every case
+        assert f"| {label} | law (34) |" in docs and f"| {label} | law (36) |" in docs

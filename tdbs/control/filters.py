@@ -1,8 +1,8 @@
 r"""A discrete Butterworth low-pass filter run one sample at a time, on vectors.
 
-Used on the joint-acceleration estimate q̈(t − λ) of the time-delay term (Eq. 8): with
-encoders, q̈ is a second difference of quantised positions and its noise (Δ/λ² for a
-resolution Δ) reaches the command through D̂ q̈. The coefficients are scipy.signal.butter's
+Used on the time-delay estimate (Eq. 8, ``TDCBackstepping(tde_filter_cutoff=...)``): with
+encoders, q̈(t − λ) is a second difference of quantised positions and its noise (up to 2Δ/λ²
+for a resolution Δ) reaches the command through D̂ q̈. The coefficients are scipy.signal.butter's
 (bilinear transform, cut-off pre-warped); the filter runs in direct form II transposed,
 state zero (the input at rest) at reset.
 """

@@ -23,9 +23,11 @@ derivation, ν = w − J̇̂ q̇ (text above Eq. 14, from Eq. 13), so the term i
 Discrete time: q̈(t − λ) is (q̇ₖ − q̇ₖ₋₁)/λ, the mean acceleration over the last period, during
 which uₖ₋₁ was applied; K u(t − λ) is K̂ times the voltage actually applied (after the
 saturation of Constraint 2.1), so the estimate stays consistent when the amplifier limits.
-With measured (noisy, quantised) velocities, q̈ can pass a Butterworth low-pass filter
-(``acceleration_cutoff``, :mod:`~tdbs.control.filters`) before it enters Eq. (8); the paper
-has none (docs/sensors.md measures what it costs and buys).
+With measured (noisy, quantised) velocities the time-delay estimate can pass a Butterworth
+low-pass filter (``tde_filter_cutoff``, :mod:`~tdbs.control.filters`), not in the paper: on the
+whole estimate ĥ (``estimate``, the default: both terms of Eq. 8 filtered alike) or on q̈(t − λ)
+alone (``acceleration``). docs/sensors.md measures both; filtering q̈ alone leaves
+D̂ (q̈ − q̈_filtered), the fast part of the acceleration, in ĥ, and costs far more.
 
 The step is written for a 1 kHz loop (docs/performance.md): the model terms come from one
 forward-kinematics pass (:meth:`~tdbs.model.Robot.jacobian_and_drift`), intermediate vectors
@@ -53,6 +55,7 @@ except ImportError:  # numpy < 2
     from numpy.core.umath import clip as _clip
 
 VELOCITY_SOURCES = ("measured", "estimated")
+TDE_FILTER_INPUTS = ("estimate", "acceleration")
 INERTIA_MODELS = ("estimated", "diagonal")
 
 
@@ -108,9 +111,11 @@ class TDCBackstepping(Controller):
             0 (default) turns it off. Not part of the paper, which treats n = m.
         posture_damping: k_d [1/s]; default 2√k_p (critical damping of the self-motion).
         q_rest: the rest posture [rad]; default the middle of the joint limits.
-        acceleration_cutoff: cut-off [Hz] of a low-pass filter on q̈(t − λ) in Eq. (8);
+        tde_filter_cutoff: cut-off [Hz] of a low-pass filter on the time-delay estimate;
             None (default): no filter, as in the paper.
-        acceleration_filter_order: 1 or 2 (Butterworth).
+        tde_filter_order: 1 or 2 (Butterworth).
+        tde_filter_input: ``estimate`` (filter ĥ of Eq. 8) or ``acceleration`` (filter only
+            q̈(t − λ) in it).
     """
 
     state_attributes = ("u", "Z", "h_hat", "_t_prev", "_diag", "estimator.dq_prev",
@@ -120,7 +125,7 @@ class TDCBackstepping(Controller):
                  jacobian: str | JacobianStrategy = "inverse", velocity="measured",
                  inertia="estimated", inertia_diagonal=None, voltage_limit=True,
                  jacobian_options=None, posture_gain=0.0, posture_damping=None, q_rest=None,
-                 acceleration_cutoff=None, acceleration_filter_order=1):
+                 tde_filter_cutoff=None, tde_filter_order=1, tde_filter_input="estimate"):
         for name, value in (("mu", mu), ("sigma", sigma), ("period", period)):
             if not value > 0:
                 raise ValueError(f"{name} must be > 0, got {value}")
@@ -156,11 +161,17 @@ class TDCBackstepping(Controller):
             raise ValueError(f"q_rest needs {self.n} values")
         self._posture = self.n > self.m and (self.posture_gain > 0 or self.posture_damping > 0)
         self.estimator = TimeDelayEstimator(self.n)
-        self.acceleration_filter = (None if acceleration_cutoff is None else
-                                    LowPass(acceleration_cutoff, self.period, self.n,
-                                            acceleration_filter_order))
-        if self.acceleration_filter is not None:
-            self.state_attributes = (*type(self).state_attributes, "acceleration_filter.z")
+        if tde_filter_input not in TDE_FILTER_INPUTS:
+            raise ValueError(f"tde_filter_input must be one of {TDE_FILTER_INPUTS}, got "
+                             f"{tde_filter_input!r}")
+        #: the low-pass filter of the time-delay estimate (None: off, as in the paper)
+        self.tde_filter = (None if tde_filter_cutoff is None else
+                           LowPass(tde_filter_cutoff, self.period, self.n, tde_filter_order))
+        self.tde_filter_input = tde_filter_input
+        if self.tde_filter is not None:
+            self.state_attributes = (*type(self).state_attributes, "tde_filter.z")
+        self._filter_ddq = self.tde_filter is not None and tde_filter_input == "acceleration"
+        self._filter_h = self.tde_filter is not None and tde_filter_input == "estimate"
         self._t_prev = None
         self.u = np.zeros(self.n)
         #: last values, for logging: sliding variable Z [m/s] and ĥ [N·m]
@@ -210,8 +221,8 @@ class TDCBackstepping(Controller):
         u = np.zeros(self.n) if u is None else np.asarray(u, dtype=float)
         self.u = u.copy()
         self.estimator.reset(dq, self.K * u)
-        if self.acceleration_filter is not None:
-            self.acceleration_filter.reset()
+        if self.tde_filter is not None:
+            self.tde_filter.reset()
         self._t_prev = None
         self._t0 = t
         if self.inertia == "diagonal":
@@ -266,10 +277,12 @@ class TDCBackstepping(Controller):
             dt = t - self._t_prev
         ddq = np.subtract(dq, estimator.dq_prev, out=estimator.ddq_prev)
         ddq /= dt                                                       # q̈(t − λ)
-        if self.acceleration_filter is not None:
-            ddq = self.acceleration_filter(ddq)
+        if self._filter_ddq:
+            ddq = self.tde_filter(ddq)
         h_hat = D.dot(ddq)
         np.subtract(estimator.tau_prev, h_hat, out=h_hat)               # ĥ, (8)
+        if self._filter_h:
+            h_hat = self.tde_filter(h_hat).copy()
         tau = D.dot(ddq_cmd)
         tau += h_hat                                                    # (9)
         u = tau / self.K
