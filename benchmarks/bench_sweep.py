@@ -7,12 +7,17 @@ and the sweep table), timed from outside as a user runs them. An ideal 2-core ma
 ``--repeats`` times, alternating, and the fastest counts (other processes on the machine
 only ever slow a run down).
 
-    python benchmarks/bench_sweep.py [--cases 8] [--quick] [--out DIR]
+The elbow's URDF check is remembered from an earlier load (as after a user's first run on an
+unchanged URDF; tdbs.model.loading.check_urdf); ``--cold`` runs every sweep without that
+cache (``TDBS_NO_CACHE=1``), as the first run on a new or changed URDF.
+
+    python benchmarks/bench_sweep.py [--cases 8] [--cold] [--quick] [--out DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 import sys
@@ -25,7 +30,7 @@ from _common import REPO, machine, print_machine, write_results  # noqa: E402
 from bench_simulation import tdbs_command  # noqa: E402
 
 
-def time_sweep(cases: int, jobs: int, extra=()) -> float:
+def time_sweep(cases: int, jobs: int, extra=(), env=None) -> float:
     out = Path(tempfile.mkdtemp(prefix="tdbs-bench-sweep-"))
     values = ",".join(f"{2.0 + i:g}" for i in range(cases))
     try:
@@ -33,7 +38,7 @@ def time_sweep(cases: int, jobs: int, extra=()) -> float:
         subprocess.run([*tdbs_command(), "sweep", str(REPO / "configs" / "elbow.yaml"),
                         "--set", f"controller.rho={values}", *extra, "--out", str(out / "s"),
                         "--jobs", str(jobs), "--force"], check=True, capture_output=True,
-                       cwd=out)
+                       cwd=out, env=env)
         return time.perf_counter() - t0
     finally:
         shutil.rmtree(out, ignore_errors=True)
@@ -62,6 +67,8 @@ def main(argv=None) -> int:
     p.add_argument("--jobs", type=int, default=2, help="processes of the parallel run")
     p.add_argument("--repeats", type=int, default=5,
                    help="alternating runs of each; the fastest of each counts")
+    p.add_argument("--cold", action="store_true",
+                   help="without the cache of URDF checks (as the first run on a new URDF)")
     p.add_argument("--quick", action="store_true", help="tiny sizes, for the smoke test")
     p.add_argument("--out", type=Path, help="results folder (default benchmarks/results)")
     p.add_argument("--name", default="sweep", help="results file stem")
@@ -77,21 +84,33 @@ def main(argv=None) -> int:
     available = machine_speedup(args.jobs, 1_000_000 if args.quick else 10_000_000)
     print(f"  the machine now: {args.jobs} spin loops at once run {available:.2f}× one alone "
           f"(ideal {args.jobs})")
+    env = dict(os.environ)
+    if args.cold:
+        env["TDBS_NO_CACHE"] = "1"
+    else:  # the check remembered, as after an earlier run on this URDF
+        env.pop("TDBS_NO_CACHE", None)
+        subprocess.run([sys.executable, "-c", "from tdbs.model import load_robot; "
+                        f"load_robot({str(REPO / 'robots' / 'elbow')!r})"], check=True, env=env)
+    print(f"  URDF check: {'run in every case (--cold)' if args.cold else 'remembered'}")
     runs = {1: [], args.jobs: []}
     for _ in range(repeats):  # alternating, so that a burst of other load hits both alike
         for jobs in runs:
-            runs[jobs].append(time_sweep(cases, jobs, extra))
+            runs[jobs].append(time_sweep(cases, jobs, extra, env))
+    load_after = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     t1, tj = min(runs[1]), min(runs[args.jobs])
     print(f"  --jobs 1: {t1:.2f} s (runs: {', '.join(f'{t:.2f}' for t in runs[1])})")
     print(f"  --jobs {args.jobs}: {tj:.2f} s (runs: "
           f"{', '.join(f'{t:.2f}' for t in runs[args.jobs])})")
     efficiency = t1 / (args.jobs * tj)
-    print(f"  speed-up {t1 / tj:.2f}, parallel efficiency {100 * efficiency:.0f} %")
+    print(f"  speed-up {t1 / tj:.2f}, parallel efficiency {100 * efficiency:.0f} %"
+          + (f" (load average at the end {load_after:.2f})" if load_after is not None else ""))
     write_results(args.name, {"benchmark": "sweep parallel efficiency", "machine": info,
                               "cases": cases, "jobs": args.jobs, "wall_s_1": t1,
                               f"wall_s_{args.jobs}": tj, "runs_s": {str(k): v for k, v in
                                                                    runs.items()},
                               "speedup": t1 / tj, "machine_speedup": available,
+                              "urdf_check_cached": not args.cold,
+                              "load_average_1min_after": load_after,
                               "parallel_efficiency": efficiency}, args.out)
     return 0
 
