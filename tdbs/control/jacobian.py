@@ -30,18 +30,17 @@ from ..errors import SingularJacobian
 __all__ = ["JacobianStrategy", "InverseJacobian", "TransposeJacobian",
            "PseudoInverseJacobian", "DampedLeastSquares", "make_strategy", "STRATEGIES"]
 
-_dgesv = _dgetrf = _dgecon = _dlange = _dposv = _dgesdd = _dgelss = _dgelss_lwork = None
+_dgesv = _dgetrf = _dgetri = _dposv = _dgesdd = _dgelss = _dgelss_lwork = None
 
 
 def _load_lapack() -> None:
     """Bind the LAPACK routines, importing scipy.linalg on first use: it is a fifth of the
     package's import time, which the CLI and the sweep's parent process need not pay."""
-    global _dgesv, _dgetrf, _dgecon, _dlange, _dposv, _dgesdd, _dgelss, _dgelss_lwork
+    global _dgesv, _dgetrf, _dgetri, _dposv, _dgesdd, _dgelss, _dgelss_lwork
     if _dgesdd is None:
         from scipy.linalg import lapack
 
-        _dgesv, _dgetrf, _dgecon, _dlange = (lapack.dgesv, lapack.dgetrf, lapack.dgecon,
-                                             lapack.dlange)
+        _dgesv, _dgetrf, _dgetri = lapack.dgesv, lapack.dgetrf, lapack.dgetri
         _dposv, _dgesdd = lapack.dposv, lapack.dgesdd
         _dgelss, _dgelss_lwork = lapack.dgelss, lapack.dgelss_lwork
 
@@ -153,10 +152,9 @@ class InverseJacobian(JacobianStrategy):
     """``Ĵ⁻¹ ν``, refused when the reciprocal condition number falls below ``rcond``.
 
     The solution is by LU (LAPACK dgesv). The reciprocal condition number is that of the
-    1-norm, 1/(‖Ĵ‖₁‖Ĵ⁻¹‖₁): exact for 2×2 and 3×3 Jacobians (planar arms), from the adjugate
-    (Ĵ⁻¹ = adj Ĵ / det Ĵ) in a few float operations; for larger ones LAPACK's dgecon estimate
-    from the LU factors (Higham's estimator: never below the exact value, within a small
-    factor of it).
+    1-norm, 1/(‖Ĵ‖₁‖Ĵ⁻¹‖₁), exact: for 2×2 and 3×3 Jacobians (planar arms) from the adjugate
+    (Ĵ⁻¹ = adj Ĵ / det Ĵ) in a few float operations, for larger ones from Ĵ⁻¹ out of the LU
+    factors (LAPACK dgetri), as the compiled kernel computes it.
     """
 
     name = "inverse"
@@ -170,22 +168,26 @@ class InverseJacobian(JacobianStrategy):
             raise ValueError(f"the inverse strategy needs a square Jacobian, this one is {m}×{n}:"
                              " use 'pinv', 'dls' or 'transpose'")
 
-    def reciprocal_condition(self, J, lu=None) -> float:
-        """1/(‖J‖₁‖J⁻¹‖₁) (exact for n ≤ 3, dgecon's estimate above; ``lu``: J's LU factors)."""
+    def reciprocal_condition(self, J, lu=None, piv=None) -> float:
+        """1/(‖J‖₁‖J⁻¹‖₁) (``lu``, ``piv``: J's LU factors, if at hand)."""
         if J.shape[0] <= 3:
             return _rcond_of(*_small_inverse(J))
         _load_lapack()
         if lu is None:
-            lu, _, info = _dgetrf(J)
+            lu, piv, info = _dgetrf(J)
             if info != 0:
                 return 0.0
-        return float(_dgecon(lu, _dlange("1", J), norm="1")[0])
+        inverse, info = _dgetri(lu, piv)
+        if info != 0 or not np.all(np.isfinite(inverse)):
+            return 0.0
+        norm, norm_inv = np.abs(J).sum(axis=0).max(), np.abs(inverse).sum(axis=0).max()
+        return 0.0 if norm == 0.0 else float(1.0 / (norm * norm_inv))
 
     def __call__(self, J, nu, t=0.0):
         if _dgesv is None:  # an unpickled instance, in a fresh process
             _load_lapack()
-        lu, _, x, info = _dgesv(J, nu)
-        rcond = 0.0 if info != 0 else self.reciprocal_condition(J, lu)
+        lu, piv, x, info = _dgesv(J, nu)
+        rcond = 0.0 if info != 0 else self.reciprocal_condition(J, lu, piv)
         if rcond < self.rcond:
             raise SingularJacobian(
                 f"estimated Jacobian is singular (reciprocal condition number {rcond:.2e} < "

@@ -38,6 +38,7 @@ tests/test_performance_equivalence.py checks the commands against a plain formul
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -72,10 +73,10 @@ class TimeDelayEstimator:
         self.ddq_prev = np.zeros(n)
 
     def reset(self, dq, tau_prev=None):
-        self.dq_prev = np.array(dq, dtype=float)
-        self.tau_prev = np.zeros_like(self.dq_prev) if tau_prev is None else np.array(tau_prev,
-                                                                                     dtype=float)
-        self.ddq_prev = np.zeros_like(self.dq_prev)
+        # in place: the compiled kernel's buffers may be these arrays
+        self.dq_prev[...] = dq
+        self.tau_prev[...] = 0.0 if tau_prev is None else tau_prev
+        self.ddq_prev[...] = 0.0
 
     def estimate(self, dq, D, dt: float) -> np.ndarray:
         """ĥ(t) [N·m] from q̇(t) [rad/s], D̂ [kg·m²] and the elapsed period ``dt`` [s]."""
@@ -116,6 +117,8 @@ class TDCBackstepping(Controller):
         tde_filter_order: 1 or 2 (Butterworth).
         tde_filter_input: ``estimate`` (filter ĥ of Eq. 8) or ``acceleration`` (filter only
             q̈(t − λ) in it).
+        kernel: run :meth:`step` in the compiled kernel (:mod:`tdbs.kernel`): None (default)
+            when it is built and can hold the model, False never, True or raise.
     """
 
     state_attributes = ("u", "Z", "h_hat", "_t_prev", "_diag", "estimator.dq_prev",
@@ -125,7 +128,8 @@ class TDCBackstepping(Controller):
                  jacobian: str | JacobianStrategy = "inverse", velocity="measured",
                  inertia="estimated", inertia_diagonal=None, voltage_limit=True,
                  jacobian_options=None, posture_gain=0.0, posture_damping=None, q_rest=None,
-                 tde_filter_cutoff=None, tde_filter_order=1, tde_filter_input="estimate"):
+                 tde_filter_cutoff=None, tde_filter_order=1, tde_filter_input="estimate",
+                 kernel=None):
         for name, value in (("mu", mu), ("sigma", sigma), ("period", period)):
             if not value > 0:
                 raise ValueError(f"{name} must be > 0, got {value}")
@@ -172,11 +176,11 @@ class TDCBackstepping(Controller):
             self.state_attributes = (*type(self).state_attributes, "tde_filter.z")
         self._filter_ddq = self.tde_filter is not None and tde_filter_input == "acceleration"
         self._filter_h = self.tde_filter is not None and tde_filter_input == "estimate"
-        self._t_prev = None
-        self.u = np.zeros(self.n)
-        #: last values, for logging: sliding variable Z [m/s] and ĥ [N·m]
-        self.Z = np.zeros(self.m)
-        self.h_hat = np.zeros(self.n)
+        self._kernel = None
+        self._t_last = None
+        self._u = np.zeros(self.n)
+        self._Z = np.zeros(self.m)
+        self._h = np.zeros(self.n)
         # constants and buffers of the step (gains as vectors: an array operand costs less
         # than a Python float and gives the same products)
         self._D_diag = None if self._diag is None else np.diag(self._diag)
@@ -193,6 +197,101 @@ class TDCBackstepping(Controller):
         self._kd = np.full(self.n, self.posture_damping)
         self._p = np.zeros(self.n)
         self._scratch_n = np.zeros(self.n)
+        self._kernel_wanted = kernel
+        self._attach_kernel()
+
+    # --- the compiled kernel ----------------------------------------------------------------
+    def _attach_kernel(self) -> None:
+        """Run :meth:`step` in tdbs._kernel when wanted and possible (same commands to 1e-12,
+        tests/test_kernel.py); its buffers then hold the estimator's memory."""
+        from .. import kernel
+
+        # a subclass that overrides step keeps the Python step it builds on
+        overridden = type(self).step is not TDCBackstepping.step
+        k = None if self._kernel_wanted is False or overridden else kernel.tdc(self)
+        if k is None:
+            if self._kernel_wanted:
+                raise ValueError("the compiled kernel is not available for this controller "
+                                 "(not built, TDBS_KERNEL=0, or a joint type it lacks)")
+            return
+        k.u, k.Z, k.h_hat = self._u, self._Z, self._h
+        k.t_prev = math.nan if self._t_last is None else self._t_last
+        k.set_diagonal(self._diag if self.inertia == "diagonal" else None)
+        for name in ("dq_prev", "tau_prev", "ddq_prev"):
+            view = getattr(k, name)
+            view[...] = getattr(self.estimator, name)
+            setattr(self.estimator, name, view)
+        if self.tde_filter is not None:
+            z = k.filter_z
+            z[...] = self.tde_filter.z
+            self.tde_filter.z = z
+        self._kernel = k
+        self.step = k.step            # the bound C++ method: no Python frame per period
+
+    def __getstate__(self):           # the kernel does not pickle: rebuilt on unpickling
+        state = self.__dict__.copy()
+        if state.pop("_kernel", None) is not None:
+            state.pop("step", None)
+            state["_u"], state["_Z"], state["_h"] = self.u, self.Z, self.h_hat
+            state["_t_last"] = self._t_prev
+            state["estimator"] = TimeDelayEstimator(self.n)
+            for name in ("dq_prev", "tau_prev", "ddq_prev"):
+                setattr(state["estimator"], name, getattr(self.estimator, name).copy())
+            if self.tde_filter is not None:
+                state["tde_filter"] = copy.copy(self.tde_filter)
+                state["tde_filter"].z = self.tde_filter.z.copy()
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._attach_kernel()
+
+    @property
+    def u(self) -> np.ndarray:
+        """The last command u [V]."""
+        return self._kernel.u if self._kernel is not None else self._u
+
+    @u.setter
+    def u(self, value):
+        self._u = np.array(value, dtype=float)
+        if self._kernel is not None:
+            self._kernel.u = self._u
+
+    @property
+    def Z(self) -> np.ndarray:
+        """The last sliding variable Z = ė + μ e [m/s], Eq. (22)/(35)."""
+        return self._kernel.Z if self._kernel is not None else self._Z
+
+    @Z.setter
+    def Z(self, value):
+        self._Z = np.array(value, dtype=float)
+        if self._kernel is not None:
+            self._kernel.Z = self._Z
+
+    @property
+    def h_hat(self) -> np.ndarray:
+        """The last time-delay estimate ĥ [N·m], Eq. (8)."""
+        return self._kernel.h_hat if self._kernel is not None else self._h
+
+    @h_hat.setter
+    def h_hat(self, value):
+        self._h = np.array(value, dtype=float)
+        if self._kernel is not None:
+            self._kernel.h_hat = self._h
+
+    @property
+    def _t_prev(self):
+        """Time of the last step [s], None before the first."""
+        if self._kernel is None:
+            return self._t_last
+        t = self._kernel.t_prev
+        return None if math.isnan(t) else t
+
+    @_t_prev.setter
+    def _t_prev(self, value):
+        self._t_last = None if value is None else float(value)
+        if self._kernel is not None:
+            self._kernel.t_prev = math.nan if value is None else float(value)
 
     @property
     def u_max(self) -> np.ndarray:
@@ -204,6 +303,8 @@ class TDCBackstepping(Controller):
         self._u_max = np.array(value, dtype=float)
         self._u_min = -self._u_max
         self._limited = bool(np.any(np.isfinite(self._u_max)))
+        if getattr(self, "_kernel", None) is not None:
+            self._kernel.set_limits(self._u_max)
 
     @classmethod
     def law34(cls, model, **kw):
@@ -229,11 +330,15 @@ class TDCBackstepping(Controller):
             if self._diag is None:
                 self._diag = np.diag(self.model.inertia(q)).copy()
             self._D_diag = np.diag(self._diag)
+            if self._kernel is not None:
+                self._kernel.set_diagonal(self._diag)
 
     def restore(self, state):
         super().restore(state)
         if self._diag is not None:
             self._D_diag = np.diag(self._diag)
+            if self._kernel is not None:
+                self._kernel.set_diagonal(self._diag)
 
     def _inertia(self, q):
         if self.inertia == "diagonal":
@@ -271,10 +376,11 @@ class TDCBackstepping(Controller):
         else:
             ddq_cmd = self.strategy(J, nu, t)
         estimator = self.estimator
-        if self._t_prev is None or t <= self._t_prev or t - self._t_prev == self.period:
+        t_prev = self._t_last
+        if t_prev is None or t <= t_prev or t - t_prev == self.period:
             dt = self._period_n             # the period as a vector: the same quotients
         else:
-            dt = t - self._t_prev
+            dt = t - t_prev
         ddq = np.subtract(dq, estimator.dq_prev, out=estimator.ddq_prev)
         ddq /= dt                                                       # q̈(t − λ)
         if self._filter_ddq:
@@ -290,6 +396,6 @@ class TDCBackstepping(Controller):
             _clip(u, self._u_min, self._u_max, out=u)
         estimator.dq_prev[...] = dq                                     # for Eq. (8) next period:
         np.multiply(self.K, u, out=estimator.tau_prev)                  # K̂ u of the applied u
-        self._t_prev = t
-        self.u, self.Z, self.h_hat = u, Z, h_hat
+        self._t_last = t
+        self._u, self._Z, self._h = u, Z, h_hat
         return u

@@ -47,7 +47,7 @@ class Plant:
     the live state vector (q̇, q), updated in place by :meth:`step`.
     """
 
-    def __init__(self, robot: Robot, dt: float, voltage_limit: bool = True):
+    def __init__(self, robot: Robot, dt: float, voltage_limit: bool = True, kernel=None):
         self.robot = robot
         self.dt = float(dt)
         self.u_max = robot.u_max if voltage_limit else np.full(robot.n, np.inf)
@@ -84,6 +84,12 @@ class Plant:
         self._tau = np.zeros(n)
         self._increment = np.zeros(2 * n)
         self._set_step(self.dt)
+        from .. import kernel as _kernel
+
+        # the same RK4 in C++ (tests/test_kernel.py: equal to 1e-12), when built and wanted
+        self._kernel = None if kernel is False else _kernel.plant(self)
+        if kernel and self._kernel is None:
+            raise ValueError("the compiled kernel is not available for this robot")
 
     def _set_step(self, h: float) -> None:
         n, rows = self._n, list(self._rows)
@@ -100,6 +106,12 @@ class Plant:
         self._time_basis = np.array([np.tile(self._omega, 4),
                                      (self._omega * offsets + self._phase).ravel()])
         self._time = np.array([0.0, 1.0])
+
+    def _advance_time(self, steps: int) -> float:
+        t = self.t
+        for _ in range(steps):      # as the Python loop adds it, step by step
+            t = t + self._h
+        return t
 
     @property
     def u_max(self) -> np.ndarray:
@@ -148,6 +160,10 @@ class Plant:
         """Advance ``steps`` RK4 steps with the applied voltage ``u`` [V] held constant."""
         if self.dt != self._h:
             self._set_step(float(self.dt))
+        if self._kernel is not None:
+            self._kernel.step(self._state, u, self.t, self._h, steps)
+            self.t = self.t + steps * self._h if steps == 1 else self._advance_time(steps)
+            return
         model, data, aba = self.robot.model, self.robot.data, pin.aba
         C, tau, y, vs = self._C, self._tau, self._state, self._vs
         tanh, sign = self._friction == "tanh", self._friction == "sign"
