@@ -204,8 +204,18 @@ double reciprocal_condition(const MatrixXd &J, const Eigen::PartialPivLU<MatrixX
 
 enum class Strategy { inverse, transpose, pinv, dls };
 
-// J⁺ b by SVD, singular values ≤ rcond·σ_max dropped (numpy.linalg.pinv's cut-off).
+// J⁺ b, numpy.linalg.pinv's cut-off (singular values ≤ rcond·σ_max dropped).
+//
+// A well-conditioned J of full row rank drops nothing, and then J⁺ = Jᵀ (J Jᵀ)⁻¹: Cholesky
+// of J Jᵀ (0.3 µs for 6×6) instead of the SVD (6 µs). Its error grows as cond(J)², so it is
+// taken only when LLT's estimate of 1/cond₁(J Jᵀ) exceeds 1e-3 and 100·rcond² (cond(J) below
+// about 80 and far from the cut-off: error below 1e-12); otherwise the SVD decides.
 VectorXd minimum_norm(const MatrixXd &J, const VectorXd &b, double rcond) {
+  if (J.rows() <= J.cols()) {
+    Eigen::LLT<MatrixXd> llt(J * J.transpose());
+    if (llt.info() == Eigen::Success && llt.rcond() > std::max(1e-3, 100.0 * rcond * rcond))
+      return J.transpose() * llt.solve(b);
+  }
   Eigen::JacobiSVD<MatrixXd> svd(J, Eigen::ComputeThinU | Eigen::ComputeThinV);
   const auto &s = svd.singularValues();
   VectorXd c = svd.matrixU().transpose() * b;

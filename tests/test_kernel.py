@@ -51,6 +51,11 @@ CASES = [
     ("planar3", "transpose", {"posture_gain": 25.0}),
     ("ur5", "inverse", {}), ("ur5", "pinv", {}), ("ur5", "dls", {}),
     ("panda", "pinv", {"posture_gain": 25.0}), ("panda_pose", "dls", {"posture_gain": 25.0}),
+    ("panda_pose", "pinv", {}),
+    # near the stretched elbow (cond(J) in the hundreds): the kernel's pinv takes the SVD;
+    # with a cut-off of 0.3 it also drops the small singular value, as numpy's pinv does
+    ("elbow-stretched", "pinv", {}),
+    ("elbow-stretched", "pinv", {"jacobian_options": {"rcond": 0.3}}),
 ]
 
 
@@ -58,7 +63,7 @@ CASES = [
 @pytest.mark.parametrize("name, strategy, kw", CASES,
                          ids=[f"{n}-{s}-{'-'.join(k) or 'plain'}" for n, s, k in CASES])
 def test_kernel_step_equals_the_python_step(name, strategy, kw):
-    robot = load_robot(REPO / "robots" / name)
+    robot = load_robot(REPO / "robots" / name.split("-")[0])
     python, compiled = _controllers(robot, strategy, **kw)
     assert python._kernel is None and compiled._kernel is not None
     rng = np.random.default_rng(1)
@@ -67,10 +72,12 @@ def test_kernel_step_equals_the_python_step(name, strategy, kw):
         q0 = np.array([1.62, -1.62])
     if name == "ur5":                                     # away from its singular zero pose
         q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.3])
+    if name == "elbow-stretched":
+        q0 = np.array([0.3, 0.02])
     for c in (python, compiled):
         c.reset(0.0, q0, np.zeros(robot.n))
     for k in range(200):                     # the same inputs to both, step after step
-        q = q0 + rng.normal(scale=0.05, size=robot.n)
+        q = q0 + rng.normal(scale=0.01 if "stretched" in name else 0.05, size=robot.n)
         dq = rng.normal(scale=0.3, size=robot.n)
         x, dx = robot.measure(q, dq)
         x_des = x.copy()
