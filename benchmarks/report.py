@@ -2,8 +2,9 @@
 
     python benchmarks/report.py [--results DIR]
 
-Each ``<name>.json`` is paired with ``<name>_before.json`` when that exists (the same
-benchmark run on the code before the performance work), giving the before/after columns.
+Each ``<name>.json`` (the compiled kernel) is paired with ``<name>_before.json`` when that
+exists (the same benchmark run on the code before the performance work) and with
+``<name>_python.json`` (the same code with ``TDBS_KERNEL=0``: the Python loop).
 """
 
 from __future__ import annotations
@@ -25,33 +26,45 @@ def _load(folder: Path, name: str):
 def machine_line(data) -> str:
     m = data["machine"]
     load = m.get("load_average_1min")
+    kernel = {True: "; compiled kernel", False: "; Python loop"}.get(m.get("kernel"), "")
     return (f"{m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy {m['numpy']}, scipy "
             f"{m['scipy']}, Pinocchio {m['pinocchio']}; {m['date']}"
-            + (f"; load average {load:.2f}" if load is not None else ""))
+            + (f"; load average {load:.2f}" if load is not None else "") + kernel)
 
 
-def controller_table(after, before) -> str:
-    old = {(c["robot"], c["task"], c["strategy"]): c for c in (before or {}).get("cases", [])}
-    lines = ["| robot | task | strategy | before median | median | p99 | floor | step / floor |",
-             "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: |"]
+def controller_table(after, before, python) -> str:
+    def by_case(data):
+        return {(c["robot"], c["task"], c["strategy"]): c for c in (data or {}).get("cases", [])}
+
+    old, py = by_case(before), by_case(python)
+    lines = ["| robot | task | strategy | before | Python loop | ratio | kernel median | p99 | "
+             "floor | step / floor |",
+             "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for c in after["cases"]:
-        b = old.get((c["robot"], c["task"], c["strategy"]))
+        key = (c["robot"], c["task"], c["strategy"])
+        b, p = old.get(key), py.get(key)
         lines.append(f"| {c['robot']} | {c['task']} | {c['strategy']} | "
-                     + (f"{b['step']['median_us']:.1f}" if b else "–") +
-                     f" | **{c['step']['median_us']:.1f}** | {c['step']['p99_us']:.1f} | "
-                     f"{c['floor']['median_us']:.2f} | {c['ratio_step_to_floor']:.1f} |")
+                     + (f"{b['step']['median_us']:.1f}" if b else "–") + " | "
+                     + (f"{p['step']['median_us']:.1f} | {p['ratio_step_to_floor']:.1f}"
+                        if p else "– | –") +
+                     f" | **{c['step']['median_us']:.2f}** | {c['step']['p99_us']:.1f} | "
+                     f"{c['floor']['median_us']:.2f} | **{c['ratio_step_to_floor']:.1f}** |")
     return "\n".join(lines)
 
 
-def simulation_table(after, before) -> str:
+def simulation_table(after, before, python) -> str:
     old = {c["config"]: c for c in (before or {}).get("configs", [])}
-    lines = ["| config | n | strategy | before: µs/step | RTF | after: µs/step | RTF | "
-             "RTF (CPU time) |", "| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: |"]
+    py = {c["config"]: c for c in (python or {}).get("configs", [])}
+    lines = ["| config | n | strategy | before: µs/step | RTF | Python loop: µs/step | RTF | "
+             "kernel: µs/step | RTF | RTF (CPU time) |",
+             "| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for c in after["configs"]:
-        b = old.get(c["config"])
+        b, p = old.get(c["config"]), py.get(c["config"])
         label = c["jacobian"] + (" + posture" if c["posture"] else "")
         lines.append(f"| `{c['config']}` | {c['n']} | {label} | "
                      + (f"{b['us_per_step']:.1f} | {b['real_time_factor']:.1f}" if b else "– | –")
+                     + " | "
+                     + (f"{p['us_per_step']:.1f} | {p['real_time_factor']:.1f}" if p else "– | –")
                      + f" | {c['us_per_step']:.1f} | **{c['real_time_factor']:.1f}** | "
                      f"{c['cpu_real_time_factor']:.1f} |")
     return "\n".join(lines)
@@ -66,17 +79,22 @@ def main(argv=None) -> int:
         if after is None:
             continue
         before = _load(args.results, f"{name}_before")
-        print(f"### {name}\n\nafter: {machine_line(after)}")
+        python = _load(args.results, f"{name}_python")
+        print(f"### {name}\n\nkernel: {machine_line(after)}")
+        if python:
+            print(f"Python loop: {machine_line(python)}")
         if before:
             print(f"before: {machine_line(before)}")
         print()
-        print(table(after, before))
+        print(table(after, before, python))
         if name == "simulation":
             cmd = after["command"]
             old = (before or {}).get("command")
+            pyc = (python or {}).get("command")
             print(f"\nwhole command `{cmd['command'].strip()}`: "
                   + (f"before {old['wall_s']:.2f} s, " if old else "")
-                  + f"after {cmd['wall_s']:.2f} s")
+                  + (f"Python loop {pyc['wall_s']:.2f} s, " if pyc else "")
+                  + f"kernel {cmd['wall_s']:.2f} s")
         print()
     for name in ("sweep", "memory"):
         for suffix in ("_before", ""):

@@ -21,3 +21,9 @@ def elbow_estimated(elbow):
     from tdbs.model import Uncertainty, estimate
 
     return estimate(elbow, Uncertainty.links(0.9))
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(tmp_path_factory, monkeypatch):
+    """The URDF-check cache of each test session in a temporary folder, never the user's."""
+    monkeypatch.setenv("TDBS_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "tdbs-cache"))

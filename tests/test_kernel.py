@@ -1,9 +1,9 @@
 """The compiled kernel (tdbs/_kernel.cpp) computes what the Python code computes.
 
 The controller's step and the plant's RK4 step run in C++ when the kernel is built; the
-Python code stays the reference. Each check runs both on the same inputs; closed loops run
-each side on its own outputs, so rounding differences could grow, and the bounds allow for
-that growth over the loop (1e-12 relative on single steps).
+Python code stays the reference. The controller checks give both the same inputs each step
+(their memory, ĥ and the filter, carries over); the plant checks let each integrate its own
+state for 300 steps. Both agree to 1e-12 of the values' size.
 """
 
 import os
@@ -91,9 +91,9 @@ def test_kernel_step_equals_the_python_step(name, strategy, kw):
         u_py = python.step(*args, dx=dx)
         u_c = compiled.step(*args, dx=dx)
         scale = max(1.0, np.abs(u_py).max())
-        np.testing.assert_allclose(u_c, u_py, rtol=0, atol=1e-12 * scale * 10)
+        np.testing.assert_allclose(u_c, u_py, rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(compiled.h_hat, python.h_hat, rtol=0,
-                                   atol=1e-12 * max(1.0, np.abs(python.h_hat).max()) * 10)
+                                   atol=1e-12 * max(1.0, np.abs(python.h_hat).max()))
         np.testing.assert_allclose(compiled.Z, python.Z, rtol=0, atol=1e-12)
     assert python.state().keys() == compiled.state().keys()
     for key, value in python.state().items():

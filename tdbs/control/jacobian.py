@@ -34,8 +34,9 @@ _dgesv = _dgetrf = _dgetri = _dposv = _dgesdd = _dgelss = _dgelss_lwork = None
 
 
 def _load_lapack() -> None:
-    """Bind the LAPACK routines, importing scipy.linalg on first use: it is a fifth of the
-    package's import time, which the CLI and the sweep's parent process need not pay."""
+    """Bind the LAPACK routines, importing scipy.linalg on first use: 0.18 s that the CLI,
+    the sweep's processes and every run on the compiled kernel (which never calls them) need
+    not pay."""
     global _dgesv, _dgetrf, _dgetri, _dposv, _dgesdd, _dgelss, _dgelss_lwork
     if _dgesdd is None:
         from scipy.linalg import lapack
@@ -161,7 +162,6 @@ class InverseJacobian(JacobianStrategy):
 
     def __init__(self, rcond: float = 1e-3):
         self.rcond = float(rcond)
-        _load_lapack()
 
     def check_shape(self, m, n):
         if m != n:
@@ -251,7 +251,6 @@ class DampedLeastSquares(JacobianStrategy):
         self.damping = float(damping)
         self.w0 = manipulability_threshold
         self._eye = {}
-        _load_lapack()
 
     def damping_squared(self, JJt: np.ndarray) -> float:
         if self.w0 is None:
