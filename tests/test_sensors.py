@@ -194,3 +194,14 @@ def test_the_sensor_study_of_the_docs_runs():
     docs = (REPO / "docs" / "sensors.md").read_text()
     for label in study.CASES:                     # the docs' table has every case
         assert f"| {label} | law (34) |" in docs and f"| {label} | law (36) |" in docs
+
+
+def test_the_shipped_sensor_config_runs(tmp_path):
+    code = main(["run", str(CONFIGS / "elbow_sensors.yaml"), "--out", str(tmp_path / "run"),
+                 "--no-plots", "--set", "simulation.duration=0.3"])
+    assert code == 0
+    from tdbs import Result
+
+    r = Result.load(tmp_path / "run")
+    assert {"q_meas", "dq_meas", "x_meas", "dx_meas"} <= set(r.arrays)
+    assert r.summary["config"]["controller"]["tde_filter"]["cutoff"] == 100.0
