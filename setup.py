@@ -9,11 +9,17 @@ skips it (``optional=True``) and tdbs runs its pure-Python loop, with the same r
 (docs/performance.md).
 """
 
+import hashlib
 import os
+import shutil
 import site
 import sys
 
 from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SOURCE = os.path.join("tdbs", "_kernel.cpp")
 
 
 def _cmeel_includes() -> list[str]:
@@ -27,6 +33,22 @@ def _cmeel_includes() -> list[str]:
     return found
 
 
+class BuildExt(build_ext):
+    """Builds the kernel, and also puts it beside its source: the test suite, run from the
+    source folder (``python -m pytest``), imports tdbs from there, as ``pip install -e`` does.
+    tdbs/kernel.py refuses a kernel built from another version of the source."""
+
+    def run(self):
+        super().run()
+        if self.inplace:
+            return
+        for ext in self.extensions:
+            built = self.get_ext_fullpath(ext.name)
+            target = os.path.join(HERE, *ext.name.split(".")[:-1], os.path.basename(built))
+            if os.path.exists(built) and os.path.isdir(os.path.dirname(target)):
+                shutil.copyfile(built, target)
+
+
 def _extensions() -> list[Extension]:
     if os.environ.get("TDBS_NO_KERNEL"):
         return []
@@ -34,15 +56,18 @@ def _extensions() -> list[Extension]:
         import pybind11
     except ImportError:
         return []
+    with open(os.path.join(HERE, SOURCE), "rb") as f:
+        digest = hashlib.sha256(f.read()).hexdigest()
     return [Extension(
-        "tdbs._kernel", ["tdbs/_kernel.cpp"],
+        "tdbs._kernel", [SOURCE],
         include_dirs=[pybind11.get_include(), *_cmeel_includes()],
         # the definitions Pinocchio's header-only CMake target sets for its users
         define_macros=[("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
                        ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
-                       ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"), ("NDEBUG", None)],
+                       ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"), ("NDEBUG", None),
+                       ("TDBS_KERNEL_SOURCE", f'"{digest}"')],
         extra_compile_args=["-std=c++17", "-O2", "-fvisibility=hidden", "-w"],
         language="c++", optional=True)]
 
 
-setup(ext_modules=_extensions())
+setup(ext_modules=_extensions(), cmdclass={"build_ext": BuildExt})

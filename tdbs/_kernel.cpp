@@ -278,12 +278,21 @@ class TDC {
   // TDCBackstepping.step: laws (34)/(36) with the time-delay estimate (8) and (9).
   VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
                 const CRef &dx_des, const CRef &ddx_des, py::object dx_obj) {
+    const int size = arm.pose ? 7 : m;
+    check("q", q, n);
+    check("dq", dq, n);
+    check("x", x, size);
+    check("x_des", x_des, size);
+    check("dx_des", dx_des, m);
+    check("ddx_des", ddx_des, m);
     if (diagonal) D = D_diag;
     else arm.inertia(q, D);
     arm.jacobian_and_drift(q, dq, J, drift);
     if (measured) {
       if (dx_obj.is_none()) throw py::value_error("law (34) needs the measured task velocity dx");
-      de = dx_obj.cast<Eigen::Ref<const VectorXd>>() - dx_des;
+      const VectorXd dx = dx_obj.cast<VectorXd>();
+      check("dx", dx, m);
+      de = dx - dx_des;
     } else {
       de = J * dq - dx_des;
     }
@@ -334,6 +343,12 @@ class TDC {
  private:
   MatrixXd D, J;
   VectorXd drift, e, de;
+
+  static void check(const char *name, const Eigen::Ref<const VectorXd> &v, int size) {
+    if (v.size() != size)
+      throw py::value_error(std::string(name) + " needs " + std::to_string(size) + " values, got " +
+                            std::to_string(v.size()));
+  }
 
   double damping_squared(const MatrixXd &A) const {
     if (!has_w0) return damping * damping;
@@ -408,6 +423,9 @@ class Plant {
 
   // Plant.step: `steps` classical RK4 steps of h with the voltages u held; y = (q̇, q) in place.
   void step(Eigen::Ref<VectorXd> y, const CRef &u, double t, double h, int steps) {
+    if (y.size() != 2 * n || u.size() != n)
+      throw py::value_error("the plant needs " + std::to_string(n) + " voltages and a state of " +
+                            std::to_string(2 * n) + " values");
     const VectorXd Ku = K.cwiseProduct(u);
     VectorXd k1a(n), k2a(n), k3a(n), k4a(n);
     VectorXd dq(n), q(n);
@@ -445,6 +463,11 @@ py::array_t<double> view(MatrixXd &M, py::handle owner) {  // column-major (orde
 
 PYBIND11_MODULE(_kernel, mod) {
   mod.doc() = "The compiled hot loop of tdbs: TDC-backstepping step and RK4 plant (see tdbs/kernel.py).";
+#ifdef TDBS_KERNEL_SOURCE
+  mod.attr("SOURCE_SHA256") = TDBS_KERNEL_SOURCE;  // of tdbs/_kernel.cpp, set by setup.py
+#else
+  mod.attr("SOURCE_SHA256") = py::none();
+#endif
   py::class_<Arm>(mod, "Arm")
       .def(py::init<const py::list &, const VectorXd &, const Eigen::Vector3d &, int, const RowMatrix4 &,
                     const std::vector<int> &, bool>())

@@ -8,13 +8,31 @@ they run their Python code, which is the reference the kernel is tested against 
 
 from __future__ import annotations
 
+import hashlib
 import os
+import warnings
+from pathlib import Path
 
 import numpy as np
 
 try:
     from . import _kernel
 except ImportError:  # not built: no compiler at install time, or TDBS_NO_KERNEL was set
+    _kernel = None
+
+
+def _fresh(module) -> bool:
+    """False if the kernel beside a source file was built from another version of it."""
+    source = Path(__file__).with_name("_kernel.cpp")
+    if not source.exists():      # an installed wheel: built from its own source
+        return True
+    return hashlib.sha256(source.read_bytes()).hexdigest() == module.SOURCE_SHA256
+
+
+if _kernel is not None and not _fresh(_kernel):
+    warnings.warn("tdbs._kernel was built from another tdbs/_kernel.cpp; running the Python "
+                  "loop (rebuild it: pip install . or python setup.py build_ext --inplace)",
+                  RuntimeWarning, stacklevel=1)
     _kernel = None
 
 __all__ = ["available", "enabled", "arm", "plant", "tdc"]

@@ -180,3 +180,27 @@ def test_the_kernel_can_be_turned_off(elbow_estimated, monkeypatch):
     assert TDCBackstepping.law34(elbow_estimated)._kernel is None
     with pytest.raises(ValueError, match="kernel is not available"):
         TDCBackstepping.law34(elbow_estimated, kernel=True)
+
+
+@needs_kernel
+def test_kernel_names_a_wrong_size(elbow_estimated):
+    c = TDCBackstepping.law34(elbow_estimated, kernel=True)
+    c.reset(0.0, np.array([1.6, -1.6]), np.zeros(2))
+    x = elbow_estimated.task_position(np.array([1.6, -1.6]))
+    with pytest.raises(ValueError, match="q needs 2 values, got 3"):
+        c.step(0.0, [1.6, -1.6, 0.0], [0, 0], x, x, [0, 0], [0, 0], dx=[0, 0])
+    with pytest.raises(ValueError, match="dx needs 2 values, got 1"):
+        c.step(0.0, [1.6, -1.6], [0, 0], x, x, [0, 0], [0, 0], dx=[0])
+    u = c.step(0.0, [1.6, -1.6], [0, 0], list(x), list(x), [0, 0], [0, 0], dx=[0, 0])
+    assert u.shape == (2,)                                   # lists are taken as arrays
+
+
+def test_a_stale_kernel_is_refused(tmp_path, monkeypatch):
+    """A kernel built from another version of tdbs/_kernel.cpp is not used."""
+
+    class Built:
+        SOURCE_SHA256 = "0" * 64
+
+    assert not kernel_module._fresh(Built)
+    if kernel_module.available():
+        assert kernel_module._fresh(kernel_module._kernel)   # this one was built from this source
