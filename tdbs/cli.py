@@ -232,10 +232,12 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_info(args) -> int:
+    from .kernel import status
     from .model import load_robot
 
     robot = load_robot(args.robot, check_meshes=False)
     print(robot_info(robot))
+    print(f"compiled kernel: {status(robot)}")
     if args.at is not None:
         print(configuration_info(robot, _parse_q(args.at, robot.n)))
     return 0

@@ -35,7 +35,7 @@ if _kernel is not None and not _fresh(_kernel):
                   RuntimeWarning, stacklevel=1)
     _kernel = None
 
-__all__ = ["available", "enabled", "arm", "plant", "tdc"]
+__all__ = ["available", "enabled", "status", "arm", "plant", "tdc"]
 
 #: joint types the kernel rebuilds (Pinocchio short names); others run in Python
 JOINTS = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
@@ -50,6 +50,20 @@ def available() -> bool:
 def enabled() -> bool:
     """True if the kernel is available and not turned off by ``TDBS_KERNEL=0``."""
     return _kernel is not None and os.environ.get("TDBS_KERNEL", "1") != "0"
+
+
+def status(robot) -> str:
+    """Whether runs of ``robot`` use the compiled kernel, and if not, why (one line)."""
+    if _kernel is None:
+        return "not built (no C++ compiler at install time?): the Python loop runs"
+    if not enabled():
+        return "turned off by TDBS_KERNEL=0: the Python loop runs"
+    if arm(robot) is None:
+        kinds = sorted({robot.model.joints[j].shortname() for j in range(1, robot.model.njoints)}
+                       - set(JOINTS))
+        return (f"not for this robot (joint types {', '.join(kinds) or 'with nq != nv'}): the "
+                "Python loop runs")
+    return "yes: the controller step and the RK4 plant run compiled"
 
 
 def arm(robot):

@@ -204,3 +204,15 @@ def test_a_stale_kernel_is_refused(tmp_path, monkeypatch):
     assert not kernel_module._fresh(Built)
     if kernel_module.available():
         assert kernel_module._fresh(kernel_module._kernel)   # this one was built from this source
+
+
+def test_info_says_whether_the_kernel_runs(capsys, monkeypatch):
+    from tdbs.cli import main
+
+    assert main(["info", str(REPO / "robots" / "elbow")]) == 0
+    line = [ln for ln in capsys.readouterr().out.splitlines() if "compiled kernel" in ln][0]
+    assert ("yes" in line) == kernel_module.available()
+    monkeypatch.setenv("TDBS_KERNEL", "0")
+    assert main(["info", str(REPO / "robots" / "elbow")]) == 0
+    out = capsys.readouterr().out
+    assert ("turned off by TDBS_KERNEL=0" in out) or not kernel_module.available()
