@@ -62,6 +62,9 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     if sensors is not None and sensors.ideal:
         sensors = None
     if start is None:
+        if q0 is None:
+            raise ValueError("simulate needs q0, the initial joint positions [rad] (or start, "
+                             "an earlier run's checkpoint)")
         k0 = 0
         q0 = np.asarray(q0, dtype=float)
         plant.reset(0.0, q0, np.zeros(n) if dq0 is None else dq0)
