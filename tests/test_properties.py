@@ -48,6 +48,9 @@ OPTIONAL = [("trajectory", "axes"), ("trajectory", "orientation"), ("controller"
             ("simulation", "initial", "q0"), ("payload", "mass"), ("payload", "offset"),
             ("controller", "manipulability_threshold"), ("trajectory", "start")]
 CONFIG_PATHS = sorted(set(_paths(BASE_CONFIG)) | set(OPTIONAL))
+SENSORS_CONFIG = yaml.safe_load((CONFIGS / "elbow_sensors.yaml").read_text())
+SENSOR_PATHS = sorted(p for p in set(_paths(SENSORS_CONFIG))
+                      if p[0] in ("sensors", "controller"))
 BASE_ACTUATORS = yaml.safe_load((ELBOW / "actuators.yaml").read_text())
 ACTUATOR_PATHS = sorted(set(_paths(BASE_ACTUATORS)))
 
@@ -69,6 +72,30 @@ def test_mutated_configs_load_or_raise_tdbs_errors(tmp_path_factory, mutations):
         event("loaded")
     except TdbsError as exc:
         event(f"refused: {type(exc).__name__}")
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(mutations=st.lists(st.tuples(st.sampled_from(SENSOR_PATHS), VALUES, st.booleans()),
+                          min_size=1, max_size=3))
+def test_mutated_sensor_settings_load_or_raise_tdbs_errors(tmp_path_factory, mutations):
+    """configs/elbow_sensors.yaml: its sensors and filter keys mutated; a build that loads
+    also runs 20 periods (the sensors and the filter act only then)."""
+    folder = tmp_path_factory.mktemp("cfg")
+    data = yaml.safe_load(yaml.safe_dump(SENSORS_CONFIG))
+    for path, value, delete in mutations:
+        _mutate(data, path, value, delete)
+    data["robot"] = str(ELBOW)
+    path = folder / "mutated.yaml"
+    path.write_text(yaml.safe_dump(data))
+    try:
+        experiment = build(load_config(path, [("simulation.check_workspace", False),
+                                              ("simulation.duration", 0.02)]))
+    except TdbsError as exc:
+        event(f"refused: {type(exc).__name__}")
+        return
+    event("loaded")
+    experiment.simulate()
 
 
 @settings(max_examples=60, deadline=None,
