@@ -80,7 +80,7 @@ def test_mutated_configs_load_or_raise_tdbs_errors(tmp_path_factory, mutations):
                           min_size=1, max_size=3))
 def test_mutated_sensor_settings_load_or_raise_tdbs_errors(tmp_path_factory, mutations):
     """configs/elbow_sensors.yaml: its sensors and filter keys mutated; a build that loads
-    also runs 20 periods (the sensors and the filter act only then)."""
+    also runs 20 periods, whatever the period (the sensors and the filter act only then)."""
     folder = tmp_path_factory.mktemp("cfg")
     data = yaml.safe_load(yaml.safe_dump(SENSORS_CONFIG))
     for path, value, delete in mutations:
@@ -89,8 +89,9 @@ def test_mutated_sensor_settings_load_or_raise_tdbs_errors(tmp_path_factory, mut
     path = folder / "mutated.yaml"
     path.write_text(yaml.safe_dump(data))
     try:
-        experiment = build(load_config(path, [("simulation.check_workspace", False),
-                                              ("simulation.duration", 0.02)]))
+        config = load_config(path, [("simulation.check_workspace", False)])
+        twenty = config.simulation.model_copy(update={"duration": 20 * config.controller.period})
+        experiment = build(config.model_copy(update={"simulation": twenty}))
     except TdbsError as exc:
         event(f"refused: {type(exc).__name__}")
         return
