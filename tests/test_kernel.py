@@ -127,19 +127,16 @@ def test_kernel_plant_equals_the_python_rk4(friction, substeps):
 
 
 @needs_kernel
-def test_kernel_stops_at_the_singular_point_like_python(tmp_path):
+def test_kernel_stops_at_the_singular_point_like_python(monkeypatch):
     config = load_config(CONFIGS / "elbow_singular.yaml",
                          [("controller.jacobian", "inverse"),
                           ("controller.velocity", "measured")])
     runs = []
     for flag in ("0", "1"):
-        os.environ["TDBS_KERNEL"] = flag
-        try:
-            experiment = build(config)
-            assert (experiment.controller._kernel is not None) == (flag == "1")
-            runs.append(experiment.simulate())
-        finally:
-            del os.environ["TDBS_KERNEL"]
+        monkeypatch.setenv("TDBS_KERNEL", flag)
+        experiment = build(config)
+        assert (experiment.controller._kernel is not None) == (flag == "1")
+        runs.append(experiment.simulate())
     python, compiled = runs
     assert python.status == compiled.status == "singular"
     assert python.t.size == compiled.t.size                 # the same period (t = 4.995 s)
@@ -195,7 +192,7 @@ def test_kernel_names_a_wrong_size(elbow_estimated):
     assert u.shape == (2,)                                   # lists are taken as arrays
 
 
-def test_a_stale_kernel_is_refused(tmp_path, monkeypatch):
+def test_a_stale_kernel_is_refused():
     """A kernel built from another version of tdbs/_kernel.cpp is not used."""
 
     class Built:

@@ -205,3 +205,5 @@ def test_the_shipped_sensor_config_runs(tmp_path):
     r = Result.load(tmp_path / "run")
     assert {"q_meas", "dq_meas", "x_meas", "dx_meas"} <= set(r.arrays)
     assert r.summary["config"]["controller"]["tde_filter"]["cutoff"] == 100.0
+    # the start-up transient of docs/sensors.md's last row: 1.8 mm at most
+    assert r.summary["status"] == "ok" and r.summary["max_error_m"] < 2.5e-3

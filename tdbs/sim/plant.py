@@ -162,7 +162,7 @@ class Plant:
             self._set_step(float(self.dt))
         if self._kernel is not None:
             self._kernel.step(self._state, u, self.t, self._h, steps)
-            self.t = self.t + steps * self._h if steps == 1 else self._advance_time(steps)
+            self.t = self._advance_time(steps)
             return
         model, data, aba = self.robot.model, self.robot.data, pin.aba
         C, tau, y, vs = self._C, self._tau, self._state, self._vs

@@ -177,10 +177,9 @@ class Sensors:
     # --- continuing a run -------------------------------------------------------------------
     def state(self) -> dict:
         """Everything the next reading depends on, as JSON-ready values (exact floats)."""
-        frames = list(self._frames)
         return {
             "q_prev": self._q_prev.tolist(), "dq0": self._dq0.tolist(), "first": self._first,
-            "frames": [[k, x.tolist(), dx.tolist()] for k, x, dx in frames],
+            "frames": [[k, x.tolist(), dx.tolist()] for k, x, dx in self._frames],
             "current": (None if self._current is None else
                         [self._current[0], self._current[1].tolist(),
                          self._current[2].tolist()]),
