@@ -14,14 +14,18 @@ from .control import (
     JointPID,
     PseudoInverseJacobian,
     TDCBackstepping,
+    TDCParameters,
     TimeDelayEstimator,
     TransposeJacobian,
 )
 from .errors import (
     ConfigError,
     ContinueError,
+    ControllerInputError,
     FrameNotFound,
+    KernelError,
     OutputExists,
+    ParameterLocked,
     RobotModelError,
     SingularJacobian,
     TaskError,
@@ -60,6 +64,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Circle", "ComputedTorque", "ConfigError", "ContinueError", "Controller",
+    "ControllerInputError", "KernelError", "ParameterLocked", "TDCParameters",
     "JacobianTransposePD", "JointPID", "DCMotor", "DampedLeastSquares", "Disturbance",
     "Drive", "Drives", "Experiment", "FrameNotFound", "InverseJacobian", "JointFriction",
     "Line", "MinimumJerk", "OutputExists", "Plant", "Pose", "PseudoInverseJacobian", "Result",

@@ -6,9 +6,14 @@ import argparse
 import os
 import signal
 import sys
+import time
 from pathlib import Path
 
 from .errors import EXIT_CODES, TdbsError
+
+import warnings as _warnings
+
+_default_format = _warnings.formatwarning
 
 STATUS_EXIT = {"ok": 0, "singular": 10, "diverged": 11, "interrupted": 130}
 
@@ -82,6 +87,14 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("--force", action="store_true", help="re-run cases already done")
     compare.add_argument("--scheduler", help="Dask scheduler address (default: "
                                              "$TDBS_SCHEDULER, else local processes)")
+
+    kernel = sub.add_parser("kernel", help="the optional compiled backend: build it, or say "
+                                           "whether it is built (docs/performance.md)")
+    kernel.add_argument("action", choices=("build", "status"),
+                        help="build: compile it into the cache (needs a C++17 compiler and "
+                             "pip install \"tdbs[kernel]\"); status: where it is, or why not")
+    kernel.add_argument("--jobs", type=int, help="compilers run at once (default: all cores)")
+    kernel.add_argument("--force", action="store_true", help="rebuild even if cached")
 
     replay = sub.add_parser("replay", help="replay a run folder in the browser (meshcat)")
     replay.add_argument("run_dir", help="a run folder written by 'tdbs run'")
@@ -194,13 +207,16 @@ def _print_summary(config, s: dict) -> None:
                         if late is not None else "")
             print(f"  orientation error: max {s['max_orientation_error_rad'] * 1e3:.3f} mrad"
                   f"{late_txt}, rms {s['rms_orientation_error_rad'] * 1e3:.3f} mrad")
-        limited = config.simulation.voltage_limit
+        limited = config.amplifier_saturation
         print("  max |u|: " + ", ".join(f"{v:.1f}" for v in s["max_abs_u_V"]) +
               (" V; at the voltage limit " if limited else " V (limit lifted); at or over "
                "u_max ") + f"{100 * s['saturation_fraction']:.1f} % of steps")
         rtf = s.get("real_time_factor")
+        backend = s.get("backend") or {}
         print(f"  {s['duration_s']:.3f} s simulated in {s['wall_time_s']:.2f} s"
-              + (f" (real-time factor {rtf:.0f})" if rtf else ""))
+              + (f" (real-time factor {rtf:.0f})" if rtf else "")
+              + (f"; controller {backend['controller']}, plant {backend['plant']}"
+                 if backend else ""))
 
 
 def cmd_sweep(args) -> int:
@@ -237,7 +253,7 @@ def cmd_info(args) -> int:
 
     robot = load_robot(args.robot, check_meshes=False)
     print(robot_info(robot))
-    print(f"compiled kernel: {status(robot)}")
+    print(f"compiled backend: {status(robot)}")
     if args.at is not None:
         print(configuration_info(robot, _parse_q(args.at, robot.n)))
     return 0
@@ -313,30 +329,148 @@ def cmd_robots(args) -> int:
 
 
 def cmd_replay(args) -> int:
-    from .replay import cmd_replay as replay
+    from .replay import LiveViewer, _require_viewer, _size_text, export_html, load_run, robot_of
 
-    return replay(args)
+    """``tdbs replay``: write ``--html FILE``, or serve a live viewer until Ctrl-C."""
+    result = load_run(args.run_dir)
+    robot = robot_of(result)
+    if args.html:
+        path = export_html(result, args.html, robot, args.fps, speed=args.speed)
+        print(f"{path}: {_size_text(path.stat().st_size)}; open it in a web browser "
+              "(no network needed)")
+        return 0
+    _require_viewer()
+    with LiveViewer(port=args.port) as viewer:
+        info = viewer.load(result, robot, fps=args.fps, speed=args.speed)
+        print(f"replay of {args.run_dir} ({info['frames']} frames, {info['duration_s']:g} s at "
+              f"speed {info['speed']:g}): open {viewer.url}")
+        print("  meshcat's Open Controls > Animations: play, pause, time; Ctrl-C stops",
+              flush=True)
+        _wait(viewer)
+    print("viewer stopped")
+    return 0
+
+
+def _wait(viewer) -> None:
+    """Sleep until Ctrl-C or SIGTERM (a normal stop), or until the server dies (an error)."""
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        while viewer.running:
+            time.sleep(0.2)
+        from .errors import ReplayError
+
+        raise ReplayError("the meshcat server stopped unexpectedly")
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def cmd_montecarlo(args) -> int:
-    from .montecarlo import cmd_montecarlo as montecarlo
+    from .config import parse_overrides
+    from .montecarlo import make_samples, run_montecarlo
+    from .sweep import pending_cases, progress_bar, scheduler_address
 
-    return montecarlo(args)
+    """``tdbs montecarlo CONFIG --samples N --seed S ...``; exit 12 if a sample could not run."""
+    fixed = parse_overrides(args.sets)
+    out = Path(args.out) if args.out else Path("runs") / f"montecarlo-{Path(args.config).stem}"
+    _, cases, _ = make_samples(args.config, args.samples, args.seed, fixed)
+    todo, _ = pending_cases(cases, out, args.force)
+    where = scheduler_address(args.scheduler) or f"{args.jobs or 'all'} local cores"
+    print(f"{len(cases)} samples (seed {args.seed}) into {out}/, {len(cases) - len(todo)} "
+          f"already done; running on {where}")
+    update, close = progress_bar(len(todo), "montecarlo", unit="sample")
+    try:
+        report = run_montecarlo(args.config, out, samples=args.samples, seed=args.seed,
+                                fixed=fixed, jobs=args.jobs, force=args.force,
+                                scheduler=args.scheduler, progress=update)
+    finally:
+        close()
+    s = report["statistics"]
+    print(f"  failure rate {100 * s['failure_rate']:.1f} % ({s['failed']} of {s['samples']}; "
+          + ", ".join(f"{k} {v}" for k, v in sorted(s["statuses"].items())) + ")")
+    for metric, label in (("max_error_m", "max error"),
+                          ("max_error_after_transient_m", "after the transient")):
+        if s.get(metric):
+            print(f"  {label}: median {1e3 * s[metric]['p50']:.3f} mm, 95th percentile "
+                  f"{1e3 * s[metric]['p95']:.3f} mm, worst {1e3 * s[metric]['max']:.3f} mm")
+    if s.get("most_influential"):
+        key = s["most_influential"]
+        print(f"  most influential: {key} (Spearman {s['spearman'][key]:+.2f} with "
+              f"{s['influence_on']})")
+    print(f"  table: {out / 'montecarlo.csv'}")
+    errors = s["statuses"].get("error", 0)
+    return 12 if errors else 0
 
 
 def cmd_compare(args) -> int:
-    from .compare import cmd_compare as compare
+    from .compare import _mm, run_compare
+    from .sweep import progress_bar
 
-    return compare(args)
+    """``tdbs compare CONFIG --controllers A B ...``; exit 12 if an entry could not run."""
+    out = Path(args.out) if args.out else Path("runs") / f"compare-{Path(args.config).stem}"
+    print(f"{len(args.controllers)} controllers on {args.config} into {out}/")
+    update, close = progress_bar(len(args.controllers), "compare")
+    try:
+        table = run_compare(args.config, args.controllers, out, sets=args.sets,
+                            jobs=args.jobs, force=args.force, progress=update,
+                            scheduler=getattr(args, "scheduler", None))
+    finally:
+        close()
+    width = max(len(r["controller"]) for r in table)
+    print(f"  {'controller':<{width}}  {'status':<9}{'max [mm]':>10}{'after [mm]':>12}"
+          f"{'rms [mm]':>10}{'max |u| [V]':>16}{'at u_max':>10}")
+    errors = 0
+    for r in table:
+        if r["status"] == "error":
+            errors += 1
+            print(f"  {r['controller']:<{width}}  error: {r['message']}")
+            continue
+        u = "/".join(f"{v:.0f}" for v in (r["max_abs_u_V"] or []))
+        sat = r["saturation_fraction"]
+        print(f"  {r['controller']:<{width}}  {r['status']:<9}{_mm(r['max_error_m']):>10}"
+              f"{_mm(r['max_error_after_transient_m']):>12}{_mm(r['rms_error_m']):>10}"
+              f"{u:>16}{'' if sat is None else f'{100 * sat:.1f} %':>10}")
+    print(f"  table: {out / 'compare.csv'}; plots: errors.png, paths.png, voltages.png")
+    return 12 if errors else 0
+
+
+def cmd_kernel(args) -> int:
+    from . import kernel
+
+    if args.action == "status":
+        print(f"compiled backend: {kernel.status()}")
+        print(f"  cache: {kernel.module_path()}")
+        return 0
+    from .kernel.build import build
+
+    build(jobs=args.jobs, force=args.force, log=print)
+    return 0
 
 
 COMMANDS = {"run": cmd_run, "continue": cmd_continue, "sweep": cmd_sweep, "info": cmd_info,
             "robots": cmd_robots, "replay": cmd_replay, "montecarlo": cmd_montecarlo,
-            "compare": cmd_compare}
+            "compare": cmd_compare, "kernel": cmd_kernel}
+
+
+def _one_line_notices(message, category, filename, lineno, file=None, line=None):
+    """tdbs's notices (the compiled backend falling back to Python) as one line each."""
+    from .control import BackendNotice
+
+    if issubclass(category, BackendNotice):
+        return f"tdbs: note: {message}\n"
+    return _default_format(message, category, filename, lineno, line)
 
 
 def main(argv=None) -> int:
+    import warnings
+
     args = _parser().parse_args(argv)
+    warnings.formatwarning = _one_line_notices
     try:
         return COMMANDS[args.command](args)
     except TdbsError as exc:

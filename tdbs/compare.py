@@ -22,9 +22,9 @@ from pathlib import Path
 from .config import CONTROLLER_TYPES, load_config, parse_overrides
 from .errors import ConfigError
 from .results import Result
-from .sweep import Case, progress_bar, run_cases, write_table
+from .sweep import Case, run_cases, write_table
 
-__all__ = ["PRESETS", "make_cases", "run_compare", "cmd_compare", "COLUMNS"]
+__all__ = ["PRESETS", "make_cases", "run_compare", "COLUMNS"]
 
 #: names for the paper's two laws, as settings of ``tdc_backstepping``
 PRESETS = {
@@ -151,33 +151,3 @@ def _plot(cases, table, out: Path, title: str) -> None:
 
 def _mm(value) -> str:
     return "—" if value is None else f"{1e3 * value:.3f}"
-
-
-def cmd_compare(args) -> int:
-    """``tdbs compare CONFIG --controllers A B ...``; exit 12 if an entry could not run."""
-    out = Path(args.out) if args.out else Path("runs") / f"compare-{Path(args.config).stem}"
-    print(f"{len(args.controllers)} controllers on {args.config} into {out}/")
-    update, close = progress_bar(len(args.controllers), "compare")
-    try:
-        table = run_compare(args.config, args.controllers, out, sets=args.sets,
-                            jobs=args.jobs, force=args.force, progress=update,
-                            scheduler=getattr(args, "scheduler", None))
-    finally:
-        close()
-    width = max(len(r["controller"]) for r in table)
-    print(f"  {'controller':<{width}}  {'status':<9}{'max [mm]':>10}{'after [mm]':>12}"
-          f"{'rms [mm]':>10}{'max |u| [V]':>16}{'at u_max':>10}")
-    errors = 0
-    for r in table:
-        if r["status"] == "error":
-            errors += 1
-            print(f"  {r['controller']:<{width}}  error: {r['message']}")
-            continue
-        u = "/".join(f"{v:.0f}" for v in (r["max_abs_u_V"] or []))
-        sat = r["saturation_fraction"]
-        print(f"  {r['controller']:<{width}}  {r['status']:<9}{_mm(r['max_error_m']):>10}"
-              f"{_mm(r['max_error_after_transient_m']):>12}{_mm(r['rms_error_m']):>10}"
-              f"{u:>16}{'' if sat is None else f'{100 * sat:.1f} %':>10}")
-    print(f"  table: {out / 'compare.csv'}; plots: errors.png, paths.png, voltages.png")
-    return 12 if errors else 0
-

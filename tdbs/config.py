@@ -14,6 +14,7 @@ import yaml
 from pydantic import Field, PositiveFloat, PositiveInt, field_validator, model_validator
 
 from ._yaml import Strict, read_yaml, validate
+from .control.jacobian import STRATEGIES
 from .errors import ConfigError
 
 __all__ = ["RunConfig", "ControllerConfig", "TDCBacksteppingConfig", "SensorsConfig",
@@ -23,6 +24,10 @@ __all__ = ["RunConfig", "ControllerConfig", "TDCBacksteppingConfig", "SensorsCon
            "split_values"]
 
 NonNegative = Annotated[float, Field(ge=0)]
+#: the Jacobian strategies a config accepts: the names of the one registry
+StrategyName = Literal[tuple(STRATEGIES)]  # type: ignore[valid-type]
+#: computed torque needs a right inverse: every strategy but the transpose
+InverseStrategyName = Literal[tuple(n for n in STRATEGIES if n != "transpose")]  # type: ignore
 Factor = Annotated[float, Field(gt=0)]
 
 
@@ -62,7 +67,7 @@ class TDCBacksteppingConfig(Strict):
     """Laws (34)/(36) of the paper: time-delay control with a backstepping sliding surface."""
 
     type: Literal["tdc_backstepping"] = "tdc_backstepping"
-    jacobian: Literal["inverse", "transpose", "pinv", "dls"] = "inverse"
+    jacobian: StrategyName = "inverse"
     velocity: Literal["measured", "estimated"] = "measured"
     mu: PositiveFloat = 10.0            # [1/s]
     sigma: PositiveFloat = 0.1          # [m/s]
@@ -78,18 +83,17 @@ class TDCBacksteppingConfig(Strict):
     posture_damping: NonNegative | None = None            # k_d [1/s]; default 2√k_p
     q_rest: list[float] | None = None                     # [rad]; default mid-limits
     tde_filter: TDEFilterConfig | None = None   # low-pass on the estimate of Eq. (8); None: off
+    voltage_limit: bool | None = None   # the law clips to ±û_max (Constraint 2.1); None:
+    #                                     simulation.voltage_limit
 
     def jacobian_options(self) -> dict:
         return _jacobian_options(self)
 
 
 def _jacobian_options(c) -> dict:
-    return {
-        "inverse": {"rcond": c.singular_rcond},
-        "transpose": {},
-        "pinv": {"rcond": c.pinv_rcond},
-        "dls": {"damping": c.damping, "manipulability_threshold": c.manipulability_threshold},
-    }[c.jacobian]
+    """The chosen strategy's options from its config keys (the registry says which)."""
+    return {option: getattr(c, key)
+            for key, option in STRATEGIES[c.jacobian].config_options.items()}
 
 
 class ComputedTorqueConfig(Strict):
@@ -104,11 +108,12 @@ class ComputedTorqueConfig(Strict):
     kd: PositiveFloat = 60.0            # [1/s]
     period: PositiveFloat = 0.001       # control period [s]
     velocity: Literal["measured", "estimated"] = "measured"
-    jacobian: Literal["inverse", "pinv", "dls"] = "inverse"
+    jacobian: InverseStrategyName = "inverse"
     singular_rcond: PositiveFloat = 1e-3
     pinv_rcond: PositiveFloat = 1e-6
     damping: PositiveFloat = 0.05
     manipulability_threshold: PositiveFloat | None = None
+    voltage_limit: bool | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
 
     def jacobian_options(self) -> dict:
         return _jacobian_options(self)
@@ -127,6 +132,7 @@ class JacobianTransposePDConfig(Strict):
     period: PositiveFloat = 0.001       # control period [s]
     velocity: Literal["measured", "estimated"] = "estimated"
     gravity: bool = True                # add Ĝ(q) of the estimated model
+    voltage_limit: bool | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
 
 
 class JointPIDConfig(Strict):
@@ -138,6 +144,7 @@ class JointPIDConfig(Strict):
     kd: NonNegative = 300.0             # [V·s/rad]
     period: PositiveFloat = 0.001       # control period [s]
     gravity: bool = False               # add Ĝ(q)/K̂ of the estimated model [V]
+    voltage_limit: bool | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
 
 
 CONTROLLER_TYPES = ("tdc_backstepping", "computed_torque", "jacobian_transpose_pd", "joint_pid")
@@ -151,6 +158,9 @@ class PlantConfig(Strict):
     """Factors on the true plant itself (not on the estimate)."""
 
     disturbance: NonNegative = 1.0      # scales T_d of the actuator file (constant, amplitude)
+    # the amplifier clips what it applies to ±u_max of the true drives; None:
+    # simulation.voltage_limit
+    saturation: bool | None = None
 
 
 class SampledParameter(Strict):
@@ -239,7 +249,9 @@ class InitialConfig(Strict):
 class SimulationConfig(Strict):
     duration: PositiveFloat = 10.0      # [s]
     step: PositiveFloat | None = None   # RK4 step [s]; default the control period
-    voltage_limit: bool = True          # Constraint 2.1 on; false lifts it for studies
+    # the default of both voltage limits: the law's (controller.voltage_limit, Constraint 2.1)
+    # and the amplifier's (plant.saturation); false lifts both for studies
+    voltage_limit: bool = True
     max_error: PositiveFloat = 1.0      # [m], beyond: status 'diverged'
     transient: NonNegative = 1.0        # [s], excluded from max_error_after_transient_m
     check_workspace: bool = True        # check the path is reachable before the run
@@ -322,6 +334,18 @@ class RunConfig(Strict):
                                  f"controller.period = {self.controller.period} s a whole "
                                  "number of times")
         return self
+
+    @property
+    def law_voltage_limit(self) -> bool:
+        """Whether the controller clips its command (Constraint 2.1)."""
+        own = self.controller.voltage_limit
+        return self.simulation.voltage_limit if own is None else own
+
+    @property
+    def amplifier_saturation(self) -> bool:
+        """Whether the simulated amplifier clips the voltage it applies."""
+        own = self.plant.saturation
+        return self.simulation.voltage_limit if own is None else own
 
     @property
     def substeps(self) -> int:

@@ -17,6 +17,9 @@ __all__ = [
     "OutputExists",
     "ReplayError",
     "ContinueError",
+    "ControllerInputError",
+    "ParameterLocked",
+    "KernelError",
     "EXIT_CODES",
 ]
 
@@ -106,6 +109,28 @@ class ContinueError(TdbsError):
     exit_code = 8
 
 
+class ControllerInputError(TdbsError, ValueError):
+    """A ``reset``/``step`` argument has the wrong length, is not numeric, or is not finite.
+
+    Raised by :class:`~tdbs.control.Controller` before any backend runs, so every backend
+    gives the same error for the same call."""
+
+    exit_code = 9
+
+
+class ParameterLocked(TdbsError, AttributeError):
+    """A controller parameter was set after the controller was built: parameters are fixed
+    when it is built, so every backend runs the gains it reports."""
+
+    exit_code = 9
+
+
+class KernelError(TdbsError):
+    """The optional compiled backend cannot be built or loaded (``tdbs kernel build``)."""
+
+    exit_code = 13
+
+
 #: Exit codes of the ``tdbs`` command, also listed in docs/troubleshooting.md.
 EXIT_CODES = {
     0: "success (run status 'ok')",
@@ -117,8 +142,10 @@ EXIT_CODES = {
     6: "output folder exists (OutputExists): pass --force to overwrite",
     7: "replay error (ReplayError): the run or its robot cannot be shown",
     8: "continue error (ContinueError): the run folder cannot be continued",
+    9: "controller misuse from Python (ControllerInputError, ParameterLocked)",
     10: "run stopped at a singular Jacobian (status 'singular'); results so far saved",
     11: "run diverged (status 'diverged'); results so far saved",
     12: "sweep finished with failed cases (see the table)",
+    13: "the compiled kernel cannot be built or loaded (KernelError)",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

@@ -40,14 +40,16 @@ class Experiment:
     dq0: np.ndarray | None = None
     #: the measurement model (None: exact sensors)
     sensors: Sensors | None = None
+    #: the backend asked for (auto, python, compiled); the controller was built with it
+    backend: str = "auto"
 
     def simulate(self, progress=None, stop=None, start=None) -> Result:
         """The closed loop; ``start``: an earlier run's checkpoint to continue."""
         sim = self.config.simulation
         result = simulate(self.plant, self.controller, self.trajectory,
-                          duration=sim.duration, period=self.config.controller.period,
-                          substeps=self.config.substeps, q0=self.q0, dq0=self.dq0,
-                          voltage_limit=sim.voltage_limit, max_error=sim.max_error,
+                          duration=sim.duration, substeps=self.config.substeps, q0=self.q0,
+                          dq0=self.dq0, saturation=self.config.amplifier_saturation,
+                          max_error=sim.max_error, backend=self.backend,
                           transient=sim.transient, progress=progress, stop=stop,
                           sensors=self.sensors, start=start)
         result.summary["q0_rad"] = self.q0.tolist()
@@ -107,24 +109,25 @@ def _position_trajectory(cfg, m: int, offset) -> Trajectory:
     return MinimumJerk(offset + cfg.start, offset + cfg.goal, cfg.duration, cfg.t0)
 
 
-def build(config: RunConfig) -> Experiment:
+def build(config: RunConfig, backend: str = "auto") -> Experiment:
     """Load the robot, make the estimated model, controller, trajectory and start state.
 
+    ``backend``: of the controller and the plant (``auto``, ``python``, ``compiled``).
     Errors about the config's values name the config file."""
     try:
-        return _build(config)
+        return _build(config, backend)
     except (ConfigError, TaskError) as exc:
         exc.file = exc.file or config.source or None
         raise
 
 
-def _tdc_backstepping(c, estimated: Robot, voltage_limit: bool) -> Controller:
+def _tdc_backstepping(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
     return TDCBackstepping(
         estimated, mu=c.mu, sigma=c.sigma, rho=c.rho, period=c.period, jacobian=c.jacobian,
         velocity=c.velocity, inertia=c.inertia, inertia_diagonal=c.inertia_diagonal,
         voltage_limit=voltage_limit, jacobian_options=c.jacobian_options(),
         posture_gain=c.posture_gain, posture_damping=c.posture_damping, q_rest=c.q_rest,
-        **_filter_options(c.tde_filter))
+        backend=backend, **_filter_options(c.tde_filter))
 
 
 def _filter_options(f) -> dict:
@@ -134,23 +137,24 @@ def _filter_options(f) -> dict:
             "tde_filter_input": f.input}
 
 
-def _computed_torque(c, estimated: Robot, voltage_limit: bool) -> Controller:
-    return ComputedTorque(estimated, kp=c.kp, kd=c.kd, velocity=c.velocity,
+def _computed_torque(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
+    return ComputedTorque(estimated, kp=c.kp, kd=c.kd, period=c.period, velocity=c.velocity,
                           jacobian=c.jacobian, jacobian_options=c.jacobian_options(),
                           voltage_limit=voltage_limit)
 
 
-def _jacobian_transpose_pd(c, estimated: Robot, voltage_limit: bool) -> Controller:
-    return JacobianTransposePD(estimated, kp=c.kp, kd=c.kd, velocity=c.velocity,
-                               gravity=c.gravity, voltage_limit=voltage_limit)
+def _jacobian_transpose_pd(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
+    return JacobianTransposePD(estimated, kp=c.kp, kd=c.kd, period=c.period,
+                               velocity=c.velocity, gravity=c.gravity,
+                               voltage_limit=voltage_limit)
 
 
-def _joint_pid(c, estimated: Robot, voltage_limit: bool) -> Controller:
+def _joint_pid(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
     return JointPID(estimated, kp=c.kp, ki=c.ki, kd=c.kd, period=c.period, gravity=c.gravity,
                     voltage_limit=voltage_limit)
 
 
-#: controller.type → builder(controller config, estimated model, voltage_limit)
+#: controller.type → builder(controller config, estimated model, voltage_limit, backend)
 CONTROLLER_BUILDERS = {
     "tdc_backstepping": _tdc_backstepping,
     "computed_torque": _computed_torque,
@@ -159,11 +163,11 @@ CONTROLLER_BUILDERS = {
 }
 
 
-def build_controller(config: RunConfig, estimated: Robot) -> Controller:
+def build_controller(config: RunConfig, estimated: Robot, backend: str = "auto") -> Controller:
     """The controller of ``config.controller`` on the estimated model (never the plant)."""
     c = config.controller
     try:
-        return CONTROLLER_BUILDERS[c.type](c, estimated, config.simulation.voltage_limit)
+        return CONTROLLER_BUILDERS[c.type](c, estimated, config.law_voltage_limit, backend)
     except ValueError as exc:
         raise ConfigError(str(exc), key="controller") from None
 
@@ -199,12 +203,12 @@ def true_plant(config: RunConfig, robot: Robot) -> Robot:
     return plant
 
 
-def _build(config: RunConfig) -> Experiment:
+def _build(config: RunConfig, backend: str) -> Experiment:
     robot = load_robot(config.robot_path)
     # the estimate is made before the payload is added: the payload is unmodelled
     estimated = estimate(robot, Uncertainty(**config.uncertainty.model_dump()))
     plant = true_plant(config, robot)
-    controller = build_controller(config, estimated)
+    controller = build_controller(config, estimated, backend)
     reference = plant.task_position(start_guess(config, plant))
     trajectory = build_trajectory(config.trajectory, plant.task, reference)
     q0 = initial_configuration(config, plant, trajectory)
@@ -213,7 +217,7 @@ def _build(config: RunConfig) -> Experiment:
     dq0 = config.simulation.initial.dq0
     return Experiment(config, plant, estimated, controller, trajectory, q0,
                       None if dq0 is None else np.array(dq0, dtype=float),
-                      build_sensors(config, plant))
+                      build_sensors(config, plant), backend)
 
 
 def start_guess(config: RunConfig, plant: Robot) -> np.ndarray:

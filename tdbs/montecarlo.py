@@ -28,12 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import MonteCarloConfig, RunConfig, load_config, parse_overrides
+from .config import MonteCarloConfig, RunConfig, load_config
 from .errors import ConfigError, OutputExists
 from .results import atomic_write_text
-from .sweep import Case, pending_cases, progress_bar, run_cases, scheduler_address
+from .sweep import Case, run_cases, scheduler_address
 
-__all__ = ["sample_values", "make_samples", "run_montecarlo", "statistics", "cmd_montecarlo",
+__all__ = ["sample_values", "make_samples", "run_montecarlo", "statistics",
            "METRICS"]
 
 #: statuses of runs that stopped before the end, ranked worst in the rank correlations
@@ -316,36 +316,3 @@ def _finite(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
-
-
-def cmd_montecarlo(args) -> int:
-    """``tdbs montecarlo CONFIG --samples N --seed S ...``; exit 12 if a sample could not run."""
-    fixed = parse_overrides(args.sets)
-    out = Path(args.out) if args.out else Path("runs") / f"montecarlo-{Path(args.config).stem}"
-    _, cases, _ = make_samples(args.config, args.samples, args.seed, fixed)
-    todo, _ = pending_cases(cases, out, args.force)
-    where = scheduler_address(args.scheduler) or f"{args.jobs or 'all'} local cores"
-    print(f"{len(cases)} samples (seed {args.seed}) into {out}/, {len(cases) - len(todo)} "
-          f"already done; running on {where}")
-    update, close = progress_bar(len(todo), "montecarlo", unit="sample")
-    try:
-        report = run_montecarlo(args.config, out, samples=args.samples, seed=args.seed,
-                                fixed=fixed, jobs=args.jobs, force=args.force,
-                                scheduler=args.scheduler, progress=update)
-    finally:
-        close()
-    s = report["statistics"]
-    print(f"  failure rate {100 * s['failure_rate']:.1f} % ({s['failed']} of {s['samples']}; "
-          + ", ".join(f"{k} {v}" for k, v in sorted(s["statuses"].items())) + ")")
-    for metric, label in (("max_error_m", "max error"),
-                          ("max_error_after_transient_m", "after the transient")):
-        if s.get(metric):
-            print(f"  {label}: median {1e3 * s[metric]['p50']:.3f} mm, 95th percentile "
-                  f"{1e3 * s[metric]['p95']:.3f} mm, worst {1e3 * s[metric]['max']:.3f} mm")
-    if s.get("most_influential"):
-        key = s["most_influential"]
-        print(f"  most influential: {key} (Spearman {s['spearman'][key]:+.2f} with "
-              f"{s['influence_on']})")
-    print(f"  table: {out / 'montecarlo.csv'}")
-    errors = s["statuses"].get("error", 0)
-    return 12 if errors else 0

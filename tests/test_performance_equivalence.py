@@ -1,9 +1,12 @@
-"""The optimised hot loop against plain formulations (docs/performance.md).
+"""The fast paths against independent computations (docs/performance.md).
 
-Laws (34)/(36) with every Jacobian strategy, the 6-D pose task and the null-space posture term
-on the shipped arms, the LAPACK-direct strategies, the fused RK4 plant, the trajectories and
-the closed loop, each against a plain formulation written straight from the equations with
-numpy's inverses and no preallocation. Commands agree to 1e-12 (relative).
+The LAPACK-direct Jacobian strategies against numpy.linalg's inverses, the fused model calls
+against Pinocchio's single ones, the quaternion pose error against rotation matrices, the
+fused RK4 layout against the textbook RK4 scheme on Robot.forward_dynamics (tests/test_plant.py
+checks the physics against scipy's solve_ivp), the trajectories against their formulas, and a
+one-period hand calculation of the law. The law itself exists once (tdbs/control/
+tdc_backstepping.py); tests/test_controller.py checks it against the closed forms of its own
+error dynamics.
 """
 
 from __future__ import annotations
@@ -11,10 +14,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import CONFIGS
-from reference_law import ReferenceLaw
 
-from tdbs import SingularJacobian, TDCBackstepping, build, load_config
+from tdbs import SingularJacobian, TDCBackstepping
 from tdbs.control import make_strategy
 from tdbs.sim import Plant, simulate
 from tdbs.trajectories import Circle, MinimumJerk, Pose
@@ -46,40 +47,6 @@ def plain_map(J, strategy, damping=0.05, w0=None, rcond=1e-6):
     return M, M
 
 
-class PlainLaw(ReferenceLaw):
-    """tests/reference_law.py extended to pose tasks and the null-space posture term:
-    ddq = 𝒥 ν + (I − J# Ĵ)(k_p (q_rest − q) − k_d q̇)."""
-
-    def __init__(self, model, mu, sigma, rho, lam, jacobian, velocity, u_max=None,
-                 damping=0.05, w0=None, kp=0.0, kd=0.0, q_rest=None):
-        super().__init__(model, mu, sigma, rho, lam, jacobian, velocity, u_max, damping)
-        self.w0, self.kp, self.kd, self.q_rest = w0, kp, kd, q_rest
-
-    def step(self, q, dq, x, dx, xd, dxd, ddxd):
-        M = self.model
-        D = M.inertia(q)
-        J = M.jacobian(q)
-        e = x - xd if M.task.kind == "position" else plain_pose_error(x, xd)
-        de = (dx if self.velocity == "measured" else J @ dq) - dxd
-        Z = de + self.mu * e
-        norm = np.linalg.norm(Z)
-        gamma = -self.rho * Z / norm if norm > self.sigma else -self.rho * Z / self.sigma
-        nu = (gamma - self.mu * de + ddxd) - M.jacobian_drift(q, dq)
-        Jmap, J_sharp = plain_map(J, self.jacobian, self.damping, self.w0)
-        ddq_cmd = Jmap @ nu
-        if self.kp > 0 or self.kd > 0:
-            posture = self.kp * (self.q_rest - q) - self.kd * dq
-            ddq_cmd = ddq_cmd + (np.eye(M.n) - J_sharp @ J) @ posture
-        ddq_prev = (dq - self.dq_prev) / self.lam
-        self.h_hat = self.Ku_prev - D @ ddq_prev
-        Ku = D @ ddq_cmd + self.h_hat
-        u = np.clip(Ku / M.K, -self.u_max, self.u_max)
-        self.Ku_prev = M.K * u
-        self.dq_prev = np.array(dq, dtype=float)
-        self.Z = Z
-        return u
-
-
 def plain_rk4(robot, q, dq, u, t, h, steps=1):
     """The classical RK4 of Robot.forward_dynamics with u held (the plant as first written)."""
     f = robot.forward_dynamics
@@ -95,66 +62,6 @@ def plain_rk4(robot, q, dq, u, t, h, steps=1):
         dq = dq + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         t = t + h
     return q, dq
-
-
-# --- the controller against the plain law, closed loop on the shipped arms --------------------
-#: (config, strategy, velocity, posture gain, jacobian options)
-CASES = [
-    ("elbow", "inverse", "measured", 0.0, {}),
-    ("elbow", "transpose", "estimated", 0.0, {}),
-    ("elbow", "pinv", "measured", 0.0, {}),
-    ("elbow", "dls", "estimated", 0.0, {"damping": 0.05}),
-    ("planar3", "transpose", "estimated", 25.0, {}),
-    ("planar3", "pinv", "measured", 25.0, {}),
-    ("planar3", "dls", "measured", 25.0, {"damping": 0.05, "manipulability_threshold": 0.5}),
-    ("ur5", "inverse", "measured", 0.0, {}),
-    ("ur5", "pinv", "estimated", 0.0, {}),
-    ("ur5", "dls", "measured", 0.0, {"damping": 0.05}),
-    ("panda", "pinv", "measured", 25.0, {}),
-    ("panda", "dls", "measured", 25.0, {"damping": 0.05}),
-    ("panda", "transpose", "estimated", 25.0, {}),
-    ("panda_pose", "pinv", "measured", 25.0, {}),
-    ("panda_pose", "dls", "estimated", 25.0, {"damping": 0.05}),
-]
-
-
-@pytest.mark.parametrize("config,strategy,velocity,kp,options", CASES,
-                         ids=[f"{c}-{s}-{v}" + ("-posture" if k else "")
-                              for c, s, v, k, _ in CASES])
-def test_step_equals_the_plain_law_in_closed_loop(config, strategy, velocity, kp, options):
-    """Along 300 periods of the shipped config, u, Z and ĥ equal the plain law's to 1e-12."""
-    experiment = build(load_config(CONFIGS / f"{config}.yaml", [("simulation.duration", 0.3)]))
-    plant_robot, est, traj = experiment.plant, experiment.estimated, experiment.trajectory
-    period = 1e-3
-    rng = np.random.default_rng(7)
-    q_rest = experiment.q0 + rng.normal(scale=0.2, size=plant_robot.n)
-    ctrl = TDCBackstepping(est, mu=10.0, sigma=0.1, rho=5.0, period=period, jacobian=strategy,
-                           velocity=velocity, jacobian_options=options, posture_gain=kp,
-                           q_rest=q_rest)
-    ref = PlainLaw(est, 10.0, 0.1, 5.0, period, strategy, velocity, u_max=est.u_max,
-                   damping=options.get("damping", 0.05),
-                   w0=options.get("manipulability_threshold"), kp=kp,
-                   kd=2 * np.sqrt(kp), q_rest=q_rest)
-    if plant_robot.n > plant_robot.m and kp > 0:
-        assert ctrl._posture
-    plant = Plant(plant_robot, period)
-    plant.reset(0.0, experiment.q0, np.zeros(plant_robot.n))
-    ctrl.reset(0.0, plant.q, plant.dq)
-    ref.reset(plant.dq)
-    for k in range(300):
-        t = k * period
-        q, dq = plant.q, plant.dq
-        x, dx = plant_robot.task_position(q), plant_robot.task_velocity(q, dq)
-        xd, dxd, ddxd = traj(t)
-        u = ctrl.step(t, q, dq, x, xd, dxd, ddxd, dx=dx)
-        u_ref = ref.step(q, dq, x, dx, xd, dxd, ddxd)
-        np.testing.assert_allclose(u, u_ref, rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(ctrl.Z, ref.Z, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(ctrl.h_hat, ref.h_hat, rtol=1e-12, atol=1e-9)
-        plant.t = t
-        plant.step(u)
-    # the loop moved the arm: the comparison saw changing states
-    assert np.linalg.norm(plant.q - experiment.q0) > 1e-3
 
 
 def test_diagonal_inertia_and_no_voltage_limit_equal_the_plain_law(elbow, elbow_estimated):
@@ -396,38 +303,6 @@ def test_pose_trajectory_equals_its_formula():
 
 
 # --- the closed loop --------------------------------------------------------------------------
-def _plain_simulation(experiment, duration):
-    """The loop of simulate() written plainly: sensors by task_position/task_velocity, the
-    plain law and the plain RK4."""
-    robot, est, traj = experiment.plant, experiment.estimated, experiment.trajectory
-    c = experiment.config.controller
-    ref = PlainLaw(est, c.mu, c.sigma, c.rho, c.period, c.jacobian, c.velocity,
-                   u_max=est.u_max)
-    q, dq = experiment.q0.copy(), np.zeros(robot.n)
-    ref.reset(dq)
-    us, xs = [], []
-    for k in range(int(round(duration / c.period)) + 1):
-        t = k * c.period
-        x, dx = robot.task_position(q), robot.task_velocity(q, dq)
-        u = np.clip(ref.step(q, dq, x, dx, *traj(t)), -robot.u_max, robot.u_max)
-        us.append(u)
-        xs.append(x)
-        q, dq = plain_rk4(robot, q, dq, u, t, c.period)
-    return np.array(us), np.array(xs)
-
-
-@pytest.mark.parametrize("config", ["elbow", "elbow_transpose", "ur5"])
-def test_simulate_equals_the_plain_loop(config):
-    experiment = build(load_config(CONFIGS / f"{config}.yaml", [("simulation.duration", 1.0)]))
-    result = experiment.simulate()
-    u, x = _plain_simulation(experiment, 1.0)
-    assert result.status == "ok" and result.u.shape == u.shape
-    # the same loop up to rounding, amplified a little over 1000 closed-loop periods
-    np.testing.assert_allclose(result.u, u, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(result.x, x, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(result.dq, np.gradient(result.q, 1e-3, axis=0), atol=0.05)
-
-
 def test_simulate_hands_the_controller_snapshots_and_never_the_true_model(elbow, elbow_estimated,
                                                                          monkeypatch):
     """q, q̇ given to step keep their values; the controller's model calls (Ĵ, dĴ·q̇, D̂,
@@ -440,9 +315,9 @@ def test_simulate_hands_the_controller_snapshots_and_never_the_true_model(elbow,
     class Keeping(TDCBackstepping):
         seen = []
 
-        def step(self, t, q, dq, *args, **kwargs):
+        def _step(self, t, q, dq, *args):
             self.seen.append((q, q.copy(), dq, dq.copy()))
-            return super().step(t, q, dq, *args, **kwargs)
+            return super()._step(t, q, dq, *args)
 
     ctrl = Keeping.law34(elbow_estimated)
     traj = Circle((0.95, 0.95), 0.05, omega=-3.0, phase=np.pi / 2)

@@ -13,11 +13,17 @@ from .jacobian import (
     make_strategy,
 )
 from .joint_pid import JointPID
-from .tdc_backstepping import TDCBackstepping, TimeDelayEstimator
+from .tdc_backstepping import (
+    BackendNotice,
+    TDCBackstepping,
+    TDCParameters,
+    TimeDelayEstimator,
+)
 from .transpose_pd import JacobianTransposePD
 
 __all__ = [
-    "Controller", "TDCBackstepping", "TimeDelayEstimator", "JacobianStrategy",
+    "Controller", "TDCBackstepping", "TDCParameters", "TimeDelayEstimator", "BackendNotice",
+    "JacobianStrategy",
     "InverseJacobian", "TransposeJacobian", "PseudoInverseJacobian", "DampedLeastSquares",
     "make_strategy", "STRATEGIES", "ComputedTorque", "JacobianTransposePD", "JointPID",
 ]

@@ -1,15 +1,53 @@
-"""The controller protocol: the same ``reset``/``step`` calls in simulation and on a robot."""
+"""The controller protocol: the same ``reset``/``step`` calls in simulation and on a robot.
+
+:class:`Controller` checks every argument of :meth:`~Controller.reset` and
+:meth:`~Controller.step` once (lengths, numbers, finite values) and then runs the subclass's
+``_reset``/``_step`` (the law, in Python or in a compiled backend), so a wrong call gets the same
+:class:`~tdbs.errors.ControllerInputError` whichever backend runs. Parameters listed in
+:attr:`Controller.parameters` are fixed when the controller is built: setting one raises
+:class:`~tdbs.errors.ParameterLocked`, which says how to get a controller with other values.
+"""
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 
 import numpy as np
+
+from ..errors import ControllerInputError, ParameterLocked
 
 __all__ = ["Controller", "task_velocity", "voltage_limits", "VELOCITY_SOURCES"]
 
 #: where a task-space law takes its task velocity from
 VELOCITY_SOURCES = ("measured", "estimated")
+
+_F64 = np.dtype(float)
+_ndarray = np.ndarray
+
+
+def _vector(name: str, value, size: int, unit: str) -> np.ndarray:
+    """``value`` as a float vector of ``size`` values, or a ControllerInputError naming it."""
+    if type(value) is _ndarray and value.dtype is _F64 and value.shape == (size,):
+        return value
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ControllerInputError(f"{name} must be {size} numbers [{unit}], got "
+                                   f"{type(value).__name__} {value!r:.60}") from None
+    if array.shape != (size,):
+        got = f"{array.size} values" if array.ndim == 1 else f"an array of shape {array.shape}"
+        raise ControllerInputError(f"{name} needs {size} values [{unit}], got {got}")
+    return array
+
+
+def _finite(names_values) -> None:
+    """Raise naming the first argument with a NaN or an infinity."""
+    for name, value in names_values:
+        if value is not None and not np.all(np.isfinite(value)):
+            raise ControllerInputError(f"{name} is not finite: {value.tolist()}",
+                                       hint="a sensor fault or a diverged state; stop the "
+                                       "arm rather than command it")
 
 
 class Controller(ABC):
@@ -17,33 +55,129 @@ class Controller(ABC):
 
     A real-time loop calls :meth:`reset` once with the measured initial state, then
     :meth:`step` every control period with the latest measurements and the reference.
+    Subclasses implement ``_reset`` and ``_step`` with the same arguments, already checked.
     """
 
-    #: number of joints (length of ``u``)
+    #: number of joints (length of ``u``), task dimension (of Ẋ), length of X
     n: int
+    m: int
+    #: the control period λ [s]: the simulator runs the loop at this period
+    period: float
+    #: which implementation runs the law: ``python`` or ``compiled``
+    backend = "python"
+    #: names fixed when the controller is built (setting one raises ParameterLocked)
+    parameters: tuple[str, ...] = ()
 
-    @abstractmethod
-    def reset(self, t: float, q: np.ndarray, dq: np.ndarray, u: np.ndarray | None = None):
+    @property
+    def needs_dx(self) -> bool:
+        """Whether :meth:`step` needs the measured task velocity ``dx`` (velocity
+        ``measured``)."""
+        return getattr(self, "velocity", "estimated") == "measured"
+
+    def __setattr__(self, name, value):
+        if name in type(self).parameters and (name in self.__dict__
+                                              or self.__dict__.get("_sealed", False)):
+            raise ParameterLocked(
+                f"{type(self).__name__}.{name} is fixed when the controller is built",
+                hint=f"build a controller with the new value: controller.with_params({name}="
+                     f"...), or {type(self).__name__}(model, {name}=..., ...)")
+        object.__setattr__(self, name, value)
+
+    def with_params(self, **changes) -> Controller:
+        """A new controller on the same model with some parameters changed (a fresh one:
+        call :meth:`reset` on it)."""
+        unknown = set(changes) - set(type(self).parameters)
+        if unknown:
+            raise TypeError(f"{type(self).__name__} has no parameter {sorted(unknown)}; its "
+                            f"parameters are {', '.join(type(self).parameters)}")
+        settings = {name: getattr(self, name) for name in self._init_parameters()}
+        settings.update(changes)
+        return type(self)(self.model, **settings)
+
+    def _init_parameters(self) -> tuple[str, ...]:
+        """The parameters :meth:`with_params` passes to the constructor."""
+        return tuple(p for p in type(self).parameters if p not in ("K", "u_max"))
+
+    @property
+    def task_size(self) -> int:
+        """Length of X: m for position tasks, 7 (p, quaternion) for pose tasks."""
+        return self.model.task.size
+
+    # --- the protocol, checked once before any backend ----------------------------------------
+    def reset(self, t: float, q, dq, u=None) -> None:
         """Start from time ``t`` [s], joint state ``q`` [rad], ``dq`` [rad/s] and, optionally,
         the voltages ``u`` [V] applied just before (zero if not given)."""
+        n = self.n
+        t = self._time(t)
+        q, dq = _vector("q", q, n, "rad"), _vector("dq", dq, n, "rad/s")
+        u = np.zeros(n) if u is None else _vector("u", u, n, "V")
+        _finite((("q", q), ("dq", dq), ("u", u)))
+        self._reset(t, q, dq, u)
 
-    @abstractmethod
-    def step(self, t: float, q: np.ndarray, dq: np.ndarray, x: np.ndarray,
-             x_des: np.ndarray, dx_des: np.ndarray, ddx_des: np.ndarray,
-             dx: np.ndarray | None = None) -> np.ndarray:
+    def step(self, t: float, q, dq, x, x_des, dx_des, ddx_des, dx=None,
+             u_applied=None) -> np.ndarray:
         """One control period.
 
         Args:
             t: time [s].
             q, dq: measured joint positions [rad] and velocities [rad/s], shape (n,).
-            x: measured task position [m], shape (m,) (a vision sensor, in the paper).
+            x: measured task position [m], shape (task_size,) (a vision sensor, in the paper).
             x_des, dx_des, ddx_des: reference X_d [m], Ẋ_d [m/s], Ẍ_d [m/s²].
             dx: measured task velocity [m/s], when the law uses it (law 34).
+            u_applied: the voltages [V] the amplifier actually applied over the last period,
+                when known (a drive that clips or rounds differently from the law's
+                Constraint 2.1); None: the law's own last command, clipped.
 
         Returns:
             Joint voltages u [V], shape (n,), within ±u_max unless the limit is lifted.
-        """
 
+        Raises:
+            ControllerInputError: an argument of the wrong length, not numeric, or not finite.
+        """
+        n, m, size = self.n, self.m, self.task_size
+        t = self._time(t)
+        q, dq = _vector("q", q, n, "rad"), _vector("dq", dq, n, "rad/s")
+        x, x_des = _vector("x", x, size, "m"), _vector("x_des", x_des, size, "m")
+        dx_des, ddx_des = _vector("dx_des", dx_des, m, "m/s"), _vector("ddx_des", ddx_des, m,
+                                                                       "m/s²")
+        if dx is not None:
+            dx = _vector("dx", dx, m, "m/s")
+        elif self.needs_dx:
+            raise ControllerInputError(
+                f"{type(self).__name__} with velocity 'measured' needs the measured task "
+                "velocity dx", hint="pass dx=..., or use velocity 'estimated' (Ĵ q̇)")
+        if u_applied is not None:
+            u_applied = _vector("u_applied", u_applied, n, "V")
+        total = q.dot(q) + dq.dot(dq) + x.dot(x) + x_des.dot(x_des) + dx_des.dot(dx_des) \
+            + ddx_des.dot(ddx_des)
+        if dx is not None:
+            total += dx.dot(dx)
+        if u_applied is not None:
+            total += u_applied.dot(u_applied)
+        if not math.isfinite(total):        # rare: find the culprit (or a sum that overflowed)
+            _finite((("q", q), ("dq", dq), ("x", x), ("x_des", x_des), ("dx_des", dx_des),
+                     ("ddx_des", ddx_des), ("dx", dx), ("u_applied", u_applied)))
+        return self._step(t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied)
+
+    @staticmethod
+    def _time(t) -> float:
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            raise ControllerInputError(f"t must be a number of seconds, got {t!r:.60}") from None
+        if not math.isfinite(t):
+            raise ControllerInputError(f"t is not finite: {t}")
+        return t
+
+    @abstractmethod
+    def _reset(self, t: float, q: np.ndarray, dq: np.ndarray, u: np.ndarray) -> None:
+        """:meth:`reset` with checked arguments."""
+
+    @abstractmethod
+    def _step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied) -> np.ndarray:
+        """:meth:`step` with checked arguments (``dx``, ``u_applied`` may be None)."""
+
+    # --- memory, for continuing a run -----------------------------------------------------------
     #: the attributes (dotted for nested objects) that carry a run from one period to the
     #: next: what :meth:`state` saves and :meth:`restore` sets to continue a run
     state_attributes: tuple[str, ...] = ("u",)
@@ -82,14 +216,17 @@ def _get(obj, dotted: str):
     return obj
 
 
+def _positive_period(period) -> float:
+    period = float(period)
+    if not (period > 0 and math.isfinite(period)):
+        raise ValueError(f"period must be > 0 and finite [s], got {period}")
+    return period
+
+
 def task_velocity(source: str, J: np.ndarray, dq: np.ndarray, dx: np.ndarray | None):
     """The task velocity a law uses [m/s]: the measured Ẋ (``measured``, law 34) or Ĵ q̇
     (``estimated``, law 36)."""
-    if source == "measured":
-        if dx is None:
-            raise ValueError("velocity 'measured' needs the measured task velocity dx")
-        return dx
-    return J @ dq
+    return dx if source == "measured" else J @ dq    # dx is there: Controller.step checked
 
 
 def voltage_limits(model, enabled: bool) -> np.ndarray:

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.robot import Robot
-from .base import Controller, task_velocity, voltage_limits
+from .base import Controller, _positive_period, task_velocity, voltage_limits
 from .jacobian import JacobianStrategy, make_strategy
 
 __all__ = ["ComputedTorque"]
@@ -42,11 +42,14 @@ class ComputedTorque(Controller):
         jacobian: strategy name (``inverse``, ``pinv``, ``dls``) or instance.
         jacobian_options: passed to the strategy.
         voltage_limit: clip u to ±u_max (Constraint 2.1).
+        period: the control period [s].
     """
+
+    parameters = ("kp", "kd", "period", "velocity", "strategy", "voltage_limit", "K", "u_max")
 
     def __init__(self, model: Robot, *, kp=500.0, kd=60.0, velocity="measured",
                  jacobian: str | JacobianStrategy = "inverse", jacobian_options=None,
-                 voltage_limit=True):
+                 voltage_limit=True, period=1e-3):
         if not kp > 0 or not kd > 0:
             raise ValueError(f"kp and kd must be > 0, got kp = {kp}, kd = {kd}")
         if velocity not in ("measured", "estimated"):
@@ -54,6 +57,7 @@ class ComputedTorque(Controller):
         self.model = model
         self.n, self.m = model.n, model.m
         self.kp, self.kd = float(kp), float(kd)
+        self.period = _positive_period(period)
         self.velocity = velocity
         self.strategy = (jacobian if isinstance(jacobian, JacobianStrategy)
                          else make_strategy(jacobian, **(jacobian_options or {})))
@@ -61,14 +65,22 @@ class ComputedTorque(Controller):
             raise ValueError(f"computed torque with the inverse needs a square Jacobian, this "
                              f"one is {self.m}×{self.n}: use jacobian 'pinv' or 'dls'")
         self.strategy.check_shape(self.m, self.n)
+        self.voltage_limit = bool(voltage_limit)
         self.K = model.K.copy()
         self.u_max = voltage_limits(model, voltage_limit)
         self.u = np.zeros(self.n)
 
-    def reset(self, t, q, dq, u=None):
-        self.u = np.zeros(self.n) if u is None else np.asarray(u, dtype=float).copy()
+    def _init_parameters(self):
+        return ("kp", "kd", "period", "velocity", "voltage_limit")
 
-    def step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx=None):
+    def with_params(self, **changes):
+        changes.setdefault("jacobian", self.strategy)
+        return super().with_params(**changes)
+
+    def _reset(self, t, q, dq, u):
+        self.u = u.copy()
+
+    def _step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
         model = self.model
         J = model.jacobian(q)
         v = task_velocity(self.velocity, J, dq, dx)

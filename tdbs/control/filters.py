@@ -11,7 +11,16 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["LowPass"]
+__all__ = ["LowPass", "butterworth"]
+
+
+def butterworth(cutoff: float, period: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """(b, a), normalised to a[0] = 1, of the digital Butterworth low-pass of ``order`` with
+    cut-off ``cutoff`` [Hz] sampled every ``period`` [s] (scipy.signal.butter)."""
+    from scipy.signal import butter
+
+    b, a = butter(order, cutoff, fs=1.0 / period)
+    return b / a[0], a / a[0]
 
 
 class LowPass:
@@ -29,11 +38,8 @@ class LowPass:
                              f"Nyquist frequency of the control period), got {cutoff} Hz")
         if order not in (1, 2):
             raise ValueError(f"the filter order must be 1 or 2, got {order}")
-        from scipy.signal import butter
-
-        b, a = butter(order, cutoff, fs=1.0 / period)
         self.cutoff, self.order, self.period = float(cutoff), order, float(period)
-        self.b, self.a = b / a[0], a / a[0]
+        self.b, self.a = butterworth(cutoff, period, order)
         self.z = np.zeros((order, size))        # the delay line of direct form II transposed
         self._out = np.zeros(size)
         self._tmp = np.zeros(size)

@@ -25,10 +25,11 @@ import math
 
 import numpy as np
 
-from ..errors import SingularJacobian
+from ..errors import ParameterLocked, SingularJacobian
 
 __all__ = ["JacobianStrategy", "InverseJacobian", "TransposeJacobian",
-           "PseudoInverseJacobian", "DampedLeastSquares", "make_strategy", "STRATEGIES"]
+           "PseudoInverseJacobian", "DampedLeastSquares", "make_strategy", "singular_jacobian",
+           "STRATEGIES"]
 
 _dgesv = _dgetrf = _dgetri = _dposv = _dgesdd = _dgelss = _dgelss_lwork = None
 
@@ -124,9 +125,31 @@ def _rcond_of(adj, det, norm) -> float:
 
 
 class JacobianStrategy:
-    """Maps ν [m/s²] (shape (m,)) to a joint acceleration command [rad/s²] (shape (n,))."""
+    """Maps ν [m/s²] (shape (m,)) to a joint acceleration command [rad/s²] (shape (n,)).
+
+    A strategy's options are fixed when it is built (setting one raises ParameterLocked).
+    Subclasses declare ``name`` (the registry key), ``option_names`` (their constructor's
+    options) and ``config_options`` (run-config key → option, for tdbs.config).
+    """
 
     name = ""
+    #: the constructor's options, as read back by :attr:`options`
+    option_names: tuple[str, ...] = ()
+    #: run-config key of TDCBacksteppingConfig → constructor option
+    config_options: dict[str, str] = {}
+
+    def __setattr__(self, name, value):
+        if name in type(self).option_names and name in self.__dict__:
+            raise ParameterLocked(
+                f"the {self.name} strategy's {name} is fixed when it is built",
+                hint=f"build another: make_strategy('{self.name}', {name}=...), and a "
+                     f"controller with it: controller.with_params(jacobian_options=...)")
+        object.__setattr__(self, name, value)
+
+    @property
+    def options(self) -> dict:
+        """The options this strategy was built with (``make_strategy(name, **options)``)."""
+        return {name: getattr(self, name) for name in self.option_names}
 
     def check_shape(self, m: int, n: int) -> None:
         """Raise ValueError if this strategy cannot serve an m×n Jacobian."""
@@ -159,6 +182,8 @@ class InverseJacobian(JacobianStrategy):
     """
 
     name = "inverse"
+    option_names = ("rcond",)
+    config_options = {"singular_rcond": "rcond"}
 
     def __init__(self, rcond: float = 1e-3):
         self.rcond = float(rcond)
@@ -189,11 +214,16 @@ class InverseJacobian(JacobianStrategy):
         lu, piv, x, info = _dgesv(J, nu)
         rcond = 0.0 if info != 0 else self.reciprocal_condition(J, lu, piv)
         if rcond < self.rcond:
-            raise SingularJacobian(
-                f"estimated Jacobian is singular (reciprocal condition number {rcond:.2e} < "
-                f"{self.rcond:.0e}); the inverse law (34) cannot pass this point", time=t,
-                hint="use the transpose law (36) or 'dls' for paths through singular points")
+            raise singular_jacobian(rcond, self.rcond, t)
         return x
+
+
+def singular_jacobian(rcond: float, limit: float, t: float) -> SingularJacobian:
+    """The error of the inverse strategy at a singular Ĵ (the compiled backend raises it too)."""
+    return SingularJacobian(
+        f"estimated Jacobian is singular (reciprocal condition number {rcond:.2e} < "
+        f"{limit:.0e}); the inverse law (34) cannot pass this point", time=t,
+        hint="use the transpose law (36) or 'dls' for paths through singular points")
 
 
 class TransposeJacobian(JacobianStrategy):
@@ -209,17 +239,12 @@ class PseudoInverseJacobian(JacobianStrategy):
     """``Ĵ⁺ ν``; singular values below ``rcond``·σ_max are dropped."""
 
     name = "pinv"
+    option_names = ("rcond",)
+    config_options = {"pinv_rcond": "rcond"}
 
     def __init__(self, rcond: float = 1e-6):
         self.rcond = float(rcond)
-
-    @property
-    def rcond(self) -> float:
-        return self._solve.rcond
-
-    @rcond.setter
-    def rcond(self, value):
-        self._solve = _MinimumNorm(value)
+        self._solve = _MinimumNorm(self.rcond)
 
     def __call__(self, J, nu, t=0.0):
         return self._solve(J, nu)
@@ -246,11 +271,20 @@ class DampedLeastSquares(JacobianStrategy):
     """
 
     name = "dls"
+    option_names = ("damping", "manipulability_threshold")
+    config_options = {"damping": "damping",
+                      "manipulability_threshold": "manipulability_threshold"}
 
     def __init__(self, damping: float = 0.05, manipulability_threshold: float | None = None):
         self.damping = float(damping)
-        self.w0 = manipulability_threshold
+        self.manipulability_threshold = (None if manipulability_threshold is None
+                                         else float(manipulability_threshold))
         self._eye = {}
+
+    @property
+    def w0(self) -> float | None:
+        """w₀, the manipulability below which the damping rises (None: constant damping)."""
+        return self.manipulability_threshold
 
     def damping_squared(self, JJt: np.ndarray) -> float:
         if self.w0 is None:
@@ -308,6 +342,8 @@ def _det(A) -> float:
     return float(np.linalg.det(A))
 
 
+#: the one registry of strategies: name → class. The run config's accepted names and options
+#: are derived from it (tdbs.config); docs/architecture.md says how to add one.
 STRATEGIES = {
     "inverse": InverseJacobian,
     "transpose": TransposeJacobian,

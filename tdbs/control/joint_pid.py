@@ -25,7 +25,7 @@ import numpy as np
 
 from ..model.ik import inverse_kinematics
 from ..model.robot import Robot
-from .base import Controller, voltage_limits
+from .base import Controller, _positive_period, voltage_limits
 
 __all__ = ["JointPID"]
 
@@ -44,6 +44,7 @@ class JointPID(Controller):
     """
 
     state_attributes = ("u", "integral", "q_des", "dq_des", "_guess")
+    parameters = ("kp", "ki", "kd", "period", "gravity", "voltage_limit", "K", "u_max")
 
     def __init__(self, model: Robot, *, kp=30000.0, ki=300000.0, kd=300.0, period=1e-3,
                  gravity=False, voltage_limit=True):
@@ -53,8 +54,9 @@ class JointPID(Controller):
         self.model = model
         self.n, self.m = model.n, model.m
         self.kp, self.ki, self.kd = float(kp), float(ki), float(kd)
-        self.period = float(period)
+        self.period = _positive_period(period)
         self.gravity = bool(gravity)
+        self.voltage_limit = bool(voltage_limit)
         self.K = model.K.copy()
         self.u_max = voltage_limits(model, voltage_limit)
         self.u = np.zeros(self.n)
@@ -64,8 +66,8 @@ class JointPID(Controller):
         self.dq_des = np.zeros(self.n)
         self._guess = None
 
-    def reset(self, t, q, dq, u=None):
-        self.u = np.zeros(self.n) if u is None else np.asarray(u, dtype=float).copy()
+    def _reset(self, t, q, dq, u):
+        self.u = u.copy()
         self.integral = np.zeros(self.n)
         self._guess = np.array(q, dtype=float)
 
@@ -77,7 +79,7 @@ class JointPID(Controller):
         self._guess = None
         return q_des, dq_des
 
-    def step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx=None):
+    def _step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
         q_des, dq_des = self.joint_reference(x_des, dx_des)
         self.q_des, self.dq_des = q_des, dq_des
         e = q_des - q

@@ -21,73 +21,200 @@ derivation, ν = w − J̇̂ q̇ (text above Eq. 14, from Eq. 13), so the term i
 ``− dĴ/dt · q̇``; tdbs implements that.
 
 Discrete time: q̈(t − λ) is (q̇ₖ − q̇ₖ₋₁)/λ, the mean acceleration over the last period, during
-which uₖ₋₁ was applied; K u(t − λ) is K̂ times the voltage actually applied (after the
-saturation of Constraint 2.1), so the estimate stays consistent when the amplifier limits.
-With measured (noisy, quantised) velocities the time-delay estimate can pass a Butterworth
-low-pass filter (``tde_filter_cutoff``, :mod:`~tdbs.control.filters`), not in the paper: on the
-whole estimate ĥ (``estimate``, the default: both terms of Eq. 8 filtered alike) or on q̈(t − λ)
-alone (``acceleration``). docs/sensors.md measures both; filtering q̈ alone leaves
-D̂ (q̈ − q̈_filtered), the fast part of the acceleration, in ĥ, and costs far more.
+which uₖ₋₁ was applied; K u(t − λ) is K̂ times the voltage applied over that period: the one
+``step`` is told (``u_applied``, what the amplifier really gave), else the law's own command
+after Constraint 2.1. With measured (noisy, quantised) velocities the time-delay estimate can
+pass a Butterworth low-pass filter (``tde_filter_cutoff``, :mod:`~tdbs.control.filters`), not
+in the paper: on the whole estimate ĥ (``estimate``, the default: both terms of Eq. 8 filtered
+alike) or on q̈(t − λ) alone (``acceleration``). docs/sensors.md measures both.
 
-The step is written for a 1 kHz loop (docs/performance.md): the model terms come from one
-forward-kinematics pass (:meth:`~tdbs.model.Robot.jacobian_and_drift`), intermediate vectors
-live in buffers made once, and ``‖Z‖`` and the clip are single calls. The published values
-``u``, ``Z`` and ``h_hat`` are fresh arrays each period, so a caller may keep them.
-tests/test_performance_equivalence.py checks the commands against a plain formulation.
+This module is the reference implementation. The parameters are one immutable
+:class:`TDCParameters`; the law runs in :meth:`TDCBackstepping._python_step`, or, when the
+optional compiled backend is built and supports the controller, in it
+(:mod:`tdbs.kernel`, tested equal to this code to 1e-12); docs/architecture.md describes the
+design. The step is written for a 1 kHz loop (docs/performance.md): the model terms come from
+one forward-kinematics pass (:meth:`~tdbs.model.Robot.jacobian_and_drift`) and intermediate
+vectors live in buffers made once. The published values ``u``, ``Z`` and ``h_hat`` are fresh
+arrays each period, so a caller may keep them.
 """
 
 from __future__ import annotations
 
-import copy
 import math
+import warnings
+from dataclasses import dataclass, field, fields, replace
+from types import MappingProxyType
 
 import numpy as np
 
+from ..errors import KernelError
 from ..model.robot import Robot
-from .base import Controller
+from .base import VELOCITY_SOURCES, Controller
 from .filters import LowPass
 from .jacobian import InverseJacobian, JacobianStrategy, TransposeJacobian, make_strategy
 
-__all__ = ["TDCBackstepping", "TimeDelayEstimator"]
+__all__ = ["TDCBackstepping", "TDCParameters", "TimeDelayEstimator", "BackendNotice",
+           "BACKENDS"]
 
 try:  # the ufunc behind numpy.clip, without numpy.clip's Python-level argument handling
     from numpy._core.umath import clip as _clip
 except ImportError:  # numpy < 2
     from numpy.core.umath import clip as _clip
 
-VELOCITY_SOURCES = ("measured", "estimated")
 TDE_FILTER_INPUTS = ("estimate", "acceleration")
 INERTIA_MODELS = ("estimated", "diagonal")
+#: ``auto``: the compiled backend where it is built and supports the controller, else Python
+BACKENDS = ("auto", "python", "compiled")
+
+
+class BackendNotice(UserWarning):
+    """The compiled backend is built but lacks a feature this controller uses: it runs in
+    Python (same results, slower). One line, never an error."""
+
+
+def _floats(value, name):
+    if value is None:
+        return None
+    try:
+        return tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a list of numbers, got {value!r}") from None
+
+
+@dataclass(frozen=True)
+class TDCParameters:
+    """Every setting of the controller, validated once, immutable (docs/configuration.md).
+
+    Attributes:
+        mu: μ, backstepping gain [1/s].
+        sigma: σ, boundary layer of the switching term [m/s] (units of Z).
+        rho: ρ, switching gain, the bound on ‖η‖ of Eq. (28) [m/s²].
+        period: λ, the control period and time delay [s].
+        jacobian: strategy name (``inverse``, ``transpose``, ``pinv``, ``dls``: the
+            :data:`~tdbs.control.jacobian.STRATEGIES` registry).
+        jacobian_options: the strategy's options (``rcond``, ``damping``, ...).
+        velocity: ``measured`` (Ẋ from the sensor, law 34) or ``estimated`` (Ĵ q̇, law 36).
+        inertia: ``estimated`` (D̂(q) each step) or ``diagonal`` (a constant diagonal D̂).
+        inertia_diagonal: the constant diagonal [kg·m²]; None: diag D̂(q₀) at reset.
+        voltage_limit: the law clips u to ±û_max (Constraint 2.1).
+        posture_gain: k_p [1/s²] of a null-space posture term for redundant arms (n > m),
+            ``(I − Ĵ# Ĵ)(k_p (q_rest − q) − k_d q̇)`` added to the joint acceleration command;
+            0 turns it off. Not part of the paper, which treats n = m.
+        posture_damping: k_d [1/s]; None: 2√k_p (critical damping of the self-motion).
+        q_rest: the rest posture [rad]; None: the middle of the joint limits.
+        tde_filter_cutoff: cut-off [Hz] of a low-pass filter on the time-delay estimate;
+            None: no filter, as in the paper.
+        tde_filter_order: 1 or 2 (Butterworth).
+        tde_filter_input: ``estimate`` (filter ĥ of Eq. 8) or ``acceleration`` (filter only
+            q̈(t − λ) in it).
+    """
+
+    mu: float = 10.0
+    sigma: float = 0.1
+    rho: float = 5.0
+    period: float = 1e-3
+    jacobian: str = "inverse"
+    jacobian_options: MappingProxyType = field(default_factory=dict)
+    velocity: str = "measured"
+    inertia: str = "estimated"
+    inertia_diagonal: tuple[float, ...] | None = None
+    voltage_limit: bool = True
+    posture_gain: float = 0.0
+    posture_damping: float | None = None
+    q_rest: tuple[float, ...] | None = None
+    tde_filter_cutoff: float | None = None
+    tde_filter_order: int = 1
+    tde_filter_input: str = "estimate"
+
+    def __post_init__(self):
+        def put(name, value):
+            object.__setattr__(self, name, value)
+
+        for name in ("mu", "sigma", "rho", "period", "posture_gain"):
+            try:
+                put(name, float(getattr(self, name)))
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be a number, got {getattr(self, name)!r}") from None
+        for name in ("mu", "sigma", "period"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be > 0 and finite, got {value}")
+        for name in ("rho", "posture_gain"):
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be >= 0 and finite, got {value}")
+        if self.posture_damping is not None:
+            put("posture_damping", float(self.posture_damping))
+            if not self.posture_damping >= 0:
+                raise ValueError(f"posture_damping must be >= 0, got {self.posture_damping}")
+        for name, allowed in (("velocity", VELOCITY_SOURCES), ("inertia", INERTIA_MODELS),
+                              ("tde_filter_input", TDE_FILTER_INPUTS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        put("jacobian_options", MappingProxyType(dict(self.jacobian_options or {})))
+        put("inertia_diagonal", _floats(self.inertia_diagonal, "inertia_diagonal"))
+        if self.inertia_diagonal is not None and not all(v > 0 for v in self.inertia_diagonal):
+            raise ValueError(f"inertia_diagonal must be > 0 [kg·m²], got {self.inertia_diagonal}")
+        put("q_rest", _floats(self.q_rest, "q_rest"))
+        put("voltage_limit", bool(self.voltage_limit))
+        if self.tde_filter_order not in (1, 2):
+            raise ValueError(f"the filter order must be 1 or 2, got {self.tde_filter_order}")
+        if self.tde_filter_cutoff is not None:
+            put("tde_filter_cutoff", float(self.tde_filter_cutoff))
+            nyquist = 0.5 / self.period
+            if not 0 < self.tde_filter_cutoff < nyquist:
+                raise ValueError(f"the filter cut-off must be in (0, {nyquist:g}) Hz (below the "
+                                 f"Nyquist frequency of the control period), got "
+                                 f"{self.tde_filter_cutoff} Hz")
+
+    def __reduce__(self):              # the read-only options mapping does not pickle
+        return (_parameters_from, (self.as_dict(),))
+
+    def replace(self, **changes) -> TDCParameters:
+        """A copy with some values changed (validated again)."""
+        return replace(self, **changes)
+
+    def as_dict(self) -> dict:
+        """The parameters as plain values (the options as a dict)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["jacobian_options"] = dict(self.jacobian_options)
+        return out
+
+
+PARAMETER_NAMES = tuple(f.name for f in fields(TDCParameters))
+
+
+def _parameters_from(values: dict) -> TDCParameters:
+    return TDCParameters(**values)
 
 
 class TimeDelayEstimator:
-    r"""The time-delay estimate of Eq. (8): ĥ(t) = K u(t − λ) − D̂ q̈(t − λ).
-
-    Call :meth:`estimate` with the current joint velocity and D̂; it uses the velocity and the
-    applied torque K̂ u remembered from the previous period.
-    """
+    r"""The time-delay estimate of Eq. (8), ĥ(t) = K u(t − λ) − D̂ q̈(t − λ), and the memory it
+    needs from one period to the next: q̇ and the applied torque K̂ u of the last period."""
 
     def __init__(self, n: int):
-        self.tau_prev = np.zeros(n)
-        self.dq_prev = np.zeros(n)
-        self.ddq_prev = np.zeros(n)
+        self.tau_prev = np.zeros(n)     # K̂ u(t − λ) [N·m]
+        self.dq_prev = np.zeros(n)      # q̇(t − λ) [rad/s]
+        self.ddq_prev = np.zeros(n)     # q̈(t − λ) [rad/s²], the last estimate's
 
-    def reset(self, dq, tau_prev=None):
-        # in place: the compiled kernel's buffers may be these arrays
+    def reset(self, dq, tau_prev) -> None:
         self.dq_prev[...] = dq
-        self.tau_prev[...] = 0.0 if tau_prev is None else tau_prev
+        self.tau_prev[...] = tau_prev
         self.ddq_prev[...] = 0.0
 
-    def estimate(self, dq, D, dt: float) -> np.ndarray:
-        """ĥ(t) [N·m] from q̇(t) [rad/s], D̂ [kg·m²] and the elapsed period ``dt`` [s]."""
-        ddq = self.ddq_prev
-        np.subtract(dq, self.dq_prev, out=ddq)
+    def acceleration(self, dq, dt) -> np.ndarray:
+        """q̈(t − λ) = (q̇(t) − q̇(t − λ)) / λ [rad/s²] (``dt``: λ, a float or a vector)."""
+        ddq = np.subtract(dq, self.dq_prev, out=self.ddq_prev)
         ddq /= dt
+        return ddq
+
+    def estimate(self, D, ddq) -> np.ndarray:
+        """ĥ(t) = K̂ u(t − λ) − D̂ q̈(t − λ) [N·m], Eq. (8), a fresh array."""
         h = D.dot(ddq)
         return np.subtract(self.tau_prev, h, out=h)
 
     def update(self, dq, tau_applied) -> None:
-        """Remember this period's velocity and applied torque K̂ u [N·m] for the next one."""
+        """Remember this period's q̇ and applied torque K̂ u [N·m] for the next one."""
         self.dq_prev[...] = dq
         self.tau_prev[...] = tau_applied
 
@@ -96,221 +223,94 @@ class TDCBackstepping(Controller):
     """The paper's controller for any n-DOF arm, driven by the estimated model only.
 
     Args:
-        model: the estimated model (D̂, Ĵ, dĴ/dt·q̇, K̂, u_max). Never the true plant.
-        mu: μ, backstepping gain [1/s].
-        sigma: σ, boundary layer of the switching term [m/s] (units of Z).
-        rho: ρ, switching gain, the bound on ‖η‖ of Eq. (28) [m/s²].
-        period: λ, the control period [s].
-        jacobian: strategy name (``inverse``, ``transpose``, ``pinv``, ``dls``) or instance.
-        velocity: ``measured`` (Ẋ from the sensor, law 34) or ``estimated`` (Ĵ q̇, law 36).
-        inertia: ``estimated`` (D̂(q) each step) or ``diagonal`` (a constant diagonal D̂).
-        inertia_diagonal: the constant diagonal [kg·m²]; default diag D̂(q₀) at reset.
-        voltage_limit: clip u to ±u_max (Constraint 2.1).
-        jacobian_options: passed to the strategy (``rcond``, ``damping``, ...).
-        posture_gain: k_p [1/s²] of a null-space posture term for redundant arms (n > m),
-            ``(I − Ĵ# Ĵ)(k_p (q_rest − q) − k_d q̇)`` added to the joint acceleration command;
-            0 (default) turns it off. Not part of the paper, which treats n = m.
-        posture_damping: k_d [1/s]; default 2√k_p (critical damping of the self-motion).
-        q_rest: the rest posture [rad]; default the middle of the joint limits.
-        tde_filter_cutoff: cut-off [Hz] of a low-pass filter on the time-delay estimate;
-            None (default): no filter, as in the paper.
-        tde_filter_order: 1 or 2 (Butterworth).
-        tde_filter_input: ``estimate`` (filter ĥ of Eq. 8) or ``acceleration`` (filter only
-            q̈(t − λ) in it).
-        kernel: run :meth:`step` in the compiled kernel (:mod:`tdbs.kernel`): None (default)
-            when it is built and can hold the model, False never, True or raise.
+        model: the estimated model (D̂, Ĵ, dĴ/dt·q̇, K̂, û_max). Never the true plant.
+        params: a :class:`TDCParameters`; or give its fields as keywords (``mu=10, ...``).
+        jacobian: a strategy name, or a :class:`~tdbs.control.jacobian.JacobianStrategy`
+            instance (then ``params.jacobian`` is its name).
+        backend: ``auto`` (default: the compiled backend when it is built and supports this
+            controller, else Python), ``python`` or ``compiled`` (raise if it cannot run).
+            Chosen once, here; :attr:`backend` says which runs, :attr:`backend_note` why.
+
+    Parameters are fixed once built: ``controller.rho = 20`` raises
+    :class:`~tdbs.errors.ParameterLocked`; ``controller.with_params(rho=20)`` gives a new
+    controller with ρ = 20.
     """
 
-    state_attributes = ("u", "Z", "h_hat", "_t_prev", "_diag", "estimator.dq_prev",
-                        "estimator.tau_prev", "estimator.ddq_prev")
+    parameters = (*PARAMETER_NAMES, "params", "strategy", "K", "u_max")
 
-    def __init__(self, model: Robot, *, mu=10.0, sigma=0.1, rho=5.0, period=1e-3,
-                 jacobian: str | JacobianStrategy = "inverse", velocity="measured",
-                 inertia="estimated", inertia_diagonal=None, voltage_limit=True,
-                 jacobian_options=None, posture_gain=0.0, posture_damping=None, q_rest=None,
-                 tde_filter_cutoff=None, tde_filter_order=1, tde_filter_input="estimate",
-                 kernel=None):
-        for name, value in (("mu", mu), ("sigma", sigma), ("period", period)):
-            if not value > 0:
-                raise ValueError(f"{name} must be > 0, got {value}")
-        if not rho >= 0:
-            raise ValueError(f"rho must be >= 0, got {rho}")
-        if velocity not in VELOCITY_SOURCES:
-            raise ValueError(f"velocity must be one of {VELOCITY_SOURCES}, got {velocity!r}")
-        if inertia not in INERTIA_MODELS:
-            raise ValueError(f"inertia must be one of {INERTIA_MODELS}, got {inertia!r}")
-        self.model = model
+    def __init__(self, model: Robot, params: TDCParameters | None = None, *,
+                 backend: str = "auto", **settings):
+        strategy = settings.get("jacobian")
+        if isinstance(strategy, JacobianStrategy):
+            settings["jacobian"] = strategy.name
+            settings["jacobian_options"] = strategy.options
+        if params is None:
+            params = TDCParameters(**settings)
+        elif settings:
+            params = params.replace(**settings)
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        object.__setattr__(self, "_sealed", True)       # parameters: set below, then fixed
+        object.__setattr__(self, "params", params)
+        object.__setattr__(self, "model", model)
         self.n, self.m = model.n, model.m
-        self.mu, self.sigma, self.rho, self.period = float(mu), float(sigma), float(rho), period
-        self.strategy = (jacobian if isinstance(jacobian, JacobianStrategy)
-                         else make_strategy(jacobian, **(jacobian_options or {})))
-        self.strategy.check_shape(self.m, self.n)
-        self.velocity = velocity
-        self.inertia = inertia
-        self._diag = None if inertia_diagonal is None else np.asarray(inertia_diagonal, float)
-        if self._diag is not None and self._diag.shape != (self.n,):
-            raise ValueError(f"inertia_diagonal needs {self.n} values")
-        self.voltage_limit = bool(voltage_limit)
-        self.K = model.K.copy()
-        self.u_max = model.u_max.copy() if voltage_limit else np.full(self.n, np.inf)
-        if posture_gain < 0 or (posture_damping is not None and posture_damping < 0):
-            raise ValueError("posture gains must be >= 0")
-        self.posture_gain = float(posture_gain)
-        self.posture_damping = (2.0 * np.sqrt(self.posture_gain) if posture_damping is None
-                                else float(posture_damping))
-        lo, hi = model.lower_limits, model.upper_limits
-        self.q_rest = (0.5 * (np.clip(lo, -np.pi, np.pi) + np.clip(hi, -np.pi, np.pi))
-                       if q_rest is None else np.asarray(q_rest, dtype=float))
-        if self.q_rest.shape != (self.n,):
-            raise ValueError(f"q_rest needs {self.n} values")
-        self._posture = self.n > self.m and (self.posture_gain > 0 or self.posture_damping > 0)
-        self.estimator = TimeDelayEstimator(self.n)
-        if tde_filter_input not in TDE_FILTER_INPUTS:
-            raise ValueError(f"tde_filter_input must be one of {TDE_FILTER_INPUTS}, got "
-                             f"{tde_filter_input!r}")
-        #: the low-pass filter of the time-delay estimate (None: off, as in the paper)
-        self.tde_filter = (None if tde_filter_cutoff is None else
-                           LowPass(tde_filter_cutoff, self.period, self.n, tde_filter_order))
-        self.tde_filter_input = tde_filter_input
-        if self.tde_filter is not None:
-            self.state_attributes = (*type(self).state_attributes, "tde_filter.z")
-        self._filter_ddq = self.tde_filter is not None and tde_filter_input == "acceleration"
-        self._filter_h = self.tde_filter is not None and tde_filter_input == "estimate"
+        p = params
+        if not isinstance(strategy, JacobianStrategy):
+            strategy = make_strategy(p.jacobian, **p.jacobian_options)
+        strategy.check_shape(self.m, self.n)
+        object.__setattr__(self, "strategy", strategy)
+        for name, value in (("inertia_diagonal", p.inertia_diagonal), ("q_rest", p.q_rest)):
+            if value is not None and len(value) != self.n:
+                raise ValueError(f"{name} needs {self.n} values, got {len(value)}")
+        K = model.K.copy()
+        K.flags.writeable = False
+        u_max = model.u_max.copy() if p.voltage_limit else np.full(self.n, np.inf)
+        u_max.flags.writeable = False
+        object.__setattr__(self, "K", K)
+        object.__setattr__(self, "u_max", u_max)
+        self._init_python_law()
+        self.backend, self.backend_note = "python", ""
+        self._requested_backend = backend
         self._kernel = None
-        self._t_last = None
-        self._u = np.zeros(self.n)
-        self._Z = np.zeros(self.m)
-        self._h = np.zeros(self.n)
-        # constants and buffers of the step (gains as vectors: an array operand costs less
-        # than a Python float and gives the same products)
-        self._D_diag = None if self._diag is None else np.diag(self._diag)
-        self._measured = velocity == "measured"
-        self._diagonal = inertia == "diagonal"
-        self._position = model.task.kind == "position"
-        self._mu_1 = np.array([self.mu, 1.0])
-        self._coef = np.array([0.0, 0.0, -1.0])
-        self._S = np.zeros((3, self.m))   # rows e, ė, J̇q̇ of the estimated model
-        self._e, self._de, self._drift = self._S
-        self._ede = self._S[:2]
-        self._period_n = np.full(self.n, float(self.period))
-        self._kp = np.full(self.n, self.posture_gain)
-        self._kd = np.full(self.n, self.posture_damping)
-        self._p = np.zeros(self.n)
-        self._scratch_n = np.zeros(self.n)
-        self._kernel_wanted = kernel
-        self._attach_kernel()
+        self._attach_backend(backend)
 
-    # --- the compiled kernel ----------------------------------------------------------------
-    def _attach_kernel(self) -> None:
-        """Run :meth:`step` in tdbs._kernel when wanted and possible (same commands to 1e-12,
-        tests/test_kernel.py); its buffers then hold the estimator's memory."""
-        from .. import kernel
-
-        # a subclass that overrides step keeps the Python step it builds on
-        overridden = type(self).step is not TDCBackstepping.step
-        k = None if self._kernel_wanted is False or overridden else kernel.tdc(self)
-        if k is None:
-            if self._kernel_wanted:
-                raise ValueError("the compiled kernel is not available for this controller "
-                                 "(not built, TDBS_KERNEL=0, or a joint type it lacks)")
-            return
-        k.u, k.Z, k.h_hat = self._u, self._Z, self._h
-        k.t_prev = math.nan if self._t_last is None else self._t_last
-        k.set_diagonal(self._diag if self.inertia == "diagonal" else None)
-        for name in ("dq_prev", "tau_prev", "ddq_prev"):
-            view = getattr(k, name)
-            view[...] = getattr(self.estimator, name)
-            setattr(self.estimator, name, view)
-        if self.tde_filter is not None:
-            z = k.filter_z
-            z[...] = self.tde_filter.z
-            self.tde_filter.z = z
-        self._kernel = k
-        self.step = k.step            # the bound C++ method: no Python frame per period
-
-    def __getstate__(self):           # the kernel does not pickle: rebuilt on unpickling
-        state = self.__dict__.copy()
-        if state.pop("_kernel", None) is not None:
-            state.pop("step", None)
-            state["_u"], state["_Z"], state["_h"] = self.u, self.Z, self.h_hat
-            state["_t_last"] = self._t_prev
-            state["estimator"] = TimeDelayEstimator(self.n)
-            for name in ("dq_prev", "tau_prev", "ddq_prev"):
-                setattr(state["estimator"], name, getattr(self.estimator, name).copy())
-            if self.tde_filter is not None:
-                state["tde_filter"] = copy.copy(self.tde_filter)
-                state["tde_filter"].z = self.tde_filter.z.copy()
-        return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        self._attach_kernel()
+    # --- parameters, read-only --------------------------------------------------------------
+    def __getattr__(self, name):
+        # gains and options read from the one parameter object (only called for names that
+        # are not instance attributes)
+        params = self.__dict__.get("params")
+        if params is not None and name in PARAMETER_NAMES:
+            return getattr(params, name)
+        raise AttributeError(f"'{type(self).__name__}' object has no attribute '{name}'")
 
     @property
-    def u(self) -> np.ndarray:
-        """The last command u [V]."""
-        return self._kernel.u if self._kernel is not None else self._u
-
-    @u.setter
-    def u(self, value):
-        self._u = np.array(value, dtype=float)
-        if self._kernel is not None:
-            self._kernel.u = self._u
+    def q_rest_resolved(self) -> np.ndarray:
+        """The rest posture the posture term pulls to [rad] (``q_rest``, or the middle of the
+        joint limits clipped to ±π)."""
+        return self._q_rest.copy()
 
     @property
-    def Z(self) -> np.ndarray:
-        """The last sliding variable Z = ė + μ e [m/s], Eq. (22)/(35)."""
-        return self._kernel.Z if self._kernel is not None else self._Z
+    def posture_damping_resolved(self) -> float:
+        """k_d [1/s] of the posture term (``posture_damping``, or 2√k_p)."""
+        return self._kd_value
 
-    @Z.setter
-    def Z(self, value):
-        self._Z = np.array(value, dtype=float)
-        if self._kernel is not None:
-            self._kernel.Z = self._Z
-
-    @property
-    def h_hat(self) -> np.ndarray:
-        """The last time-delay estimate ĥ [N·m], Eq. (8)."""
-        return self._kernel.h_hat if self._kernel is not None else self._h
-
-    @h_hat.setter
-    def h_hat(self, value):
-        self._h = np.array(value, dtype=float)
-        if self._kernel is not None:
-            self._kernel.h_hat = self._h
-
-    @property
-    def _t_prev(self):
-        """Time of the last step [s], None before the first."""
-        if self._kernel is None:
-            return self._t_last
-        t = self._kernel.t_prev
-        return None if math.isnan(t) else t
-
-    @_t_prev.setter
-    def _t_prev(self, value):
-        self._t_last = None if value is None else float(value)
-        if self._kernel is not None:
-            self._kernel.t_prev = math.nan if value is None else float(value)
-
-    @property
-    def u_max(self) -> np.ndarray:
-        """The voltage limits u_max [V] the command is clipped to (inf: no limit)."""
-        return self._u_max
-
-    @u_max.setter
-    def u_max(self, value):
-        self._u_max = np.array(value, dtype=float)
-        self._u_min = -self._u_max
-        self._limited = bool(np.any(np.isfinite(self._u_max)))
-        if getattr(self, "_kernel", None) is not None:
-            self._kernel.set_limits(self._u_max)
+    def with_params(self, **changes) -> TDCBackstepping:
+        """A new controller with some parameters changed (same model and backend request);
+        call :meth:`reset` on it."""
+        unknown = set(changes) - set(PARAMETER_NAMES)
+        if unknown:
+            raise TypeError(f"TDCBackstepping has no parameter {sorted(unknown)}; its "
+                            f"parameters are {', '.join(PARAMETER_NAMES)}")
+        if "jacobian" in changes and "jacobian_options" not in changes:
+            changes["jacobian_options"] = {}
+        return TDCBackstepping(self.model, self.params.replace(**changes),
+                               backend=self._requested_backend)
 
     @classmethod
     def law34(cls, model, **kw):
         """Law (34): inverse Jacobian, measured task velocity."""
-        return cls(model, jacobian=InverseJacobian(**kw.pop("jacobian_options", {}) or {}),
-                   velocity="measured", **kw)
+        options = kw.pop("jacobian_options", None) or {}
+        return cls(model, jacobian=InverseJacobian(**options), velocity="measured", **kw)
 
     @classmethod
     def law36(cls, model, **kw):
@@ -318,41 +318,167 @@ class TDCBackstepping(Controller):
         kw.pop("jacobian_options", None)
         return cls(model, jacobian=TransposeJacobian(), velocity="estimated", **kw)
 
-    def reset(self, t, q, dq, u=None):
-        u = np.zeros(self.n) if u is None else np.asarray(u, dtype=float)
-        self.u = u.copy()
-        self.estimator.reset(dq, self.K * u)
-        if self.tde_filter is not None:
-            self.tde_filter.reset()
+    # --- the last values, for logging -------------------------------------------------------
+    @property
+    def u(self) -> np.ndarray:
+        """The last command u [V]."""
+        return self._kernel.u if self._kernel is not None else self._memory_u
+
+    @property
+    def Z(self) -> np.ndarray:
+        """The last sliding variable Z = ė + μ e [m/s], Eq. (22)/(35)."""
+        return self._kernel.Z if self._kernel is not None else self._memory_Z
+
+    @property
+    def h_hat(self) -> np.ndarray:
+        """The last time-delay estimate ĥ [N·m], Eq. (8)."""
+        return self._kernel.h_hat if self._kernel is not None else self._memory_h
+
+    # --- the backend ------------------------------------------------------------------------
+    def _attach_backend(self, requested: str) -> None:
+        """Choose the backend once: the compiled one where asked for (or ``auto``) and able."""
+        if requested == "python":
+            self.backend_note = "asked for"
+            return
+        from .. import kernel
+
+        reason = kernel.unsupported_controller(self)
+        if reason is None:
+            self._kernel = kernel.tdc(self)
+            self._step = self._kernel.step      # the bound C++ method: no Python frame
+            self.backend, self.backend_note = "compiled", ""
+            return
+        if requested == "compiled":
+            raise KernelError(f"the compiled backend cannot run this controller: {reason}",
+                              hint="build it with 'tdbs kernel build', or use backend "
+                                   "'python' or 'auto'")
+        self.backend_note = reason
+        if kernel.available():
+            warnings.warn(BackendNotice(f"the compiled backend {reason}: this controller runs "
+                                        "in Python (same results, slower)"), stacklevel=3)
+
+    def __getstate__(self):            # the compiled backend does not pickle: state() does
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_kernel", "_step")}
+        state["_kernel_state"] = self.state() if self._kernel is not None else None
+        return state
+
+    def __setstate__(self, state):
+        kernel_state = state.pop("_kernel_state")
+        self.__dict__.update(state)
+        self.__dict__["_kernel"] = None
+        if kernel_state is not None:     # choose again in this process, then carry the memory
+            self.backend = "python"
+            self._attach_backend(self._requested_backend)
+            self.restore(kernel_state)
+
+    # --- the memory of a run -----------------------------------------------------------------
+    def state(self) -> dict:
+        """The memory after the last step (JSON-ready: lists and floats), the same keys and
+        values on every backend: u, Z, h_hat, t_prev, dq_prev, tau_prev, ddq_prev,
+        inertia_diagonal (None unless ``inertia: diagonal``), filter_z (None without filter)."""
+        if self._kernel is not None:
+            raw = self._kernel.state()
+        else:
+            e = self._estimator
+            raw = {"u": self._memory_u, "Z": self._memory_Z, "h_hat": self._memory_h,
+                   "t_prev": self._t_prev, "dq_prev": e.dq_prev, "tau_prev": e.tau_prev,
+                   "ddq_prev": e.ddq_prev,
+                   "inertia_diagonal": self._diag if self._diagonal else None,
+                   "filter_z": None if self._filter is None else self._filter.z}
+        return {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in raw.items()}
+
+    state_attributes = ("u", "Z", "h_hat", "t_prev", "dq_prev", "tau_prev", "ddq_prev",
+                        "inertia_diagonal", "filter_z")
+
+    def restore(self, state: dict) -> None:
+        """Set the memory saved by :meth:`state` (on a controller with the same parameters)."""
+        missing = set(self.state_attributes) - set(state)
+        if missing:
+            raise ValueError(f"the saved controller state lacks {sorted(missing)}")
+        s = _as_kernel_state(state)
+        if s["u"].shape != (self.n,) or s["Z"].shape != (self.m,):
+            raise ValueError(f"the saved controller state is for another arm (u of "
+                             f"{s['u'].size} joints, Z of {s['Z'].size} task axes)")
+        if (s["filter_z"] is None) != (self._filter is None):
+            raise ValueError("the saved controller state was made with other filter settings")
+        if self._diagonal and s["inertia_diagonal"] is None:
+            raise ValueError("the saved controller state has no inertia diagonal")
+        if self._kernel is not None:
+            self._kernel.restore(s)
+            return
+        self._memory_u, self._memory_Z, self._memory_h = s["u"], s["Z"], s["h_hat"]
+        self._t_prev = s["t_prev"]
+        e = self._estimator
+        e.dq_prev[...], e.tau_prev[...], e.ddq_prev[...] = s["dq_prev"], s["tau_prev"], \
+            s["ddq_prev"]
+        if self._diagonal:
+            self._set_diagonal(s["inertia_diagonal"])
+        if self._filter is not None:
+            self._filter.z[...] = s["filter_z"]
+
+    # --- the law, in Python: the reference ----------------------------------------------------
+    def _init_python_law(self) -> None:
+        p, n, m, model = self.params, self.n, self.m, self.model
+        lo, hi = model.lower_limits, model.upper_limits
+        self._q_rest = (0.5 * (np.clip(lo, -np.pi, np.pi) + np.clip(hi, -np.pi, np.pi))
+                        if p.q_rest is None else np.array(p.q_rest))
+        self._kd_value = (2.0 * math.sqrt(p.posture_gain) if p.posture_damping is None
+                          else p.posture_damping)
+        self._posture = n > m and (p.posture_gain > 0 or self._kd_value > 0)
+        self._filter = (None if p.tde_filter_cutoff is None else
+                        LowPass(p.tde_filter_cutoff, p.period, n, p.tde_filter_order))
+        self._filter_ddq = self._filter is not None and p.tde_filter_input == "acceleration"
+        self._filter_h = self._filter is not None and p.tde_filter_input == "estimate"
+        self._measured = p.velocity == "measured"
+        self._diagonal = p.inertia == "diagonal"
+        self._position = model.task.kind == "position"
+        self._limited = bool(np.any(np.isfinite(self.u_max)))
+        self._u_min = -self.u_max
+        self._estimator = TimeDelayEstimator(n)
+        self._set_diagonal(p.inertia_diagonal)
+        self._memory_u, self._memory_Z, self._memory_h = np.zeros(n), np.zeros(m), np.zeros(n)
         self._t_prev = None
-        self._t0 = t
-        if self.inertia == "diagonal":
-            if self._diag is None:
-                self._diag = np.diag(self.model.inertia(q)).copy()
-            self._D_diag = np.diag(self._diag)
-            if self._kernel is not None:
-                self._kernel.set_diagonal(self._diag)
+        # constants and buffers of the step (gains as vectors: an array operand costs less
+        # than a Python float and gives the same products)
+        self._mu_1 = np.array([p.mu, 1.0])
+        self._coef = np.array([0.0, 0.0, -1.0])
+        self._S = np.zeros((3, m))   # rows e, ė, J̇q̇ of the estimated model
+        self._e, self._de, self._drift = self._S
+        self._ede = self._S[:2]
+        self._period_n = np.full(n, p.period)
+        self._kp = np.full(n, p.posture_gain)
+        self._kd = np.full(n, self._kd_value)
+        self._p = np.zeros(n)
+        self._scratch_n = np.zeros(n)
 
-    def restore(self, state):
-        super().restore(state)
-        if self._diag is not None:
-            self._D_diag = np.diag(self._diag)
-            if self._kernel is not None:
-                self._kernel.set_diagonal(self._diag)
+    def _set_diagonal(self, diag) -> None:
+        self._diag = None if diag is None else np.array(diag, dtype=float)
+        self._D_diag = None if diag is None else np.diag(self._diag)
 
-    def _inertia(self, q):
-        if self.inertia == "diagonal":
-            return self._D_diag
-        return self.model.inertia(q)
+    def _reset(self, t, q, dq, u):
+        if self._kernel is not None:
+            self._kernel.reset(q, dq, u)
+            return
+        self._memory_u = u.copy()
+        self._estimator.reset(dq, self.K * u)
+        if self._filter is not None:
+            self._filter.reset()
+        self._t_prev = None
+        if self._diagonal and self.params.inertia_diagonal is None:
+            self._set_diagonal(np.diag(self.model.inertia(q)))
 
-    def step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx=None):
-        model = self.model
-        D = self._D_diag if self._diagonal else model.inertia(q)
+    def _step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
+        return self._python_step(t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied)
+
+    def _python_step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
+        """Laws (34)/(36) with the time-delay estimate (8) and (9), one period."""
+        model, estimator = self.model, self._estimator
+        if u_applied is not None:                                       # K̂ u(t − λ) applied
+            np.multiply(self.K, u_applied, out=estimator.tau_prev)
+        D = self._D_diag if self._diagonal else model.inertia(q)        # D̂(q)
         e, de, drift = self._e, self._de, self._drift
-        J, _ = model.jacobian_and_drift(q, dq, drift)
-        if self._measured:
-            if dx is None:
-                raise ValueError("law (34) needs the measured task velocity dx")
+        J, _ = model.jacobian_and_drift(q, dq, drift)                   # Ĵ, dĴ/dt·q̇
+        if self._measured:                                              # ė of (34) or (36)
             np.subtract(dx, dx_des, out=de)
         else:
             J.dot(dq, de)
@@ -362,40 +488,46 @@ class TDCBackstepping(Controller):
         else:
             model.task_error(x, x_des, e)
         Z = self._mu_1.dot(self._ede)                                   # μ e + ė, (22)/(35)
-        c = -self.rho / max(math.sqrt(Z.dot(Z)), self.sigma)            # γ = c Z, (33)
+        c = -self.params.rho / max(math.sqrt(Z.dot(Z)), self.params.sigma)   # γ = c Z, (33)
         coef = self._coef
-        coef[0] = c * self.mu
-        coef[1] = c - self.mu
+        coef[0] = c * self.params.mu
+        coef[1] = c - self.params.mu
         nu = coef.dot(self._S)        # γ − μ ė − J̇q̇ = cμ e + (c − μ) ė − J̇q̇, typo fixed
         nu += ddx_des                                                   # ν of (34)/(36)
         if self._posture:
-            posture = np.subtract(self.q_rest, q, out=self._p)
+            posture = np.subtract(self._q_rest, q, out=self._p)
             posture *= self._kp
             posture -= np.multiply(self._kd, dq, out=self._scratch_n)
             ddq_cmd = self.strategy.with_posture(J, nu, posture, t)
         else:
-            ddq_cmd = self.strategy(J, nu, t)
-        estimator = self.estimator
-        t_prev = self._t_last
-        if t_prev is None or t <= t_prev or t - t_prev == self.period:
+            ddq_cmd = self.strategy(J, nu, t)                           # 𝒥(Ĵ) ν
+        t_prev = self._t_prev
+        if t_prev is None or t <= t_prev or t - t_prev == self.params.period:
             dt = self._period_n             # the period as a vector: the same quotients
         else:
             dt = t - t_prev
-        ddq = np.subtract(dq, estimator.dq_prev, out=estimator.ddq_prev)
-        ddq /= dt                                                       # q̈(t − λ)
+        ddq = estimator.acceleration(dq, dt)                            # q̈(t − λ)
         if self._filter_ddq:
-            ddq = self.tde_filter(ddq)
-        h_hat = D.dot(ddq)
-        np.subtract(estimator.tau_prev, h_hat, out=h_hat)               # ĥ, (8)
+            ddq = self._filter(ddq)
+        h_hat = estimator.estimate(D, ddq)                              # ĥ, (8)
         if self._filter_h:
-            h_hat = self.tde_filter(h_hat).copy()
+            h_hat = self._filter(h_hat).copy()
         tau = D.dot(ddq_cmd)
-        tau += h_hat                                                    # (9)
+        tau += h_hat                                                    # K̂ u, (9)
         u = tau / self.K
         if self._limited:                                               # Constraint 2.1
-            _clip(u, self._u_min, self._u_max, out=u)
+            _clip(u, self._u_min, self.u_max, out=u)
         estimator.dq_prev[...] = dq                                     # for Eq. (8) next period:
-        np.multiply(self.K, u, out=estimator.tau_prev)                  # K̂ u of the applied u
-        self._t_last = t
-        self._u, self._Z, self._h = u, Z, h_hat
+        np.multiply(self.K, u, out=estimator.tau_prev)                  # K̂ u of this u
+        self._t_prev = t
+        self._memory_u, self._memory_Z, self._memory_h = u, Z, h_hat
         return u
+
+
+def _as_kernel_state(state: dict) -> dict:
+    """A saved state with arrays for lists (the form both backends restore from)."""
+    out = {}
+    for key, value in state.items():
+        out[key] = (np.array(value, dtype=float) if isinstance(value, (list, np.ndarray))
+                    else value)
+    return out

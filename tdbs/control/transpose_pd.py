@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.robot import Robot
-from .base import Controller, task_velocity, voltage_limits
+from .base import Controller, _positive_period, task_velocity, voltage_limits
 
 __all__ = ["JacobianTransposePD"]
 
@@ -31,10 +31,13 @@ class JacobianTransposePD(Controller):
         velocity: ``estimated`` (Ĵ q̇) or ``measured`` (Ẋ from the sensor).
         gravity: add the estimated gravity torque Ĝ(q).
         voltage_limit: clip u to ±u_max (Constraint 2.1).
+        period: the control period [s].
     """
 
+    parameters = ("kp", "kd", "period", "velocity", "gravity", "voltage_limit", "K", "u_max")
+
     def __init__(self, model: Robot, *, kp=8000.0, kd=1000.0, velocity="estimated",
-                 gravity=True, voltage_limit=True):
+                 gravity=True, voltage_limit=True, period=1e-3):
         if not kp > 0 or not kd >= 0:
             raise ValueError(f"kp must be > 0 and kd >= 0, got kp = {kp}, kd = {kd}")
         if velocity not in ("measured", "estimated"):
@@ -42,16 +45,18 @@ class JacobianTransposePD(Controller):
         self.model = model
         self.n, self.m = model.n, model.m
         self.kp, self.kd = float(kp), float(kd)
+        self.period = _positive_period(period)
         self.velocity = velocity
         self.gravity = bool(gravity)
+        self.voltage_limit = bool(voltage_limit)
         self.K = model.K.copy()
         self.u_max = voltage_limits(model, voltage_limit)
         self.u = np.zeros(self.n)
 
-    def reset(self, t, q, dq, u=None):
-        self.u = np.zeros(self.n) if u is None else np.asarray(u, dtype=float).copy()
+    def _reset(self, t, q, dq, u):
+        self.u = u.copy()
 
-    def step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx=None):
+    def _step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
         model = self.model
         J = model.jacobian(q)
         v = task_velocity(self.velocity, J, dq, dx)

@@ -14,15 +14,13 @@ made.
 
 from __future__ import annotations
 
-import signal
-import time
 import webbrowser
 from pathlib import Path
 
 from .live import DEFAULT_HOST, LiveViewer
 from .scene import Frames, ReplayError, build_scene, frames_of
 
-__all__ = ["export_html", "replay", "cmd_replay", "load_run", "robot_of", "LiveViewer",
+__all__ = ["export_html", "replay", "load_run", "robot_of", "LiveViewer",
            "ReplayError", "Frames", "frames_of", "build_scene", "DEFAULT_HOST"]
 
 
@@ -152,44 +150,6 @@ def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
     if open_browser:
         viewer.open()
     return viewer
-
-
-def cmd_replay(args) -> int:
-    """``tdbs replay``: write ``--html FILE``, or serve a live viewer until Ctrl-C."""
-    result = load_run(args.run_dir)
-    robot = robot_of(result)
-    if args.html:
-        path = export_html(result, args.html, robot, args.fps, speed=args.speed)
-        print(f"{path}: {_size_text(path.stat().st_size)}; open it in a web browser "
-              "(no network needed)")
-        return 0
-    _require_viewer()
-    with LiveViewer(port=args.port) as viewer:
-        info = viewer.load(result, robot, fps=args.fps, speed=args.speed)
-        print(f"replay of {args.run_dir} ({info['frames']} frames, {info['duration_s']:g} s at "
-              f"speed {info['speed']:g}): open {viewer.url}")
-        print("  meshcat's Open Controls > Animations: play, pause, time; Ctrl-C stops",
-              flush=True)
-        _wait(viewer)
-    print("viewer stopped")
-    return 0
-
-
-def _wait(viewer: LiveViewer) -> None:
-    """Sleep until Ctrl-C or SIGTERM (a normal stop), or until the server dies (an error)."""
-
-    def stop(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, stop)
-    try:
-        while viewer.running:
-            time.sleep(0.2)
-        raise ReplayError("the meshcat server stopped unexpectedly")
-    except KeyboardInterrupt:
-        pass
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _size_text(size: int) -> str:

@@ -17,7 +17,8 @@ with the drives' passive torque :math:`h_p = B\dot q + F_d\dot q + F_s(\dot q) +
 - the final combination y + h/6 (k₁ + 2k₂ + 2k₃ + k₄) is one product with the weights.
 
 The results equal the plain RK4 of tests/test_plant.py to rounding (the sums run in another
-order).
+order). With the optional compiled backend (:mod:`tdbs.kernel`), the same RK4 runs in C++
+(tests/test_backends.py: equal to 1e-12); the backend is chosen once, when the plant is built.
 """
 
 from __future__ import annotations
@@ -41,16 +42,20 @@ class Plant:
     Args:
         robot: the true plant.
         dt: integration step [s].
-        voltage_limit: clip the applied voltages to ±u_max (the amplifier, Constraint 2.1).
+        saturation: the amplifier clips the voltages it applies to ±u_max of the true drives
+            (:meth:`apply`); False: an ideal amplifier, for studies.
+        backend: ``auto`` (the compiled RK4 when built and able to hold the robot), ``python``
+            or ``compiled`` (raise if it cannot). :attr:`backend` says which runs.
 
     ``q`` and ``dq`` read as fresh copies of the state and can be assigned; :attr:`state` is
     the live state vector (q̇, q), updated in place by :meth:`step`.
     """
 
-    def __init__(self, robot: Robot, dt: float, voltage_limit: bool = True, kernel=None):
+    def __init__(self, robot: Robot, dt: float, saturation: bool = True, backend: str = "auto"):
         self.robot = robot
         self.dt = float(dt)
-        self.u_max = robot.u_max if voltage_limit else np.full(robot.n, np.inf)
+        self.saturation = bool(saturation)
+        self.u_max = robot.u_max if saturation else np.full(robot.n, np.inf)
         self.t = 0.0
         n = robot.n
         self._n = n
@@ -84,12 +89,24 @@ class Plant:
         self._tau = np.zeros(n)
         self._increment = np.zeros(2 * n)
         self._set_step(self.dt)
-        from .. import kernel as _kernel
+        self._kernel, self.backend, self.backend_note = None, "python", "asked for"
+        if backend not in ("auto", "python", "compiled"):
+            raise ValueError(f"backend must be auto, python or compiled, got {backend!r}")
+        if backend != "python":
+            from .. import kernel
 
-        # the same RK4 in C++ (tests/test_kernel.py: equal to 1e-12), when built and wanted
-        self._kernel = None if kernel is False else _kernel.plant(self)
-        if kernel and self._kernel is None:
-            raise ValueError("the compiled kernel is not available for this robot")
+            reason = ("is not built" if not kernel.available()
+                      else kernel.unsupported_robot(robot))
+            if reason is None:
+                self._kernel, self.backend, self.backend_note = kernel.plant(robot), "compiled", ""
+            elif backend == "compiled":
+                from ..errors import KernelError
+
+                raise KernelError(f"the compiled backend cannot run this plant: it {reason}",
+                                  hint="build it with 'tdbs kernel build', or use backend "
+                                       "'python' or 'auto'")
+            else:
+                self.backend_note = reason
 
     def _set_step(self, h: float) -> None:
         n, rows = self._n, list(self._rows)

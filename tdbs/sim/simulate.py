@@ -22,26 +22,37 @@ CHECKPOINT_FORMAT = 1
 
 
 def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, duration: float,
-             period: float, substeps: int = 1, q0=None, dq0=None, voltage_limit: bool = True,
-             max_error: float = 1.0, transient: float = 1.0, progress=None,
-             stop=None, sensors: Sensors | None = None, start: dict | None = None) -> Result:
+             period: float | None = None, substeps: int = 1, q0=None, dq0=None,
+             saturation: bool = True, max_error: float = 1.0, transient: float = 1.0,
+             progress=None, stop=None, sensors: Sensors | None = None,
+             start: dict | None = None, backend: str = "auto") -> Result:
     """Run the controller on the true plant ``robot`` along ``trajectory``.
 
-    Each period λ (= ``period`` [s]) the controller reads q, q̇ (encoders), X and Ẋ (the
-    paper's vision sensor) and the reference at t; its voltages are held (zero-order hold)
-    over ``substeps`` RK4 steps of λ/substeps. Without ``sensors`` (or with ideal ones) the
+    Each period λ (the controller's ``period`` [s]) the controller reads q, q̇ (encoders), X
+    and Ẋ (the paper's vision sensor) and the reference at t, and is told the voltages the
+    amplifier applied over the last period (``u_applied``, Eq. 8); its command passes the
+    amplifier (saturation at ±u_max) and is held (zero-order hold) over ``substeps`` RK4 steps
+    of λ/substeps. Without ``sensors`` (or with ideal ones) the
     readings are the true plant's values; otherwise :class:`~tdbs.sim.sensors.Sensors` makes
     them, and the log keeps both.
 
     The q, q̇, X and Ẋ handed to ``controller.step`` are rows of the log: they keep their
-    values after the step (docs/performance.md describes the loop's costs).
+    values after the step (docs/performance.md describes the loop's costs). The first period
+    goes through the controller's checked ``step``; the same arrays, of the same shapes, then
+    go straight to its law.
 
     Args:
         robot: the true plant (the controller must hold the estimated model, not this one).
         duration: the simulated time at which the run ends [s] (from t = 0, also when it
             continues an earlier run).
+        period: the control period [s]; None: the controller's own (the only one allowed:
+            another raises ValueError, so the loop cannot run at a period the law was not
+            built for).
+        substeps: RK4 steps per control period.
         q0, dq0: initial state [rad], [rad/s] (dq0 defaults to rest).
-        voltage_limit: the amplifier clips to ±u_max.
+        saturation: the amplifier clips to ±u_max of the true drives.
+        backend: the plant's integrator (``auto``, ``python``, ``compiled``); the controller's
+            backend was chosen when it was built.
         max_error: ‖X − X_d‖ [m] beyond which the run stops with status ``diverged``.
         progress: a callable(k, N) told the step count now and then, or None.
         stop: a callable returning True to stop now with status ``interrupted``.
@@ -57,8 +68,20 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         ``stop``) lets :func:`simulate` continue the run.
     """
     n, m, size = robot.n, robot.m, robot.task.size
+    own = getattr(controller, "period", None)
+    if period is None:
+        if own is None:
+            raise ValueError("simulate needs the control period: the controller has no "
+                             "'period' attribute, pass period=...")
+        period = own
+    elif own is not None and float(period) != float(own):
+        raise ValueError(f"the controller was built for a period of {own} s, simulate was "
+                         f"given {period} s: build the controller with the period to run")
+    period = float(period)
+    if not isinstance(substeps, int) or substeps < 1:
+        raise ValueError(f"substeps must be a whole number >= 1, got {substeps!r}")
     N = int(round(duration / period)) + 1       # samples of the whole run, from t = 0
-    plant = Plant(robot, period / substeps, voltage_limit)
+    plant = Plant(robot, period / substeps, saturation, backend)
     if sensors is not None and sensors.ideal:
         sensors = None
     if start is None:
@@ -66,6 +89,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
             raise ValueError("simulate needs q0, the initial joint positions [rad] (or start, "
                              "an earlier run's checkpoint)")
         k0 = 0
+        u_applied = None                        # before t = 0: the reset's u (zero)
         q0 = np.asarray(q0, dtype=float)
         plant.reset(0.0, q0, np.zeros(n) if dq0 is None else dq0)
         if sensors is None:
@@ -74,6 +98,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
             controller.reset(0.0, *sensors.reset(plant.q, plant.dq))
     else:
         k0 = _resume(start, plant, controller, sensors, period, substeps, N)
+        u_applied = np.array(start["u"], dtype=float)   # held over the period before k0
     count = N - k0
     # The log: rows are written as the run goes and only the first k are returned, so np.empty
     # (pages are committed as they are written); (q̇, q) share one array, copied from the
@@ -86,7 +111,9 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     log_x, log_dx, log_x_des, log_dx_des, log_u, log_h = (
         log[name] for name in ("x", "dx", "x_des", "dx_des", "u", "h_hat"))
     state = plant.state
-    measure, apply, step, advance = robot.measure, plant.apply, controller.step, plant.step
+    measure, apply, advance = robot.measure, plant.apply, plant.step
+    checked, law = controller.step, getattr(controller, "_step", controller.step)
+    step = checked
     position = robot.task.kind == "position"
     t_log = np.arange(k0, N) * period
     status, message = "ok", ""
@@ -118,10 +145,12 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                 log["q_meas"][i], log["dq_meas"][i] = q, dq
                 log["x_meas"][i], log["dx_meas"][i] = x, dx
             try:
-                u = apply(step(t, q, dq, x, x_des, dx_des, ddx_des, dx=dx))
+                u = apply(step(t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied))
             except SingularJacobian as exc:
                 status, message = "singular", str(exc)
                 break
+            step = law              # checked once: the same arrays, shapes and types follow
+            u_applied = u
             log_x_des[i] = x_des
             log_dx_des[i] = dx_des
             log_u[i] = u
@@ -164,6 +193,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     summary = {"status": status, "message": message}
     summary.update(summarize(arrays, robot.u_max, transient=transient))
     summary["wall_time_s"] = wall
+    summary["backend"] = {"controller": getattr(controller, "backend", "python"),
+                          "plant": plant.backend}
     summary["real_time_factor"] = (
         float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
         if count > 1 and wall > 0 else None)

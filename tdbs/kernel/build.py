@@ -1,0 +1,159 @@
+"""``tdbs kernel build``: compile the optional backend into a cache keyed by its sources.
+
+Nothing is compiled at install time. This builds ``tdbs/kernel/src/*.cpp`` (header-only
+Pinocchio, Eigen, pybind11) as separate translation units, in parallel (one per core), with
+``-O2 -g0``, links them into ``_tdbs_kernel`` and moves it atomically into
+``<cache>/kernel/<key>/``, where ``<key>`` hashes the sources, the compile flags, the Python ABI
+and the Pinocchio headers' version. :func:`tdbs.kernel.load` finds it there; no file is written
+into the source tree. The cache is ``$TDBS_CACHE_DIR``, else ``$XDG_CACHE_HOME/tdbs``, else
+``~/.cache/tdbs``.
+
+Needs a C++17 compiler (``$CXX``, else ``c++``) and the headers of ``pip install
+"tdbs[kernel]"`` (pybind11, cmeel-eigen; Pinocchio's and Boost's come with ``pin``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from ..errors import KernelError
+
+__all__ = ["build", "module_path", "cache_dir", "build_key", "SOURCES", "FLAGS"]
+
+SOURCE_DIR = Path(__file__).with_name("src")
+#: translation units, compiled in parallel (the slowest first)
+SOURCES = ("tdc.cpp", "plant.cpp", "module.cpp")
+HEADERS = ("kernel.hpp",)
+FLAGS = ("-std=c++17", "-O2", "-g0", "-fPIC", "-fvisibility=hidden", "-w", "-DNDEBUG",
+         # the definitions Pinocchio's header-only CMake target sets for its users
+         "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+         "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12")
+
+
+def cache_dir() -> Path:
+    """The folder tdbs caches built files in."""
+    root = os.environ.get("TDBS_CACHE_DIR")
+    if root:
+        return Path(root)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "tdbs"
+
+
+def _pinocchio_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("pin")
+    except Exception:        # a Pinocchio not installed from the 'pin' wheel
+        import pinocchio
+
+        return pinocchio.__version__
+
+
+def build_key() -> str:
+    """What the built module depends on, hashed: sources, flags, Python ABI, Pinocchio."""
+    digest = hashlib.sha256()
+    for name in (*SOURCES, *HEADERS):
+        digest.update(name.encode() + b"\0" + (SOURCE_DIR / name).read_bytes())
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ""
+    digest.update("\0".join((*FLAGS, suffix, _pinocchio_version())).encode())
+    return digest.hexdigest()
+
+
+def module_path() -> Path:
+    """Where the module built from these sources is (or would be)."""
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    return cache_dir() / "kernel" / build_key()[:16] / f"_tdbs_kernel{suffix}"
+
+
+def _includes() -> list[str]:
+    try:
+        import pybind11
+    except ImportError:
+        raise KernelError("pybind11 is not installed", hint='pip install "tdbs[kernel]"') \
+            from None
+    found = [pybind11.get_include(), sysconfig.get_paths()["include"]]
+    for root in (*sys.path, sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]):
+        include = Path(root or ".") / "cmeel.prefix" / "include"
+        for path in (include, include / "eigen3"):
+            if path.is_dir() and str(path) not in found:
+                found.append(str(path))
+    needed = {"Eigen": "Eigen/Dense", "Pinocchio": "pinocchio/multibody.hpp",
+              "Boost": "boost/variant.hpp"}
+    for what, header in needed.items():
+        if not any((Path(d) / header).exists() for d in found):
+            raise KernelError(f"the {what} headers ({header}) are not installed",
+                              hint='pip install "tdbs[kernel]" (pin brings Pinocchio and Boost, '
+                                   "cmeel-eigen brings Eigen)")
+    return found
+
+
+def _compiler() -> list[str]:
+    cxx = (os.environ.get("CXX") or "c++").split()
+    if shutil.which(cxx[0]) is None:
+        raise KernelError(f"no C++ compiler '{cxx[0]}' on this machine",
+                          hint="install one (Debian: apt-get install g++) or set CXX; tdbs "
+                               "runs in Python without it")
+    return cxx
+
+
+def build(*, jobs: int | None = None, force: bool = False, log=print) -> Path:
+    """Compile and cache the backend; return the module's path (at once if already built).
+
+    Args:
+        jobs: translation units compiled at once (default: the machine's cores).
+        force: rebuild even if the cache has it.
+        log: where progress lines go (a callable taking a string, or None).
+
+    Raises:
+        KernelError: no compiler, missing headers, or the compiler failed (its last lines).
+    """
+    log = log or (lambda _text: None)
+    target = module_path()
+    if target.exists() and not force:
+        log(f"already built: {target}")
+        return target
+    cxx, includes = _compiler(), _includes()
+    key = build_key()
+    flags = [*FLAGS, f'-DTDBS_KERNEL_SOURCE="{key}"', *(f"-I{d}" for d in includes)]
+    jobs = jobs or os.cpu_count() or 1
+    target.parent.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        def compile_one(name: str) -> tuple[str, float]:
+            t0 = time.perf_counter()
+            obj = Path(tmp) / (name + ".o")
+            _run([*cxx, *flags, "-c", str(SOURCE_DIR / name), "-o", str(obj)], name)
+            return name, time.perf_counter() - t0
+
+        log(f"compiling {len(SOURCES)} translation units, {jobs} at a time "
+            f"({' '.join(cxx)} {' '.join(FLAGS[:3])})")
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            for name, seconds in pool.map(compile_one, SOURCES):
+                log(f"  {name}: {seconds:.0f} s")
+        built = Path(tmp) / target.name
+        _run([*cxx, "-shared", *(str(Path(tmp) / (s + ".o")) for s in SOURCES), "-o",
+              str(built)], "link")
+        os.replace(built, target)             # atomic: a half-written module is never loaded
+    log(f"built {target} ({target.stat().st_size / 1e6:.1f} MB) in "
+        f"{time.perf_counter() - start:.0f} s")
+    from . import _forget
+
+    _forget()
+    return target
+
+
+def _run(command: list[str], what: str) -> None:
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        tail = "\n".join((done.stderr or done.stdout).strip().splitlines()[-15:])
+        raise KernelError(f"compiling {what} failed (exit {done.returncode}):\n{tail}")
