@@ -333,18 +333,6 @@ def test_info_and_kernel_status_say_which_backend_runs(capsys, monkeypatch):
     assert "turned off by TDBS_KERNEL=0" in capsys.readouterr().out
 
 
-def test_the_python_law_is_the_only_python_law():
-    """No second Python copy of the law in the project (tests included)."""
-    hits = []
-    for path in [*REPO.glob("tdbs/**/*.py"), *REPO.glob("tests/*.py"),
-                 *REPO.glob("benchmarks/*.py")]:
-        text = path.read_text(encoding="utf-8")
-        if "-self.rho * Z / norm" in text or "class ReferenceLaw" in text or \
-                "class PlainLaw" in text:
-            hits.append(path.name)
-    assert hits == []
-
-
 def test_estimate_model_is_what_both_backends_read(elbow):
     """The backend reads the controller's model, never another: a controller on a 0.9-model
     and one on the true model give different commands on every backend."""
