@@ -341,7 +341,7 @@ def test_estimate_model_is_what_both_backends_read(elbow):
     x = elbow.task_position(q)
     out = []
     for model in (est, elbow):
-        c = TDCBackstepping.law34(model)
+        c = TDCBackstepping.law34(model, voltage_limit=False)
         c.reset(0.0, q, np.zeros(2))
         out.append(c.step(0.0, q, np.array([0.1, 0.1]), x, x + 1e-3, np.zeros(2),
                           np.zeros(2), dx=np.zeros(2)))
