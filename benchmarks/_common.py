@@ -49,7 +49,7 @@ def machine() -> dict:
         "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
         # other processes on the machine inflate wall times: the 1-minute load average
         "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
-        # the compiled kernel (tdbs/_kernel.cpp) or the Python loop (TDBS_KERNEL=0)
+        # the compiled backend (tdbs kernel build) or the Python code (TDBS_KERNEL=0)
         "kernel": _kernel_enabled(),
     }
 
@@ -57,7 +57,7 @@ def machine() -> dict:
 def _kernel_enabled() -> bool:
     from tdbs import kernel
 
-    return kernel.enabled()
+    return kernel.available()
 
 
 def print_machine(info: dict) -> None:

@@ -47,7 +47,7 @@ def damped(elbow) -> Robot:
 
 def run(robot: Robot, q0, dq0, dt=DT, duration=DURATION):
     """Integrate with u = 0; return energies [J], joint angles [rad] and velocities [rad/s]."""
-    plant = Plant(robot, dt, voltage_limit=False)
+    plant = Plant(robot, dt, saturation=False)
     plant.reset(0.0, q0, dq0)
     u = np.zeros(robot.n)
     E, q, dq = [robot.energy(plant.q, plant.dq)], [plant.q], [plant.dq]

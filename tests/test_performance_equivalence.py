@@ -237,7 +237,7 @@ def test_fused_rk4_equals_the_plain_rk4(folder, friction):
                                             drives.static_friction_velocity), robot.task)
     rng = np.random.default_rng(1)
     h, substeps = 5e-4, 2
-    plant = Plant(robot, h, voltage_limit=False)
+    plant = Plant(robot, h, saturation=False)
     q, dq = pin.neutral(robot.model) + 0.2, np.zeros(robot.n)
     plant.reset(0.0, q, dq)
     for k in range(200):

@@ -43,7 +43,7 @@ def test_substeps_converge_at_fourth_order(closed_loop_run):
     robot, u_log = experiment.plant, result.u[:300]
 
     def final_tip(substeps):
-        plant = Plant(robot, 1e-3 / substeps, voltage_limit=False)
+        plant = Plant(robot, 1e-3 / substeps, saturation=False)
         plant.reset(0.0, experiment.q0, np.zeros(robot.n))
         for k, u in enumerate(u_log):
             plant.t = k * 1e-3

@@ -165,9 +165,9 @@ def test_the_filter_option_reaches_the_controller():
                          [("controller.tde_filter", {"cutoff": 50, "order": 2})])
     assert isinstance(config.controller, TDCBacksteppingConfig)
     controller = build(config).controller
-    f = controller.tde_filter
-    assert (f.cutoff, f.order, controller.tde_filter_input) == (50, 2, "estimate")
-    assert build(load_config(CONFIGS / "elbow.yaml")).controller.tde_filter is None
+    p = controller.params
+    assert (p.tde_filter_cutoff, p.tde_filter_order, p.tde_filter_input) == (50, 2, "estimate")
+    assert build(load_config(CONFIGS / "elbow.yaml")).controller.tde_filter_cutoff is None
     with pytest.raises(ConfigError, match="Input should be 'estimate' or 'acceleration'"):
         load_config(CONFIGS / "elbow.yaml",
                     [("controller.tde_filter", {"cutoff": 50, "input": "velocity"})])
