@@ -7,11 +7,10 @@ import os
 import signal
 import sys
 import time
+import warnings as _warnings
 from pathlib import Path
 
 from .errors import EXIT_CODES, TdbsError
-
-import warnings as _warnings
 
 _default_format = _warnings.formatwarning
 

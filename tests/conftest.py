@@ -23,7 +23,19 @@ def elbow_estimated(elbow):
     return estimate(elbow, Uncertainty.links(0.9))
 
 
+def _kernel_dir() -> str:
+    from tdbs.kernel.build import kernel_dir
+
+    return str(kernel_dir())
+
+
+#: the built compiled backend, if any, stays visible when the cache below is made private
+KERNEL_DIR = _kernel_dir()
+
+
 @pytest.fixture(autouse=True)
 def _private_cache(tmp_path_factory, monkeypatch):
-    """The URDF-check cache of each test session in a temporary folder, never the user's."""
+    """The URDF-check cache of each test session in a temporary folder, never the user's;
+    the compiled backend (a build artefact, keyed by its sources) is the user's, if built."""
     monkeypatch.setenv("TDBS_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "tdbs-cache"))
+    monkeypatch.setenv("TDBS_KERNEL_DIR", KERNEL_DIR)

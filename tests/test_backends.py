@@ -98,7 +98,7 @@ def _gain_script(backend):
     with ρ = 20 the way the error says, and simulate 1 s."""
     experiment = build(load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 1.0)]),
                        backend=backend)
-    with pytest.raises(ParameterLocked, match="with_params") as info:
+    with pytest.raises(ParameterLocked, match="with_params"):
         experiment.controller.rho = 20.0
     assert experiment.controller.rho == 5.0               # the attribute says what runs
     experiment.controller = experiment.controller.with_params(rho=20.0)
@@ -169,8 +169,10 @@ def test_misuse_errors_name_the_argument(elbow_estimated):
     c = TDCBackstepping.law34(elbow_estimated, backend="python")
     c.reset(0.0, [1.6, -1.6], [0.0, 0.0])
     for name, call in _misuses(x).items():
-        with pytest.raises(ControllerInputError, match=r"^(x|q|dq|dx|t|u_applied|u|TDCBackstepping)"):
+        with pytest.raises(ControllerInputError) as info:
             call(c)
+        assert str(info.value).split()[0] in ("x", "q", "dq", "dx", "t", "u_applied", "u",
+                                              "TDCBackstepping"), name
     # lists are taken as arrays
     u = c.step(0.0, [1.6, -1.6], [0, 0], x, x, [0, 0], [0, 0], dx=[0, 0])
     assert u.shape == (2,)

@@ -3,10 +3,10 @@
 Nothing is compiled at install time. This builds ``tdbs/kernel/src/*.cpp`` (header-only
 Pinocchio, Eigen, pybind11) as separate translation units, in parallel (one per core), with
 ``-O2 -g0``, links them into ``_tdbs_kernel`` and moves it atomically into
-``<cache>/kernel/<key>/``, where ``<key>`` hashes the sources, the compile flags, the Python ABI
+``<kernel dir>/<key>/``, where ``<key>`` hashes the sources, the compile flags, the Python ABI
 and the Pinocchio headers' version. :func:`tdbs.kernel.load` finds it there; no file is written
-into the source tree. The cache is ``$TDBS_CACHE_DIR``, else ``$XDG_CACHE_HOME/tdbs``, else
-``~/.cache/tdbs``.
+into the source tree. The kernel dir is ``$TDBS_KERNEL_DIR``, else ``kernel`` in tdbs's cache
+folder (``$TDBS_CACHE_DIR``, else ``$XDG_CACHE_HOME/tdbs`` or ``~/.cache/tdbs``).
 
 Needs a C++17 compiler (``$CXX``, else ``c++``) and the headers of ``pip install
 "tdbs[kernel]"`` (pybind11, cmeel-eigen; Pinocchio's and Boost's come with ``pin``).
@@ -25,9 +25,10 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from .._cache import cache_dir
 from ..errors import KernelError
 
-__all__ = ["build", "module_path", "cache_dir", "build_key", "SOURCES", "FLAGS"]
+__all__ = ["build", "module_path", "kernel_dir", "build_key", "SOURCES", "FLAGS"]
 
 SOURCE_DIR = Path(__file__).with_name("src")
 #: translation units, compiled in parallel (the slowest first)
@@ -39,13 +40,11 @@ FLAGS = ("-std=c++17", "-O2", "-g0", "-fPIC", "-fvisibility=hidden", "-w", "-DND
          "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12")
 
 
-def cache_dir() -> Path:
-    """The folder tdbs caches built files in."""
-    root = os.environ.get("TDBS_CACHE_DIR")
-    if root:
-        return Path(root)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "tdbs"
+def kernel_dir() -> Path:
+    """The folder of built backends: ``$TDBS_KERNEL_DIR``, else ``kernel`` in tdbs's cache
+    folder (:func:`tdbs._cache.cache_dir`)."""
+    root = os.environ.get("TDBS_KERNEL_DIR", "").strip()
+    return Path(root).expanduser() if root else cache_dir() / "kernel"
 
 
 def _pinocchio_version() -> str:
@@ -72,7 +71,7 @@ def build_key() -> str:
 def module_path() -> Path:
     """Where the module built from these sources is (or would be)."""
     suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
-    return cache_dir() / "kernel" / build_key()[:16] / f"_tdbs_kernel{suffix}"
+    return kernel_dir() / build_key()[:16] / f"_tdbs_kernel{suffix}"
 
 
 def _includes() -> list[str]:

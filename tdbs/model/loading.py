@@ -15,7 +15,6 @@ import io
 import json
 import math
 import os
-import sys
 import tempfile
 from pathlib import Path
 from typing import Literal
@@ -271,21 +270,13 @@ _CHECK_VERSION = 1
 
 
 def _check_cache() -> Path | None:
-    """The folder of remembered URDF checks: ``$TDBS_CACHE_DIR/urdf-check``, else the user's
-    cache folder (``$XDG_CACHE_HOME/tdbs``, ``~/.cache/tdbs``; ``~/Library/Caches/tdbs`` on
-    macOS, ``%LOCALAPPDATA%\\tdbs`` on Windows). ``TDBS_NO_CACHE=1``: none (always check)."""
+    """The folder of remembered URDF checks, ``urdf-check`` in :func:`tdbs._cache.cache_dir`.
+    ``TDBS_NO_CACHE=1``: none (always check)."""
     if os.environ.get("TDBS_NO_CACHE", "").strip() not in ("", "0"):
         return None
-    root = os.environ.get("TDBS_CACHE_DIR", "").strip()
-    if root:
-        return Path(root).expanduser() / "urdf-check"
-    if sys.platform == "win32":
-        base = os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local"
-    elif sys.platform == "darwin":
-        base = Path.home() / "Library" / "Caches"
-    else:
-        base = os.environ.get("XDG_CACHE_HOME", "").strip() or Path.home() / ".cache"
-    return Path(base) / "tdbs" / "urdf-check"
+    from .._cache import cache_dir
+
+    return cache_dir() / "urdf-check"
 
 
 def _check_key(data: bytes) -> str | None:
