@@ -79,7 +79,7 @@ def main(argv=None) -> int:
                                       jacobian="pinv", posture_gain=25.0, q_rest=q_start)
 
     # 5. Simulate the closed loop on the true plant.
-    result = tdbs.simulate(robot, controller, path, duration=args.duration, period=1e-3,
+    result = tdbs.simulate(robot, controller, path, duration=args.duration,
                            q0=q0)
     s = result.summary
 
