@@ -93,6 +93,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="build: compile it into the cache (needs a C++17 compiler and "
                              "pip install \"tdbs[kernel]\"); status: where it is, or why not")
     kernel.add_argument("--jobs", type=int, help="compilers run at once (default: all cores)")
+    kernel.add_argument("--memory", type=float, default=2000, metavar="MIB",
+                        help="the compilers' memory budget [MiB] (default 2000; 0: none)")
     kernel.add_argument("--force", action="store_true", help="rebuild even if cached")
 
     replay = sub.add_parser("replay", help="replay a run folder in the browser (meshcat)")
@@ -447,7 +449,7 @@ def cmd_kernel(args) -> int:
         return 0
     from .kernel.build import build
 
-    build(jobs=args.jobs, force=args.force, log=print)
+    build(jobs=args.jobs, memory_mb=args.memory, force=args.force, log=print)
     return 0
 
 

@@ -163,7 +163,7 @@ def tdc(controller):
         "kp": np.full(n, p.posture_gain), "kd": np.full(n, posture_damping),
         "q_rest": controller.q_rest_resolved, "filter_input": filter_input,
         "filter_b": b, "filter_a": a}
-    return load().TDC(load().Arm(arm_description(controller.model)), settings)
+    return load().TDC(arm_description(controller.model), settings)
 
 
 def plant(robot):
@@ -175,4 +175,4 @@ def plant(robot):
                 "static_friction_velocity": float(d.static_friction_velocity),
                 "Td_constant": d.Td_constant, "Td_amplitude": d.Td_amplitude,
                 "Td_omega": d.Td_omega, "Td_phase": d.Td_phase}
-    return load().Plant(load().Arm(arm_description(robot)), settings)
+    return load().Plant(arm_description(robot), settings)

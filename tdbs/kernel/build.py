@@ -1,7 +1,8 @@
 """``tdbs kernel build``: compile the optional backend into a cache keyed by its sources.
 
 Nothing is compiled at install time. This builds ``tdbs/kernel/src/*.cpp`` (header-only
-Pinocchio, Eigen, pybind11) as separate translation units, in parallel (one per core), with
+Pinocchio, Eigen, pybind11) as separate translation units, each parsing only the headers it
+needs (Pinocchio's, or pybind11's, not both), in parallel (one per core), with
 ``-O2 -g0``, links them into ``_tdbs_kernel`` and moves it atomically into
 ``<kernel dir>/<key>/``, where ``<key>`` hashes the sources, the compile flags, the Python ABI
 and the Pinocchio headers' version. :func:`tdbs.kernel.load` finds it there; no file is written
@@ -22,7 +23,6 @@ import sys
 import sysconfig
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from .._cache import cache_dir
@@ -31,9 +31,14 @@ from ..errors import KernelError
 __all__ = ["build", "module_path", "kernel_dir", "build_key", "SOURCES", "FLAGS"]
 
 SOURCE_DIR = Path(__file__).with_name("src")
-#: translation units, compiled in parallel (the slowest first)
-SOURCES = ("tdc.cpp", "plant.cpp", "module.cpp")
-HEADERS = ("kernel.hpp",)
+#: translation units and the compiler's peak memory for each [MiB] (g++ 12, -O2, measured on
+#: x86_64; the Pinocchio units cost most): the build starts the next unit, in this order, that
+#: fits the memory budget beside those running, so two Pinocchio units never run at once
+SOURCES = {"dynamics.cpp": 1330, "module.cpp": 570, "plant.cpp": 270, "model_terms.cpp": 1280,
+           "arm.cpp": 1040, "tdc.cpp": 780}
+#: the default memory budget of the compilers running at once [MiB]
+MEMORY_BUDGET_MB = 2000
+HEADERS = ("kernel.hpp", "arm_impl.hpp")
 FLAGS = ("-std=c++17", "-O2", "-g0", "-fPIC", "-fvisibility=hidden", "-w", "-DNDEBUG",
          # the definitions Pinocchio's header-only CMake target sets for its users
          "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -105,11 +110,14 @@ def _compiler() -> list[str]:
     return cxx
 
 
-def build(*, jobs: int | None = None, force: bool = False, log=print) -> Path:
+def build(*, jobs: int | None = None, memory_mb: float = MEMORY_BUDGET_MB, force: bool = False,
+          log=print) -> Path:
     """Compile and cache the backend; return the module's path (at once if already built).
 
     Args:
-        jobs: translation units compiled at once (default: the machine's cores).
+        jobs: translation units compiled at once at most (default: the machine's cores).
+        memory_mb: the compilers' memory budget [MiB], by :data:`SOURCES`' estimates (one unit
+            always runs, whatever its estimate); 0: no budget.
         force: rebuild even if the cache has it.
         log: where progress lines go (a callable taking a string, or None).
 
@@ -128,17 +136,9 @@ def build(*, jobs: int | None = None, force: bool = False, log=print) -> Path:
     target.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-        def compile_one(name: str) -> tuple[str, float]:
-            t0 = time.perf_counter()
-            obj = Path(tmp) / (name + ".o")
-            _run([*cxx, *flags, "-c", str(SOURCE_DIR / name), "-o", str(obj)], name)
-            return name, time.perf_counter() - t0
-
-        log(f"compiling {len(SOURCES)} translation units, {jobs} at a time "
-            f"({' '.join(cxx)} {' '.join(FLAGS[:3])})")
-        with ThreadPoolExecutor(max_workers=jobs) as pool:
-            for name, seconds in pool.map(compile_one, SOURCES):
-                log(f"  {name}: {seconds:.0f} s")
+        log(f"compiling {len(SOURCES)} translation units, up to {jobs} at a time within "
+            f"{memory_mb or 'no'} MiB ({' '.join(cxx)} {' '.join(FLAGS[:3])})")
+        _compile_all(cxx, flags, Path(tmp), jobs, memory_mb, log)
         built = Path(tmp) / target.name
         _run([*cxx, "-shared", *(str(Path(tmp) / (s + ".o")) for s in SOURCES), "-o",
               str(built)], "link")
@@ -149,6 +149,37 @@ def build(*, jobs: int | None = None, force: bool = False, log=print) -> Path:
 
     _forget()
     return target
+
+
+def _compile_all(cxx, flags, folder: Path, jobs: int, memory_mb: float, log) -> None:
+    """Compile every unit into ``folder``: start, in order, each unit that fits beside those
+    running (cores and memory budget); stop at the first failure."""
+    waiting, running = list(SOURCES), {}
+    while waiting or running:
+        used = sum(SOURCES[name] for name in running)
+        for name in list(waiting):
+            fits = not memory_mb or not running or used + SOURCES[name] <= memory_mb
+            if len(running) < jobs and fits:
+                obj = folder / (name + ".o")
+                command = [*cxx, *flags, "-c", str(SOURCE_DIR / name), "-o", str(obj)]
+                running[name] = (subprocess.Popen(command, stdout=subprocess.PIPE,
+                                                  stderr=subprocess.STDOUT, text=True),
+                                 time.perf_counter())
+                waiting.remove(name)
+                used += SOURCES[name]
+        time.sleep(0.1)
+        for name, (process, start) in list(running.items()):
+            if process.poll() is None:
+                continue
+            del running[name]
+            output = process.stdout.read()
+            if process.returncode != 0:
+                for other, _ in running.values():
+                    other.kill()
+                tail = "\n".join(output.strip().splitlines()[-15:])
+                raise KernelError(f"compiling {name} failed (exit {process.returncode}):\n"
+                                  f"{tail}")
+            log(f"  {name}: {time.perf_counter() - start:.0f} s")
 
 
 def _run(command: list[str], what: str) -> None:

@@ -1,90 +1,75 @@
-// The optional compiled backend of tdbs: declarations shared by its translation units.
+// The optional compiled backend of tdbs: the declarations its translation units share.
 //
 // tdbs's Python code (tdbs/control/tdc_backstepping.py, tdbs/sim/plant.py) is the reference;
 // this backend computes the same law and the same RK4 for the arms it supports, and is tested
-// against the Python code to 1e-12 (tests/test_backends.py). It is built by `tdbs kernel
-// build` (tdbs/kernel/build.py) as three translation units compiled in parallel:
-//   plant.cpp   the arm (a Pinocchio model rebuilt from the Python model's joints) and the RK4
-//   tdc.cpp     the controller step of laws (34)/(36)
-//   module.cpp  the pybind11 bindings
-// Inputs reach it already validated (tdbs/control/base.py); it reads only the controller's
-// public, immutable parameters and owns its own memory (state() / restore()).
+// against the Python code to 1e-12 (tests/test_backends.py). `tdbs kernel build`
+// (tdbs/kernel/build.py) compiles its translation units in parallel:
+//   arm.cpp, model_terms.cpp, dynamics.cpp   the arm: a Pinocchio model rebuilt from the
+//                                            Python model's joints (arm_impl.hpp)
+//   tdc.cpp      the controller step of laws (34)/(36), Eigen only
+//   plant.cpp    the RK4 plant, Eigen only
+//   module.cpp   the pybind11 bindings (settings read from the Python side's dicts)
+// This header holds no Pinocchio and no pybind11, so that each unit parses only what it uses
+// (a compiler's memory is mostly headers and their instantiations). Inputs reach the backend
+// already validated (tdbs/control/base.py); it reads only the controller's public, immutable
+// parameters and owns its own memory.
 
 #pragma once
 
-#include <pinocchio/multibody.hpp>
-#include <pinocchio/spatial.hpp>
-#include <pybind11/pybind11.h>
-
 #include <Eigen/Dense>
 #include <limits>
+#include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 namespace tdbs {
 
-namespace py = pybind11;
-namespace pin = pinocchio;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 using RowMatrix4 = Eigen::Matrix<double, 4, 4, Eigen::RowMajor>;
 using CRef = Eigen::Ref<const VectorXd>;
 
-// The joints a serial arm's URDF gives (revolute and prismatic, axis-aligned or not): a
-// variant of 8 types instead of Pinocchio's 25 compiles in a fraction of the time.
-template <typename _Scalar, int _Options>
-struct ArmJointsTpl {
-  typedef _Scalar Scalar;
-  static constexpr int Options = _Options;
-  typedef pin::JointModelRevoluteTpl<Scalar, Options, 0> JointModelRX;
-  typedef pin::JointModelRevoluteTpl<Scalar, Options, 1> JointModelRY;
-  typedef pin::JointModelRevoluteTpl<Scalar, Options, 2> JointModelRZ;
-  typedef pin::JointModelRevoluteUnalignedTpl<Scalar, Options> JointModelRevoluteUnaligned;
-  typedef pin::JointModelPrismaticTpl<Scalar, Options, 0> JointModelPX;
-  typedef pin::JointModelPrismaticTpl<Scalar, Options, 1> JointModelPY;
-  typedef pin::JointModelPrismaticTpl<Scalar, Options, 2> JointModelPZ;
-  typedef pin::JointModelPrismaticUnalignedTpl<Scalar, Options> JointModelPrismaticUnaligned;
-  // Pinocchio 4's Model and Data look for mimic joints by type, so the variant holds it
-  typedef pin::JointModelMimicTpl<Scalar, Options, ArmJointsTpl> JointModelMimic;
-  typedef boost::variant<JointModelRX, JointModelRY, JointModelRZ, JointModelRevoluteUnaligned,
-                         JointModelPX, JointModelPY, JointModelPZ, JointModelPrismaticUnaligned,
-                         boost::recursive_wrapper<JointModelMimic>>
-      JointModelVariant;
-  typedef pin::JointDataRevoluteTpl<Scalar, Options, 0> JointDataRX;
-  typedef pin::JointDataRevoluteTpl<Scalar, Options, 1> JointDataRY;
-  typedef pin::JointDataRevoluteTpl<Scalar, Options, 2> JointDataRZ;
-  typedef pin::JointDataRevoluteUnalignedTpl<Scalar, Options> JointDataRevoluteUnaligned;
-  typedef pin::JointDataPrismaticTpl<Scalar, Options, 0> JointDataPX;
-  typedef pin::JointDataPrismaticTpl<Scalar, Options, 1> JointDataPY;
-  typedef pin::JointDataPrismaticTpl<Scalar, Options, 2> JointDataPZ;
-  typedef pin::JointDataPrismaticUnalignedTpl<Scalar, Options> JointDataPrismaticUnaligned;
-  typedef pin::JointDataMimicTpl<Scalar, Options, ArmJointsTpl> JointDataMimic;
-  typedef boost::variant<JointDataRX, JointDataRY, JointDataRZ, JointDataRevoluteUnaligned,
-                         JointDataPX, JointDataPY, JointDataPZ, JointDataPrismaticUnaligned,
-                         boost::recursive_wrapper<JointDataMimic>>
-      JointDataVariant;
+// One joint of tdbs.kernel.arm_description, in model order.
+struct JointDescription {
+  std::string kind;  // Pinocchio's short name, e.g. JointModelRZ
+  Eigen::Vector3d axis;
+  int parent;
+  RowMatrix4 placement;
+  double mass;
+  Eigen::Vector3d lever;
+  Eigen::Matrix3d inertia;
 };
 
-typedef pin::ModelTpl<double, 0, ArmJointsTpl> Model;
-typedef pin::DataTpl<double, 0, ArmJointsTpl> Data;
-
-// A Pinocchio model with its data, task frame and task rows (tdbs.model.Robot's view of it).
-struct Arm {
-  Model model;
-  Data data;
-  pin::FrameIndex frame = 0;
+struct ArmDescription {
+  std::vector<JointDescription> joints;
+  VectorXd armature;
+  Eigen::Vector3d gravity;
+  int frame_parent;
+  RowMatrix4 frame_placement;
   std::vector<int> rows;  // rows of the 6-D frame quantities that make the task
-  bool pose = false;
+  bool pose;
+};
+
+// The arm of tdbs.model.Robot: a Pinocchio model and data behind this interface.
+class Arm {
+ public:
+  explicit Arm(const ArmDescription &description);  // arm.cpp
+  ~Arm();
+  Arm(Arm &&) noexcept;
   int n = 0, m = 0;
-  Data::Matrix6x J6;
-
-  // description: the dict of tdbs.kernel.arm_description (joints, armature, gravity, frame)
-  explicit Arm(const py::dict &description);
-
-  // D(q) of Robot.inertia: CRBA with the armature, both triangles (tdc.cpp).
+  bool pose = false;
+  // D(q) of Robot.inertia, both triangles (model_terms.cpp)
   void inertia(const CRef &q, MatrixXd &D);
-  // (J, J̇q̇) of Robot.jacobian_and_drift: one forward-kinematics pass (tdc.cpp).
+  // (J, J̇q̇) of Robot.jacobian_and_drift: one forward-kinematics pass (model_terms.cpp)
   void jacobian_and_drift(const CRef &q, const CRef &dq, MatrixXd &J, VectorXd &drift);
+  // e = (p − p_d, log₃ of q ⊗ q̄_d) of a pose task, Robot.task_error (model_terms.cpp)
+  void pose_error(const CRef &x, const CRef &x_des, VectorXd &e) const;
+  // q̈ = ABA(q, q̇, τ) (dynamics.cpp)
+  void forward_dynamics(const VectorXd &q, const VectorXd &dq, const VectorXd &tau,
+                        VectorXd &ddq);
+  struct Impl;
+  std::unique_ptr<Impl> impl;
 };
 
 // A Butterworth low-pass filter, direct form II transposed (tdbs/control/filters.py).
@@ -99,32 +84,46 @@ struct LowPass {
   const VectorXd &operator()(const VectorXd &x);
 };
 
+// Raised by the inverse strategy at a singular Ĵ; module.cpp turns it into tdbs's
+// SingularJacobian, made by tdbs.control.jacobian.singular_jacobian (the same message).
+struct Singular : std::runtime_error {
+  double rcond, limit, time;
+  Singular(double r, double l, double t)
+      : std::runtime_error("singular Jacobian"), rcond(r), limit(l), time(t) {}
+};
+
 enum class Strategy { inverse, transpose, pinv, dls };
+
+// The public parameters of a TDCBackstepping, as tdbs.kernel.tdc_settings gives them.
+struct TDCSettings {
+  double mu, sigma, rho, period;
+  Strategy strategy;
+  double rcond, damping, w0;
+  bool has_w0, measured, diagonal, diagonal_given, posture;
+  VectorXd inertia_diagonal, K, u_max, kp, kd, q_rest;
+  int filter_input;  // 0 none, 1 estimate (ĥ), 2 acceleration (q̈)
+  VectorXd filter_b, filter_a;
+};
 
 // The controller step of TDCBackstepping (tdc.cpp).
 class TDC {
  public:
+  TDC(const ArmDescription &arm_description, const TDCSettings &settings);
+  void reset(const CRef &q, const CRef &dq, const CRef &u0);
+  VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
+                const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
+                bool has_applied);
+
   Arm arm;
+  TDCSettings s;
   int n, m;
-  double mu, sigma, rho, period;
-  Strategy strategy;
-  double rcond, damping, w0;
-  bool has_w0, measured, diagonal_mode, diagonal_given, posture;
-  VectorXd K, u_min, u_max, kp, kd, q_rest;
+  VectorXd u_min;
   bool limited;
-  int filter_input = 0;  // 0 none, 1 estimate (ĥ), 2 acceleration (q̈)
   LowPass filter;
   // memory from one period to the next (Eq. 8), and the last values, for logging
   VectorXd dq_prev, tau_prev, ddq_prev, diag;
   double t_prev = std::numeric_limits<double>::quiet_NaN();
   VectorXd u, Z, h_hat;
-
-  // settings: the dict of tdbs.kernel.tdc_settings (the controller's public parameters)
-  TDC(Arm arm_, const py::dict &settings);
-  void reset(const CRef &q, const CRef &dq, const CRef &u0);
-  VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
-                const CRef &dx_des, const CRef &ddx_des, const CRef &dx, bool has_dx,
-                const CRef &u_applied, bool has_applied);
 
  private:
   MatrixXd D, J;
@@ -135,21 +134,27 @@ class TDC {
   VectorXd with_posture(const VectorXd &nu, const VectorXd &p, double t);
 };
 
+// The true drives' public parameters, as tdbs.kernel.plant_settings gives them.
+struct PlantSettings {
+  VectorXd K, damping, Fs, Td_constant, Td_amplitude, Td_omega, Td_phase;
+  int friction;  // 0 none, 1 tanh, 2 sign, 3 constant
+  double vs;
+};
+
 // The RK4 plant of tdbs.sim.Plant (plant.cpp).
 class Plant {
  public:
+  Plant(const ArmDescription &arm_description, const PlantSettings &settings);
+  void step(Eigen::Ref<VectorXd> y, const CRef &u, double t, double h, int steps);
+
   Arm arm;
+  PlantSettings s;
   int n;
-  VectorXd K, damping, Fs, Tc, Ta, Tw, Tp;
-  int friction;  // 0 none, 1 tanh, 2 sign, 3 constant
-  double vs;
   bool disturbed;
 
-  // settings: the dict of tdbs.kernel.plant_settings (the true drives' public parameters)
-  Plant(Arm arm_, const py::dict &settings);
+ private:
   void derivative(const VectorXd &q, const VectorXd &dq, const VectorXd &Ku, double t,
                   double delta, VectorXd &ddq);
-  void step(Eigen::Ref<VectorXd> y, const CRef &u, double t, double h, int steps);
 };
 
 }  // namespace tdbs

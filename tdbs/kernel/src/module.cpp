@@ -1,20 +1,87 @@
-// The pybind11 bindings of the compiled backend (tdbs/kernel/__init__.py wraps them).
+// The pybind11 bindings of the compiled backend (tdbs/kernel/__init__.py wraps them): the
+// Python side's dicts of public parameters become the settings structs of kernel.hpp.
 
 #include <pybind11/eigen.h>
-#include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cmath>
+
 #include "kernel.hpp"
 
+namespace py = pybind11;
 using namespace tdbs;
 
 namespace {
 
-const VectorXd empty;
+ArmDescription arm_of(const py::dict &d) {
+  ArmDescription a;
+  for (const auto &item : d["joints"].cast<py::list>()) {
+    auto t = item.cast<py::tuple>();
+    a.joints.push_back({t[0].cast<std::string>(), t[1].cast<Eigen::Vector3d>(), t[2].cast<int>(),
+                        t[3].cast<RowMatrix4>(), t[4].cast<double>(),
+                        t[5].cast<Eigen::Vector3d>(), t[6].cast<Eigen::Matrix3d>()});
+  }
+  a.armature = d["armature"].cast<VectorXd>();
+  a.gravity = d["gravity"].cast<Eigen::Vector3d>();
+  a.frame_parent = d["frame_parent"].cast<int>();
+  a.frame_placement = d["frame_placement"].cast<RowMatrix4>();
+  a.rows = d["rows"].cast<std::vector<int>>();
+  a.pose = d["pose"].cast<bool>();
+  return a;
+}
 
-// dx and u_applied are optional: None, or a vector the Python side has validated
-bool given(const py::object &v) { return !v.is_none(); }
+Strategy strategy_of(const std::string &name) {
+  if (name == "inverse") return Strategy::inverse;
+  if (name == "transpose") return Strategy::transpose;
+  if (name == "pinv") return Strategy::pinv;
+  if (name == "dls") return Strategy::dls;
+  throw std::invalid_argument("strategy " + name + " is not in the compiled kernel");
+}
+
+TDCSettings tdc_of(const py::dict &d) {
+  TDCSettings s;
+  s.mu = d["mu"].cast<double>();
+  s.sigma = d["sigma"].cast<double>();
+  s.rho = d["rho"].cast<double>();
+  s.period = d["period"].cast<double>();
+  s.strategy = strategy_of(d["strategy"].cast<std::string>());
+  s.rcond = d["rcond"].cast<double>();
+  s.damping = d["damping"].cast<double>();
+  s.has_w0 = !d["w0"].is_none();
+  s.w0 = s.has_w0 ? d["w0"].cast<double>() : 0.0;
+  s.measured = d["measured"].cast<bool>();
+  s.diagonal = d["diagonal"].cast<bool>();
+  s.diagonal_given = !d["inertia_diagonal"].is_none();
+  if (s.diagonal_given) s.inertia_diagonal = d["inertia_diagonal"].cast<VectorXd>();
+  s.posture = d["posture"].cast<bool>();
+  s.K = d["K"].cast<VectorXd>();
+  s.u_max = d["u_max"].cast<VectorXd>();
+  s.kp = d["kp"].cast<VectorXd>();
+  s.kd = d["kd"].cast<VectorXd>();
+  s.q_rest = d["q_rest"].cast<VectorXd>();
+  s.filter_input = d["filter_input"].cast<int>();
+  s.filter_b = d["filter_b"].cast<VectorXd>();
+  s.filter_a = d["filter_a"].cast<VectorXd>();
+  return s;
+}
+
+PlantSettings plant_of(const py::dict &d) {
+  PlantSettings s;
+  s.K = d["K"].cast<VectorXd>();
+  s.damping = d["damping"].cast<VectorXd>();
+  s.Fs = d["Fs"].cast<VectorXd>();
+  s.Td_constant = d["Td_constant"].cast<VectorXd>();
+  s.Td_amplitude = d["Td_amplitude"].cast<VectorXd>();
+  s.Td_omega = d["Td_omega"].cast<VectorXd>();
+  s.Td_phase = d["Td_phase"].cast<VectorXd>();
+  const auto kind = d["static_friction"].cast<std::string>();
+  s.friction = kind == "tanh" ? 1 : kind == "sign" ? 2 : 3;
+  s.vs = d["static_friction_velocity"].cast<double>();
+  return s;
+}
+
+const VectorXd empty;
 
 py::dict tdc_state(const TDC &c) {
   py::dict s;
@@ -25,8 +92,8 @@ py::dict tdc_state(const TDC &c) {
   s["dq_prev"] = c.dq_prev;
   s["tau_prev"] = c.tau_prev;
   s["ddq_prev"] = c.ddq_prev;
-  s["inertia_diagonal"] = c.diagonal_mode ? py::object(py::cast(c.diag)) : py::object(py::none());
-  s["filter_z"] = c.filter_input ? py::object(py::cast(c.filter.z)) : py::object(py::none());
+  s["inertia_diagonal"] = c.s.diagonal ? py::object(py::cast(c.diag)) : py::object(py::none());
+  s["filter_z"] = c.s.filter_input ? py::object(py::cast(c.filter.z)) : py::object(py::none());
   return s;
 }
 
@@ -39,8 +106,8 @@ void tdc_restore(TDC &c, const py::dict &s) {
   c.dq_prev = s["dq_prev"].cast<VectorXd>();
   c.tau_prev = s["tau_prev"].cast<VectorXd>();
   c.ddq_prev = s["ddq_prev"].cast<VectorXd>();
-  if (c.diagonal_mode) c.diag = s["inertia_diagonal"].cast<VectorXd>();
-  if (c.filter_input) c.filter.z = s["filter_z"].cast<MatrixXd>();
+  if (c.s.diagonal) c.diag = s["inertia_diagonal"].cast<VectorXd>();
+  if (c.s.filter_input) c.filter.z = s["filter_z"].cast<MatrixXd>();
 }
 
 }  // namespace
@@ -52,26 +119,28 @@ PYBIND11_MODULE(_tdbs_kernel, mod) {
 #else
   mod.attr("SOURCE_SHA256") = py::none();
 #endif
-  py::class_<Arm>(mod, "Arm")
-      .def(py::init<const py::dict &>())
-      .def("inertia", [](Arm &a, const CRef &q) { MatrixXd D; a.inertia(q, D); return D; })
-      .def("jacobian_and_drift", [](Arm &a, const CRef &q, const CRef &dq) {
-        MatrixXd J(a.m, a.n);
-        VectorXd d(a.m);
-        a.jacobian_and_drift(q, dq, J, d);
-        return py::make_tuple(J, d);
-      });
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const Singular &e) {  // tdbs's own error, with its own message
+      py::object exc = py::module_::import("tdbs.control.jacobian")
+                           .attr("singular_jacobian")(e.rcond, e.limit, e.time);
+      PyErr_SetObject(reinterpret_cast<PyObject *>(Py_TYPE(exc.ptr())), exc.ptr());
+    }
+  });
   py::class_<TDC>(mod, "TDC")
-      .def(py::init<Arm, const py::dict &>())
+      .def(py::init([](const py::dict &arm, const py::dict &settings) {
+        return new TDC(arm_of(arm), tdc_of(settings));
+      }))
       .def("reset", &TDC::reset)
       .def("step",
            [](TDC &c, double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
               const CRef &dx_des, const CRef &ddx_des, const py::object &dx,
               const py::object &u_applied) {
-             const VectorXd dxv = given(dx) ? dx.cast<VectorXd>() : empty;
-             const VectorXd uav = given(u_applied) ? u_applied.cast<VectorXd>() : empty;
-             return c.step(t, q, dq, x, x_des, dx_des, ddx_des, dxv, given(dx), uav,
-                           given(u_applied));
+             const bool applied = !u_applied.is_none();
+             return c.step(t, q, dq, x, x_des, dx_des, ddx_des,
+                           dx.is_none() ? empty : dx.cast<VectorXd>(),
+                           applied ? u_applied.cast<VectorXd>() : empty, applied);
            })
       .def("state", &tdc_state)
       .def("restore", &tdc_restore)
@@ -79,7 +148,9 @@ PYBIND11_MODULE(_tdbs_kernel, mod) {
       .def_property_readonly("Z", [](const TDC &c) { return VectorXd(c.Z); })
       .def_property_readonly("h_hat", [](const TDC &c) { return VectorXd(c.h_hat); });
   py::class_<Plant>(mod, "Plant")
-      .def(py::init<Arm, const py::dict &>())
+      .def(py::init([](const py::dict &arm, const py::dict &settings) {
+        return new Plant(arm_of(arm), plant_of(settings));
+      }))
       .def("step", &Plant::step, py::arg("y").noconvert(), py::arg("u"), py::arg("t"),
            py::arg("h"), py::arg("steps") = 1);
 }

@@ -1,15 +1,7 @@
 // The controller step of laws (34)/(36) (tdbs/control/tdc_backstepping.py, the reference):
 // every Jacobian strategy of tdbs/control/jacobian.py, the null-space posture term and the
 // low-pass filter of the time-delay estimate. Equations are cited as in the Python modules.
-
-#include <pinocchio/algorithm/crba.hpp>
-#include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/algorithm/jacobian.hpp>
-#include <pinocchio/algorithm/kinematics.hpp>
-#include <pinocchio/multibody.hpp>
-#include <pinocchio/spatial.hpp>
-#include <pybind11/eigen.h>
-#include <pybind11/stl.h>
+// Eigen only: the model terms come from the Arm (model_terms.cpp).
 
 #include <cmath>
 
@@ -17,35 +9,7 @@
 
 namespace tdbs {
 
-void Arm::inertia(const CRef &q, MatrixXd &D) {
-  pin::crba(model, data, q, pin::Convention::LOCAL);
-  data.M.triangularView<Eigen::StrictlyLower>() =
-      data.M.transpose().triangularView<Eigen::StrictlyLower>();
-  D = data.M;
-}
-
-void Arm::jacobian_and_drift(const CRef &q, const CRef &dq, MatrixXd &J, VectorXd &drift) {
-  pin::forwardKinematics(model, data, q, dq, VectorXd::Zero(n));
-  pin::computeJointJacobians(model, data);
-  J6.setZero();
-  pin::getFrameJacobian(model, data, frame, pin::LOCAL_WORLD_ALIGNED, J6);
-  pin::Motion a =
-      pin::getFrameClassicalAcceleration(model, data, frame, pin::LOCAL_WORLD_ALIGNED);
-  const auto vec = a.toVector();
-  for (int i = 0; i < m; ++i) {
-    J.row(i) = J6.row(rows[i]);
-    drift[i] = vec[rows[i]];
-  }
-}
-
 namespace {
-
-// The same SingularJacobian as the Python strategy's, made by tdbs.control.jacobian itself.
-[[noreturn]] void raise_singular(double rcond, double limit, double t) {
-  py::object exc = py::module_::import("tdbs.control.jacobian").attr("singular_jacobian")(rcond, limit, t);
-  PyErr_SetObject(reinterpret_cast<PyObject *>(Py_TYPE(exc.ptr())), exc.ptr());
-  throw py::error_already_set();
-}
 
 // 1/(‖J‖₁ ‖J⁻¹‖₁), 0 for a singular J (the exact reciprocal condition number of the 1-norm).
 double reciprocal_condition(const MatrixXd &J, const Eigen::PartialPivLU<MatrixXd> &lu) {
@@ -79,29 +43,30 @@ VectorXd minimum_norm(const MatrixXd &J, const VectorXd &b, double rcond) {
 
 }  // namespace
 
-TDC::TDC(Arm arm_, const py::dict &s)
-    : arm(std::move(arm_)), n(arm.n), m(arm.m), mu(s["mu"].cast<double>()),
-      sigma(s["sigma"].cast<double>()), rho(s["rho"].cast<double>()),
-      period(s["period"].cast<double>()), rcond(s["rcond"].cast<double>()),
-      damping(s["damping"].cast<double>()), has_w0(!s["w0"].is_none()),
-      measured(s["measured"].cast<bool>()), diagonal_mode(s["diagonal"].cast<bool>()),
-      diagonal_given(!s["inertia_diagonal"].is_none()), posture(s["posture"].cast<bool>()),
-      K(s["K"].cast<VectorXd>()), u_max(s["u_max"].cast<VectorXd>()), kp(s["kp"].cast<VectorXd>()),
-      kd(s["kd"].cast<VectorXd>()), q_rest(s["q_rest"].cast<VectorXd>()),
-      filter_input(s["filter_input"].cast<int>()) {
-  const auto name = s["strategy"].cast<std::string>();
-  if (name == "inverse") strategy = Strategy::inverse;
-  else if (name == "transpose") strategy = Strategy::transpose;
-  else if (name == "pinv") strategy = Strategy::pinv;
-  else if (name == "dls") strategy = Strategy::dls;
-  else throw std::invalid_argument("strategy " + name + " is not in the compiled kernel");
-  w0 = has_w0 ? s["w0"].cast<double>() : 0.0;
-  u_min = -u_max;
-  limited = u_max.array().isFinite().any();
-  if (filter_input)
-    filter = LowPass(s["filter_b"].cast<VectorXd>(), s["filter_a"].cast<VectorXd>(), n);
+LowPass::LowPass(const VectorXd &b_, const VectorXd &a_, int n)
+    : b(b_), a(a_), order(int(b_.size()) - 1) {
+  z = MatrixXd::Zero(order, n);
+  y = VectorXd::Zero(n);
+  tmp = VectorXd::Zero(n);
+}
+
+const VectorXd &LowPass::operator()(const VectorXd &x) {
+  y = b[0] * x + z.row(0).transpose();
+  for (int i = 1; i <= order; ++i) {  // zᵢ₋₁ = bᵢ x − aᵢ y + zᵢ
+    tmp = b[i] * x - a[i] * y;
+    if (i < order) tmp += z.row(i).transpose();
+    z.row(i - 1) = tmp.transpose();
+  }
+  return y;
+}
+
+TDC::TDC(const ArmDescription &arm_description, const TDCSettings &settings)
+    : arm(arm_description), s(settings), n(arm.n), m(arm.m) {
+  u_min = -s.u_max;
+  limited = s.u_max.array().isFinite().any();
+  if (s.filter_input) filter = LowPass(s.filter_b, s.filter_a, n);
   dq_prev = tau_prev = ddq_prev = u = h_hat = VectorXd::Zero(n);
-  diag = diagonal_given ? s["inertia_diagonal"].cast<VectorXd>() : VectorXd::Zero(n);
+  diag = s.diagonal_given ? s.inertia_diagonal : VectorXd::Zero(n);
   Z = VectorXd::Zero(m);
   D.resize(n, n);
   J.resize(m, n);
@@ -110,75 +75,61 @@ TDC::TDC(Arm arm_, const py::dict &s)
   de.resize(m);
 }
 
-// TDCBackstepping.reset: the memory of Eq. (8) at rest, u₀ applied before the start.
+// TDCBackstepping._reset: the memory of Eq. (8) at rest, u₀ applied before the start.
 void TDC::reset(const CRef &q, const CRef &dq, const CRef &u0) {
   u = u0;
   dq_prev = dq;
-  tau_prev = K.cwiseProduct(u0);
+  tau_prev = s.K.cwiseProduct(u0);
   ddq_prev.setZero();
-  if (filter_input) filter.z.setZero();
+  if (s.filter_input) filter.z.setZero();
   t_prev = std::numeric_limits<double>::quiet_NaN();
-  if (diagonal_mode && !diagonal_given) {
+  if (s.diagonal && !s.diagonal_given) {
     arm.inertia(q, D);
     diag = D.diagonal();
   }
 }
 
-// TDCBackstepping's law: (34)/(36) with the time-delay estimate (8) and (9).
+// TDCBackstepping._python_step: laws (34)/(36) with the time-delay estimate (8) and (9).
 VectorXd TDC::step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
-                   const CRef &dx_des, const CRef &ddx_des, const CRef &dx, bool has_dx,
-                   const CRef &u_applied, bool has_applied) {
-  if (has_applied) tau_prev = K.cwiseProduct(u_applied);  // K̂ u(t − λ) of what was applied
-  if (diagonal_mode) D = diag.asDiagonal();
+                   const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
+                   bool has_applied) {
+  if (has_applied) tau_prev = s.K.cwiseProduct(u_applied);  // K̂ u(t − λ) of what was applied
+  if (s.diagonal) D = diag.asDiagonal();
   else arm.inertia(q, D);
   arm.jacobian_and_drift(q, dq, J, drift);
-  if (measured) {
-    if (!has_dx) throw py::value_error("law (34) needs the measured task velocity dx");
-    de = dx - dx_des;
-  } else {
-    de = J * dq - dx_des;
-  }
-  if (!arm.pose) {
-    e = x - x_des;
-  } else {  // (p − p_d, log₃ of q ⊗ q̄_d), Robot.task_error
-    e.head<3>() = x.head<3>() - x_des.head<3>();
-    const double ax = x[3], ay = x[4], az = x[5], aw = x[6];
-    const double bx = x_des[3], by = x_des[4], bz = x_des[5], bw = x_des[6];
-    Eigen::Quaterniond rel(aw * bw + ax * bx + ay * by + az * bz,
-                           bw * ax - aw * bx - (ay * bz - az * by),
-                           bw * ay - aw * by - (az * bx - ax * bz),
-                           bw * az - aw * bz - (ax * by - ay * bx));
-    e.tail<3>() = pin::quaternion::log3(rel);
-  }
-  Z = mu * e + de;                                                 // (22)/(35)
-  const double c = -rho / std::max(std::sqrt(Z.dot(Z)), sigma);    // γ = c Z, (33)
-  VectorXd nu = (c * mu) * e + (c - mu) * de - drift + ddx_des;    // ν, typo fixed
+  if (s.measured) de = dx - dx_des;  // dx is there: tdbs.control.Controller.step checked
+  else de = J * dq - dx_des;
+  if (!arm.pose) e = x - x_des;
+  else arm.pose_error(x, x_des, e);
+  Z = s.mu * e + de;                                                   // (22)/(35)
+  const double c = -s.rho / std::max(std::sqrt(Z.dot(Z)), s.sigma);    // γ = c Z, (33)
+  VectorXd nu = (c * s.mu) * e + (c - s.mu) * de - drift + ddx_des;    // ν, typo fixed
   VectorXd ddq_cmd;
-  if (posture) {
-    VectorXd p = kp.cwiseProduct(q_rest - q) - kd.cwiseProduct(dq);
+  if (s.posture) {
+    VectorXd p = s.kp.cwiseProduct(s.q_rest - q) - s.kd.cwiseProduct(dq);
     ddq_cmd = with_posture(nu, p, t);
   } else {
     ddq_cmd = command(nu, t);
   }
-  double dt = period;
-  if (!(std::isnan(t_prev) || t <= t_prev || t - t_prev == period)) dt = t - t_prev;
-  ddq_prev = (dq - dq_prev) / dt;                                  // q̈(t − λ)
-  if (filter_input == 2) h_hat = tau_prev - D * filter(ddq_prev);
-  else h_hat = tau_prev - D * ddq_prev;                            // ĥ, (8)
-  if (filter_input == 1) h_hat = filter(h_hat);
-  VectorXd tau = D * ddq_cmd + h_hat;                              // (9)
-  u = tau.cwiseQuotient(K);
-  if (limited) u = u.cwiseMax(u_min).cwiseMin(u_max);             // Constraint 2.1
+  double dt = s.period;
+  if (!(std::isnan(t_prev) || t <= t_prev || t - t_prev == s.period)) dt = t - t_prev;
+  ddq_prev = (dq - dq_prev) / dt;                                      // q̈(t − λ)
+  if (s.filter_input == 2) h_hat = tau_prev - D * filter(ddq_prev);
+  else h_hat = tau_prev - D * ddq_prev;                                // ĥ, (8)
+  if (s.filter_input == 1) h_hat = filter(h_hat);
+  VectorXd tau = D * ddq_cmd + h_hat;                                  // (9)
+  u = tau.cwiseQuotient(s.K);
+  if (limited) u = u.cwiseMax(u_min).cwiseMin(s.u_max);               // Constraint 2.1
   dq_prev = dq;
-  tau_prev = K.cwiseProduct(u);
+  tau_prev = s.K.cwiseProduct(u);
   t_prev = t;
   return u;
 }
 
 double TDC::damping_squared(const MatrixXd &A) const {
-  if (!has_w0) return damping * damping;
+  if (!s.has_w0) return s.damping * s.damping;
   const double w = std::sqrt(std::max(A.determinant(), 0.0));
-  return w >= w0 ? 0.0 : damping * damping * (1.0 - (w / w0) * (w / w0));
+  return w >= s.w0 ? 0.0 : s.damping * s.damping * (1.0 - (w / s.w0) * (w / s.w0));
 }
 
 VectorXd TDC::dls_solve(const VectorXd &b) const {
@@ -190,15 +141,15 @@ VectorXd TDC::dls_solve(const VectorXd &b) const {
 }
 
 VectorXd TDC::command(const VectorXd &nu, double t) {
-  switch (strategy) {
+  switch (s.strategy) {
     case Strategy::inverse: {
       Eigen::PartialPivLU<MatrixXd> lu(J);
       const double rc = reciprocal_condition(J, lu);
-      if (rc < rcond) raise_singular(rc, rcond, t);
+      if (rc < s.rcond) throw Singular(rc, s.rcond, t);
       return lu.solve(nu);
     }
     case Strategy::transpose: return J.transpose() * nu;
-    case Strategy::pinv: return minimum_norm(J, nu, rcond);
+    case Strategy::pinv: return minimum_norm(J, nu, s.rcond);
     case Strategy::dls: return dls_solve(nu);
   }
   return VectorXd();
@@ -206,8 +157,8 @@ VectorXd TDC::command(const VectorXd &nu, double t) {
 
 // 𝒥 ν + (I − J# J) p, JacobianStrategy.with_posture
 VectorXd TDC::with_posture(const VectorXd &nu, const VectorXd &p, double t) {
-  switch (strategy) {
-    case Strategy::pinv: return p + minimum_norm(J, nu - J * p, rcond);
+  switch (s.strategy) {
+    case Strategy::pinv: return p + minimum_norm(J, nu - J * p, s.rcond);
     case Strategy::dls: return p + dls_solve(nu - J * p);
     default: return command(nu, t) + (p - minimum_norm(J, J * p, 1e-15));
   }
