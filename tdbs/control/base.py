@@ -103,6 +103,16 @@ class Controller(ABC):
         """Length of X: m for position tasks, 7 (p, quaternion) for pose tasks."""
         return self.model.task.size
 
+    def _make_fast_check(self) -> tuple:
+        """(shapes of q, q̇, X, X_d, Ẋ_d, Ẍ_d; buffers for 6 to 8 of them; needs dx), once."""
+        n, m, size = self.n, self.m, self.task_size
+        shapes = ((n,), (n,), (size,), (size,), (m,), (m,))
+        base = 2 * n + 2 * size + 2 * m
+        buffers = {6: np.empty(base), 7: np.empty(base + m), 8: np.empty(base + m + n)}
+        fast = (shapes, buffers, self.needs_dx)
+        object.__setattr__(self, "_fast_check", fast)
+        return fast
+
     # --- the protocol, checked once before any backend ----------------------------------------
     def reset(self, t: float, q, dq, u=None) -> None:
         """Start from time ``t`` [s], joint state ``q`` [rad], ``dq`` [rad/s] and, optionally,
@@ -134,6 +144,32 @@ class Controller(ABC):
         Raises:
             ControllerInputError: an argument of the wrong length, not numeric, or not finite.
         """
+        # the common case in a few cheap tests: float64 vectors of the right lengths, all finite
+        # (checked in one product: a sum of squares is finite only if every term is);
+        # anything else takes the slow path below, which converts lists and names the fault
+        fast = self.__dict__.get("_fast_check") or self._make_fast_check()
+        shapes, buffers, needs_dx = fast
+        nd, f64 = _ndarray, _F64
+        if (type(q) is nd and type(dq) is nd and type(x) is nd and type(x_des) is nd
+                and type(dx_des) is nd and type(ddx_des) is nd and q.dtype is f64
+                and dq.dtype is f64 and x.dtype is f64 and x_des.dtype is f64
+                and dx_des.dtype is f64 and ddx_des.dtype is f64
+                and (q.shape, dq.shape, x.shape, x_des.shape, dx_des.shape, ddx_des.shape)
+                == shapes
+                and (type(dx) is nd and dx.dtype is f64 and dx.shape == shapes[4]
+                     if dx is not None else not needs_dx)
+                and (u_applied is None or (type(u_applied) is nd and u_applied.dtype is f64
+                                           and u_applied.shape == shapes[0]))
+                and type(t) is float):
+            arrays = (q, dq, x, x_des, dx_des, ddx_des)
+            if dx is not None:
+                arrays += (dx,)
+            if u_applied is not None:
+                arrays += (u_applied,)
+            buffer = buffers[len(arrays)]
+            np.concatenate(arrays, out=buffer)
+            if math.isfinite(t + buffer.dot(buffer)):
+                return self._step(t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied)
         n, m, size = self.n, self.m, self.task_size
         t = self._time(t)
         q, dq = _vector("q", q, n, "rad"), _vector("dq", dq, n, "rad/s")
@@ -148,15 +184,8 @@ class Controller(ABC):
                 "velocity dx", hint="pass dx=..., or use velocity 'estimated' (Ĵ q̇)")
         if u_applied is not None:
             u_applied = _vector("u_applied", u_applied, n, "V")
-        total = q.dot(q) + dq.dot(dq) + x.dot(x) + x_des.dot(x_des) + dx_des.dot(dx_des) \
-            + ddx_des.dot(ddx_des)
-        if dx is not None:
-            total += dx.dot(dx)
-        if u_applied is not None:
-            total += u_applied.dot(u_applied)
-        if not math.isfinite(total):        # rare: find the culprit (or a sum that overflowed)
-            _finite((("q", q), ("dq", dq), ("x", x), ("x_des", x_des), ("dx_des", dx_des),
-                     ("ddx_des", ddx_des), ("dx", dx), ("u_applied", u_applied)))
+        _finite((("q", q), ("dq", dq), ("x", x), ("x_des", x_des), ("dx_des", dx_des),
+                 ("ddx_des", ddx_des), ("dx", dx), ("u_applied", u_applied)))
         return self._step(t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied)
 
     @staticmethod

@@ -192,6 +192,8 @@ class TimeDelayEstimator:
     r"""The time-delay estimate of Eq. (8), ĥ(t) = K u(t − λ) − D̂ q̈(t − λ), and the memory it
     needs from one period to the next: q̇ and the applied torque K̂ u of the last period."""
 
+    __slots__ = ("tau_prev", "dq_prev", "ddq_prev")
+
     def __init__(self, n: int):
         self.tau_prev = np.zeros(n)     # K̂ u(t − λ) [N·m]
         self.dq_prev = np.zeros(n)      # q̇(t − λ) [rad/s]
@@ -217,6 +219,16 @@ class TimeDelayEstimator:
         """Remember this period's q̇ and applied torque K̂ u [N·m] for the next one."""
         self.dq_prev[...] = dq
         self.tau_prev[...] = tau_applied
+
+
+class _Memory:
+    """What the Python law carries from one period to the next, besides the estimator's: the
+    last u [V], Z [m/s], ĥ [N·m] and the time of the last step [s] (None before the first)."""
+
+    __slots__ = ("u", "Z", "h", "t_prev")
+
+    def __init__(self, n: int, m: int):
+        self.u, self.Z, self.h, self.t_prev = np.zeros(n), np.zeros(m), np.zeros(n), None
 
 
 class TDCBackstepping(Controller):
@@ -322,17 +334,17 @@ class TDCBackstepping(Controller):
     @property
     def u(self) -> np.ndarray:
         """The last command u [V]."""
-        return self._kernel.u if self._kernel is not None else self._memory_u
+        return self._kernel.u if self._kernel is not None else self._memory.u
 
     @property
     def Z(self) -> np.ndarray:
         """The last sliding variable Z = ė + μ e [m/s], Eq. (22)/(35)."""
-        return self._kernel.Z if self._kernel is not None else self._memory_Z
+        return self._kernel.Z if self._kernel is not None else self._memory.Z
 
     @property
     def h_hat(self) -> np.ndarray:
         """The last time-delay estimate ĥ [N·m], Eq. (8)."""
-        return self._kernel.h_hat if self._kernel is not None else self._memory_h
+        return self._kernel.h_hat if self._kernel is not None else self._memory.h
 
     # --- the backend ------------------------------------------------------------------------
     def _attach_backend(self, requested: str) -> None:
@@ -379,9 +391,9 @@ class TDCBackstepping(Controller):
         if self._kernel is not None:
             raw = self._kernel.state()
         else:
-            e = self._estimator
-            raw = {"u": self._memory_u, "Z": self._memory_Z, "h_hat": self._memory_h,
-                   "t_prev": self._t_prev, "dq_prev": e.dq_prev, "tau_prev": e.tau_prev,
+            e, mem = self._estimator, self._memory
+            raw = {"u": mem.u, "Z": mem.Z, "h_hat": mem.h, "t_prev": mem.t_prev,
+                   "dq_prev": e.dq_prev, "tau_prev": e.tau_prev,
                    "ddq_prev": e.ddq_prev,
                    "inertia_diagonal": self._diag if self._diagonal else None,
                    "filter_z": None if self._filter is None else self._filter.z}
@@ -406,8 +418,8 @@ class TDCBackstepping(Controller):
         if self._kernel is not None:
             self._kernel.restore(s)
             return
-        self._memory_u, self._memory_Z, self._memory_h = s["u"], s["Z"], s["h_hat"]
-        self._t_prev = s["t_prev"]
+        mem = self._memory
+        mem.u, mem.Z, mem.h, mem.t_prev = s["u"], s["Z"], s["h_hat"], s["t_prev"]
         e = self._estimator
         e.dq_prev[...], e.tau_prev[...], e.ddq_prev[...] = s["dq_prev"], s["tau_prev"], \
             s["ddq_prev"]
@@ -436,8 +448,7 @@ class TDCBackstepping(Controller):
         self._u_min = -self.u_max
         self._estimator = TimeDelayEstimator(n)
         self._set_diagonal(p.inertia_diagonal)
-        self._memory_u, self._memory_Z, self._memory_h = np.zeros(n), np.zeros(m), np.zeros(n)
-        self._t_prev = None
+        self._memory = _Memory(n, m)
         # constants and buffers of the step (gains as vectors: an array operand costs less
         # than a Python float and gives the same products)
         self._mu_1 = np.array([p.mu, 1.0])
@@ -459,11 +470,10 @@ class TDCBackstepping(Controller):
         if self._kernel is not None:
             self._kernel.reset(q, dq, u)
             return
-        self._memory_u = u.copy()
+        self._memory.u, self._memory.t_prev = u.copy(), None
         self._estimator.reset(dq, self.K * u)
         if self._filter is not None:
             self._filter.reset()
-        self._t_prev = None
         if self._diagonal and self.params.inertia_diagonal is None:
             self._set_diagonal(np.diag(self.model.inertia(q)))
 
@@ -472,7 +482,7 @@ class TDCBackstepping(Controller):
 
     def _python_step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
         """Laws (34)/(36) with the time-delay estimate (8) and (9), one period."""
-        model, estimator = self.model, self._estimator
+        model, estimator, memory = self.model, self._estimator, self._memory
         if u_applied is not None:                                       # K̂ u(t − λ) applied
             np.multiply(self.K, u_applied, out=estimator.tau_prev)
         D = self._D_diag if self._diagonal else model.inertia(q)        # D̂(q)
@@ -501,7 +511,7 @@ class TDCBackstepping(Controller):
             ddq_cmd = self.strategy.with_posture(J, nu, posture, t)
         else:
             ddq_cmd = self.strategy(J, nu, t)                           # 𝒥(Ĵ) ν
-        t_prev = self._t_prev
+        t_prev = memory.t_prev
         if t_prev is None or t <= t_prev or t - t_prev == self.params.period:
             dt = self._period_n             # the period as a vector: the same quotients
         else:
@@ -519,8 +529,7 @@ class TDCBackstepping(Controller):
             _clip(u, self._u_min, self.u_max, out=u)
         estimator.dq_prev[...] = dq                                     # for Eq. (8) next period:
         np.multiply(self.K, u, out=estimator.tau_prev)                  # K̂ u of this u
-        self._t_prev = t
-        self._memory_u, self._memory_Z, self._memory_h = u, Z, h_hat
+        memory.u, memory.Z, memory.h, memory.t_prev = u, Z, h_hat, t
         return u
 
 
