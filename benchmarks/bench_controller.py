@@ -80,9 +80,12 @@ def build_controller(estimated, strategy: str):
                            posture_gain=25.0 if extra == "ns" else 0.0)
 
 
-def time_steps(ctrl, states, steps: int, warmup: int, overhead: float):
+def time_steps(ctrl, states, steps: int, warmup: int, overhead: float, checked=True):
+    """Per-call times of ``ctrl.step`` (the public call: arguments checked, then the law) or,
+    with ``checked=False``, of the law alone (``_step``: what the simulator calls after the
+    first period, and what the compiled backend runs)."""
     clock = time.perf_counter_ns
-    step = ctrl.step
+    step = ctrl.step if checked else ctrl._step
     ctrl.reset(0.0, states[0][0], states[0][1])
     count = len(states)
     samples = np.empty(steps)
@@ -90,7 +93,7 @@ def time_steps(ctrl, states, steps: int, warmup: int, overhead: float):
         q, dq, x, dx, xd, dxd, ddxd = states[k % count]
         t = k * 1e-3
         t0 = clock()
-        step(t, q, dq, x, xd, dxd, ddxd, dx=dx)
+        step(t, q, dq, x, xd, dxd, ddxd, dx, None)
         t1 = clock()
         if k >= warmup:
             samples[k - warmup] = t1 - t0 - overhead
@@ -162,7 +165,8 @@ def main(argv=None) -> int:
           f"{steps} timed steps after {warmup} warm-up, one thread; timer overhead "
           f"{overhead:.0f} ns subtracted\n")
     header = (f"{'robot':10s} {'task':9s} {'strategy':10s} {'median':>8s} {'p99':>8s} "
-              f"{'floor':>7s} {'ratio':>6s}  [µs]")
+              f"{'law':>7s} {'floor':>7s} {'ratio':>6s}  [µs; median: the checked step, "
+              "law: without the checks]")
     print(header)
     rows = []
     for name, kind, strategies in CASES:
@@ -179,17 +183,20 @@ def main(argv=None) -> int:
             ctrl = build_controller(estimated, strategy)
             try:
                 step_stats = stats_us(time_steps(ctrl, states, steps, warmup, overhead))
+                law_stats = stats_us(time_steps(ctrl, states, steps, warmup, overhead, False))
             except SingularJacobian as exc:
                 print(f"{name:10s} {robot.task.kind:9s} {strategy:10s} singular: {exc}")
                 continue
             ratio = step_stats["median_us"] / floor_stats["median_us"]
             rows.append({"robot": name, "source": source, "task": robot.task.kind,
                          "n": robot.n, "m": robot.m, "strategy": strategy,
-                         "step": step_stats, "floor": floor_stats, "floor_calls_median_us":
+                         "backend": ctrl.backend, "step": step_stats, "law": law_stats,
+                         "floor": floor_stats, "floor_calls_median_us":
                          part_stats, "ratio_step_to_floor": ratio})
             print(f"{name:10s} {robot.task.kind:9s} {strategy:10s} "
                   f"{step_stats['median_us']:8.2f} {step_stats['p99_us']:8.2f} "
-                  f"{floor_stats['median_us']:7.2f} {ratio:6.2f}")
+                  f"{law_stats['median_us']:7.2f} {floor_stats['median_us']:7.2f} "
+                  f"{ratio:6.2f}")
     write_results(args.name, {"benchmark": "controller step latency", "machine": info,
                               "steps": steps, "warmup": warmup,
                               "timer_overhead_ns": overhead, "cases": rows}, args.out)

@@ -198,3 +198,27 @@ def test_robot_refuses_a_pose_task_below_six_joints_and_misordered_drives(elbow)
     swapped = Drives(elbow.drives.drives[::-1])
     with pytest.raises(RobotModelError, match="joint order"):
         Robot(elbow.model, swapped, elbow.task)
+
+
+def test_the_estimate_uses_the_voltage_the_amplifier_applied():
+    """controller.voltage_limit false, plant.saturation true, on the q2 > 0 branch whose
+    command passes 150 V (docs/reproduction.md): Eq. (8) must use K̂ u(t − λ) of what the
+    amplifier applied (the logged u), not the law's unclipped command."""
+    from conftest import CONFIGS
+
+    from tdbs import build, load_config
+
+    config = load_config(CONFIGS / "elbow.yaml", [
+        ("simulation.duration", 2.0), ("simulation.initial.q_guess", [0.0, 1.6]),
+        ("controller.voltage_limit", False), ("plant.saturation", True)])
+    assert (config.law_voltage_limit, config.amplifier_saturation) == (False, True)
+    experiment = build(config)
+    result = experiment.simulate()
+    u, q, dq, h = result.u, result.q, result.dq, result.h_hat
+    clipped = np.flatnonzero(np.abs(u[:-1]).max(axis=1) >= 150.0 - 1e-9)
+    assert clipped.size > 10                               # the amplifier did clip
+    est = experiment.estimated
+    for k in clipped[:20] + 1:                             # the periods after a clip
+        ddq = (dq[k] - dq[k - 1]) / 1e-3
+        expected = est.K * u[k - 1] - est.inertia(q[k]) @ ddq
+        np.testing.assert_allclose(h[k], expected, rtol=1e-9, atol=1e-9)

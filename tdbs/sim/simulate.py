@@ -30,7 +30,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
 
     Each period λ (the controller's ``period`` [s]) the controller reads q, q̇ (encoders), X
     and Ẋ (the paper's vision sensor) and the reference at t, and is told the voltages the
-    amplifier applied over the last period (``u_applied``, Eq. 8); its command passes the
+    amplifier applied over the last period (``u_applied``, Eq. 8) where they can differ from
+    its command (the amplifier's limits are not the law's); its command passes the
     amplifier (saturation at ±u_max) and is held (zero-order hold) over ``substeps`` RK4 steps
     of λ/substeps. Without ``sensors`` (or with ideal ones) the
     readings are the true plant's values; otherwise :class:`~tdbs.sim.sensors.Sensors` makes
@@ -114,6 +115,10 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     measure, apply, advance = robot.measure, plant.apply, plant.step
     checked, law = controller.step, getattr(controller, "_step", controller.step)
     step = checked
+    # where the amplifier clips at the law's own limits, what it applies is the command itself
+    # (a clip twice at the same bounds is one clip): telling the law would change nothing
+    law_limits = getattr(controller, "u_max", None)
+    tell_applied = law_limits is None or not np.array_equal(law_limits, plant.u_max)
     position = robot.task.kind == "position"
     t_log = np.arange(k0, N) * period
     status, message = "ok", ""
@@ -150,7 +155,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                 status, message = "singular", str(exc)
                 break
             step = law              # checked once: the same arrays, shapes and types follow
-            u_applied = u
+            u_applied = u if tell_applied else None
             log_x_des[i] = x_des
             log_dx_des[i] = dx_des
             log_u[i] = u
