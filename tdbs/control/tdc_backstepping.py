@@ -451,6 +451,7 @@ class TDCBackstepping(Controller):
         self._memory = _Memory(n, m)
         # constants and buffers of the step (gains as vectors: an array operand costs less
         # than a Python float and gives the same products)
+        self._gains, self._period = (p.mu, p.sigma, p.rho), p.period   # of the frozen params
         self._mu_1 = np.array([p.mu, 1.0])
         self._coef = np.array([0.0, 0.0, -1.0])
         self._S = np.zeros((3, m))   # rows e, ė, J̇q̇ of the estimated model
@@ -477,9 +478,6 @@ class TDCBackstepping(Controller):
         if self._diagonal and self.params.inertia_diagonal is None:
             self._set_diagonal(np.diag(self.model.inertia(q)))
 
-    def _step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
-        return self._python_step(t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied)
-
     def _python_step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
         """Laws (34)/(36) with the time-delay estimate (8) and (9), one period."""
         model, estimator, memory = self.model, self._estimator, self._memory
@@ -497,11 +495,12 @@ class TDCBackstepping(Controller):
             np.subtract(x, x_des, out=e)
         else:
             model.task_error(x, x_des, e)
+        mu, sigma, rho = self._gains
         Z = self._mu_1.dot(self._ede)                                   # μ e + ė, (22)/(35)
-        c = -self.params.rho / max(math.sqrt(Z.dot(Z)), self.params.sigma)   # γ = c Z, (33)
+        c = -rho / max(math.sqrt(Z.dot(Z)), sigma)                      # γ = c Z, (33)
         coef = self._coef
-        coef[0] = c * self.params.mu
-        coef[1] = c - self.params.mu
+        coef[0] = c * mu
+        coef[1] = c - mu
         nu = coef.dot(self._S)        # γ − μ ė − J̇q̇ = cμ e + (c − μ) ė − J̇q̇, typo fixed
         nu += ddx_des                                                   # ν of (34)/(36)
         if self._posture:
@@ -512,7 +511,7 @@ class TDCBackstepping(Controller):
         else:
             ddq_cmd = self.strategy(J, nu, t)                           # 𝒥(Ĵ) ν
         t_prev = memory.t_prev
-        if t_prev is None or t <= t_prev or t - t_prev == self.params.period:
+        if t_prev is None or t <= t_prev or t - t_prev == self._period:
             dt = self._period_n             # the period as a vector: the same quotients
         else:
             dt = t - t_prev
@@ -531,6 +530,8 @@ class TDCBackstepping(Controller):
         np.multiply(self.K, u, out=estimator.tau_prev)                  # K̂ u of this u
         memory.u, memory.Z, memory.h, memory.t_prev = u, Z, h_hat, t
         return u
+
+    _step = _python_step        # the law itself, without a frame in between
 
 
 def _as_kernel_state(state: dict) -> dict:

@@ -113,7 +113,7 @@ def unsupported_controller(controller) -> str | None:
     if load() is None:
         return "is not built" if os.environ.get("TDBS_KERNEL", "1") != "0" else \
             "is turned off (TDBS_KERNEL=0)"
-    if type(controller)._step is not TDCBackstepping._step:
+    if type(controller)._step is not TDCBackstepping._python_step:
         return f"lacks the step of the subclass {type(controller).__name__}"
     strategy = controller.strategy
     if (strategy.name not in FEATURES["strategies"]
