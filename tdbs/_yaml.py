@@ -18,21 +18,57 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+#: the most values a YAML file may expand to through its aliases (an "alias bomb" guard: the
+#: largest shipped file holds a few hundred)
+MAX_VALUES = 100_000
+
+
+def read_text(path: Path, error: type[TdbsError] = ConfigError, what: str = "file") -> str:
+    """The text of a UTF-8 file, or one clear ``error`` naming the file and what is wrong
+    with it (missing, a folder, unreadable, binary, not UTF-8)."""
+    path = Path(path)
+    if not path.exists():
+        raise error(f"{what} not found", file=path, hint="check the path; relative paths are "
+                    "resolved from the folder of the file that names them")
+    if path.is_dir():
+        raise error(f"is a folder, not a {what}", file=path, hint=f"name the {what} inside it")
+    try:
+        data = path.read_bytes()
+    except PermissionError:
+        raise error("cannot be read: permission denied", file=path,
+                    hint="give read permission (chmod u+r) or copy it somewhere readable") \
+            from None
+    except OSError as exc:
+        raise error(f"cannot be read: {exc.strerror or exc}", file=path) from None
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")) or b"\x00" in data[:4096]:
+        kind = "UTF-16" if data[:2] in (b"\xff\xfe", b"\xfe\xff") else "binary"
+        raise error(f"is {kind}, not UTF-8 text", file=path, hint="save it as UTF-8")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise error(f"is not UTF-8 text: byte 0x{data[exc.start]:02x} at line {line} (another "
+                    "encoding, such as Latin-1?)", file=path,
+                    hint="save the file as UTF-8") from None
+
+
 def read_yaml(path: Path, error: type[TdbsError] = ConfigError) -> tuple[Any, dict]:
-    """Load a YAML file with the safe loader.
+    """Load a YAML file with the safe loader, after checking its structure: no duplicate
+    keys, no alias that refers to itself, at most :data:`MAX_VALUES` values once the aliases
+    are expanded.
 
     Returns:
         The data and a map from key path (tuple) to 1-based line number, used to point
         errors at the line of the offending key.
     """
     path = Path(path)
-    if not path.is_file():
-        raise error("file not found", file=path, hint="check the path; relative paths are "
-                    "resolved from the folder of the file that names them")
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path, error)
     try:
-        data = yaml.safe_load(text)
         node = yaml.compose(text, Loader=yaml.SafeLoader)
+        lines: dict = {}
+        if node is not None:
+            _check_nodes(node, (), lines, {}, set(), path, error)
+        data = yaml.safe_load(text)
     except yaml.MarkedYAMLError as exc:
         mark, context = exc.problem_mark, exc.context_mark
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
@@ -40,24 +76,57 @@ def read_yaml(path: Path, error: type[TdbsError] = ConfigError) -> tuple[Any, di
             where += f"{exc.context} at line {context.line + 1}: "
         raise error(f"YAML syntax error: {where}{exc.problem}", file=path,
                     hint="fix the YAML syntax at that place") from None
+    except yaml.reader.ReaderError as exc:
+        line = text[:exc.position].count("\n") + 1
+        raise error(f"character {exc.character!r} at line {line} is not allowed in YAML "
+                    "(a control character)", file=path, hint="remove it") from None
     except yaml.YAMLError as exc:
-        raise error(f"YAML error: {exc}", file=path) from None
-    lines: dict = {}
-    if node is not None:
-        _index_lines(node, (), lines)
+        raise error(f"YAML error: {str(exc).splitlines()[0]}", file=path) from None
     return ({} if data is None else data), lines
 
 
-def _index_lines(node, prefix, lines) -> None:
+def _check_nodes(node, prefix, lines, sizes, open_nodes, path, error) -> int:
+    """Walk the composed document once per node (an alias's node is shared, not walked
+    again): index key lines, refuse duplicate keys and self-references, and return how many
+    values the node expands to, refusing more than MAX_VALUES."""
+    known = sizes.get(id(node))
+    if known is not None:
+        return known
+    if id(node) in open_nodes:
+        raise error(f"line {node.start_mark.line + 1}: an alias refers to the value that "
+                    "contains it (a value cannot hold itself)", file=path,
+                    hint="replace the alias by the values it should stand for")
+    open_nodes.add(id(node))
+    size = 1
     if isinstance(node, yaml.MappingNode):
+        seen: dict = {}
         for key_node, value_node in node.value:
-            path = prefix + (key_node.value,)
-            lines[path] = key_node.start_mark.line + 1
-            _index_lines(value_node, path, lines)
+            key = key_node.value
+            if isinstance(key_node, yaml.ScalarNode):
+                if key in seen:
+                    dotted = ".".join(str(p) for p in (*prefix, key))
+                    raise error(f"given twice, at lines {seen[key]} and "
+                                f"{key_node.start_mark.line + 1} (YAML would keep the last "
+                                "silently)", file=path, key=dotted, hint="keep one of them")
+                seen[key] = key_node.start_mark.line + 1
+            child = prefix + (key,)
+            lines.setdefault(child, key_node.start_mark.line + 1)
+            size += _check_nodes(value_node, child, lines, sizes, open_nodes, path, error)
+            if size > MAX_VALUES:
+                break
     elif isinstance(node, yaml.SequenceNode):
         for i, item in enumerate(node.value):
-            lines[prefix + (i,)] = item.start_mark.line + 1
-            _index_lines(item, prefix + (i,), lines)
+            lines.setdefault(prefix + (i,), item.start_mark.line + 1)
+            size += _check_nodes(item, prefix + (i,), lines, sizes, open_nodes, path, error)
+            if size > MAX_VALUES:
+                break
+    open_nodes.discard(id(node))
+    if size > MAX_VALUES:
+        raise error(f"expands to more than {MAX_VALUES} values through its aliases (&name / "
+                    "*name): not a configuration tdbs reads", file=path,
+                    hint="write the values out, or use fewer nested aliases")
+    sizes[id(node)] = size
+    return size
 
 
 def validate(schema: type[BaseModel], data: Any, *, file=None, lines=None,
