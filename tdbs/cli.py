@@ -37,7 +37,7 @@ def _parser() -> argparse.ArgumentParser:
     cont = sub.add_parser("continue", help="continue a run folder from its last sample")
     cont.add_argument("run_dir", help="a run folder written by 'tdbs run' (status ok or "
                                       "interrupted)")
-    cont.add_argument("--until", type=float, metavar="T",
+    cont.add_argument("--until", type=_seconds, metavar="T",
                       help="simulated time to end at [s] (default: the configured duration)")
     cont.add_argument("--out", help="write the whole run there instead of back into RUN_DIR")
     cont.add_argument("--force", action="store_true", help="overwrite an earlier run in --out")
@@ -50,7 +50,7 @@ def _parser() -> argparse.ArgumentParser:
                        help="a swept key with comma-separated values (repeat for a product); "
                             "a single value is applied to every case")
     sweep.add_argument("--out", help="sweep folder (default runs/sweep-<first config>/)")
-    sweep.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+    sweep.add_argument("--jobs", type=_count, help="worker processes (default: all cores)")
     sweep.add_argument("--force", action="store_true", help="re-run cases already done")
     sweep.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
                                            "else local processes)")
@@ -64,12 +64,12 @@ def _parser() -> argparse.ArgumentParser:
 
     mc = sub.add_parser("montecarlo", help="closed loops over sampled uncertainty")
     mc.add_argument("config", help="run configuration (YAML)")
-    mc.add_argument("--samples", type=int, default=100, help="number of samples")
+    mc.add_argument("--samples", type=_count, default=100, help="number of samples")
     mc.add_argument("--seed", type=int, default=0, help="random seed (same seed, same table)")
     mc.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                     help="override a config key for every sample (repeatable)")
     mc.add_argument("--out", help="output folder (default runs/montecarlo-<config name>/)")
-    mc.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+    mc.add_argument("--jobs", type=_count, help="worker processes (default: all cores)")
     mc.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
                                         "else local processes)")
     mc.add_argument("--force", action="store_true", help="re-run samples already done")
@@ -82,7 +82,7 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("--set", dest="sets", action="append", default=[],
                          metavar="KEY=VALUE", help="override a config key (repeatable)")
     compare.add_argument("--out", help="output folder (default runs/compare-<config name>/)")
-    compare.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+    compare.add_argument("--jobs", type=_count, help="worker processes (default: all cores)")
     compare.add_argument("--force", action="store_true", help="re-run cases already done")
     compare.add_argument("--scheduler", help="Dask scheduler address (default: "
                                              "$TDBS_SCHEDULER, else local processes)")
@@ -92,7 +92,8 @@ def _parser() -> argparse.ArgumentParser:
     kernel.add_argument("action", choices=("build", "status"),
                         help="build: compile it into the cache (needs a C++17 compiler and "
                              "pip install \"tdbs[kernel]\"); status: where it is, or why not")
-    kernel.add_argument("--jobs", type=int, help="compilers run at once (default: all cores)")
+    kernel.add_argument("--jobs", type=_count,
+                        help="compilers run at once (default: all cores)")
     kernel.add_argument("--memory", type=float, default=2000, metavar="MIB",
                         help="the compilers' memory budget [MiB] (default 2000; 0: none)")
     kernel.add_argument("--force", action="store_true", help="rebuild even if cached")
@@ -103,9 +104,40 @@ def _parser() -> argparse.ArgumentParser:
                         help="write a self-contained HTML file instead of opening a live viewer")
     replay.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
     replay.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
-    replay.add_argument("--port", type=int, default=None,
+    replay.add_argument("--port", type=_port, default=None,
                         help="port of the live viewer (default: the first free one from 7000)")
     return p
+
+
+def _count(text: str) -> int:
+    """A whole number >= 1 (worker counts, samples)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"needs at least 1, got {value}")
+    return value
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a port number") from None
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"a TCP port is 1 to 65535, got {value}")
+    return value
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
+    if not (value >= 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"needs a finite time >= 0 [s], got {text}")
+    return value
 
 
 class _StopFlag:
@@ -271,6 +303,8 @@ def _parse_q(text: str, n: int):
         raise ConfigError(f"--at '{text}' is not a comma-separated list of numbers") from None
     if q.size != n:
         raise ConfigError(f"--at needs {n} joint values [rad], got {q.size}")
+    if not np.all(np.isfinite(q)):
+        raise ConfigError(f"--at '{text}' holds a value that is not finite")
     return q
 
 

@@ -11,7 +11,14 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import yaml
-from pydantic import Field, PositiveFloat, PositiveInt, field_validator, model_validator
+from pydantic import (
+    Field,
+    PositiveFloat,
+    PositiveInt,
+    StrictBool,
+    field_validator,
+    model_validator,
+)
 
 from ._yaml import Strict, read_yaml, validate
 from .control.jacobian import STRATEGIES
@@ -24,6 +31,9 @@ __all__ = ["RunConfig", "ControllerConfig", "TDCBacksteppingConfig", "SensorsCon
            "split_values"]
 
 NonNegative = Annotated[float, Field(ge=0)]
+#: a switch: true or false only (a number is refused, so `voltage_limit: 0` cannot lift the
+#: limit by accident)
+Flag = StrictBool
 #: the Jacobian strategies a config accepts: the names of the one registry
 StrategyName = Literal[tuple(STRATEGIES)]  # type: ignore[valid-type]
 #: computed torque needs a right inverse: every strategy but the transpose
@@ -83,7 +93,7 @@ class TDCBacksteppingConfig(Strict):
     posture_damping: NonNegative | None = None            # k_d [1/s]; default 2√k_p
     q_rest: list[float] | None = None                     # [rad]; default mid-limits
     tde_filter: TDEFilterConfig | None = None   # low-pass on the estimate of Eq. (8); None: off
-    voltage_limit: bool | None = None   # the law clips to ±û_max (Constraint 2.1); None:
+    voltage_limit: Flag | None = None   # the law clips to ±û_max (Constraint 2.1); None:
     #                                     simulation.voltage_limit
 
     def jacobian_options(self) -> dict:
@@ -113,7 +123,7 @@ class ComputedTorqueConfig(Strict):
     pinv_rcond: PositiveFloat = 1e-6
     damping: PositiveFloat = 0.05
     manipulability_threshold: PositiveFloat | None = None
-    voltage_limit: bool | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
+    voltage_limit: Flag | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
 
     def jacobian_options(self) -> dict:
         return _jacobian_options(self)
@@ -131,8 +141,8 @@ class JacobianTransposePDConfig(Strict):
     kd: NonNegative = 1000.0            # [N·s/m]
     period: PositiveFloat = 0.001       # control period [s]
     velocity: Literal["measured", "estimated"] = "estimated"
-    gravity: bool = True                # add Ĝ(q) of the estimated model
-    voltage_limit: bool | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
+    gravity: Flag = True                # add Ĝ(q) of the estimated model
+    voltage_limit: Flag | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
 
 
 class JointPIDConfig(Strict):
@@ -143,9 +153,12 @@ class JointPIDConfig(Strict):
     ki: NonNegative = 300000.0          # [V/(rad·s)]
     kd: NonNegative = 300.0             # [V·s/rad]
     period: PositiveFloat = 0.001       # control period [s]
-    gravity: bool = False               # add Ĝ(q)/K̂ of the estimated model [V]
-    voltage_limit: bool | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
+    gravity: Flag = False               # add Ĝ(q)/K̂ of the estimated model [V]
+    voltage_limit: Flag | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
 
+
+#: the most samples one run holds in memory (a 7-joint pose task's log at 1e8 samples: 46 GB)
+MAX_SAMPLES = 50_000_000
 
 CONTROLLER_TYPES = ("tdc_backstepping", "computed_torque", "jacobian_transpose_pd", "joint_pid")
 
@@ -160,7 +173,7 @@ class PlantConfig(Strict):
     disturbance: NonNegative = 1.0      # scales T_d of the actuator file (constant, amplitude)
     # the amplifier clips what it applies to ±u_max of the true drives; None:
     # simulation.voltage_limit
-    saturation: bool | None = None
+    saturation: Flag | None = None
 
 
 class SampledParameter(Strict):
@@ -209,7 +222,7 @@ class PathConfig(Strict):
     orientation: OrientationConfig | None = None   # pose tasks only
     # true: centre/start/goal are offsets [m] from the task point at the start guess
     # (simulation.initial.q0, else q_guess)
-    relative: bool = False
+    relative: Flag = False
 
 
 class CircleConfig(PathConfig):
@@ -251,10 +264,10 @@ class SimulationConfig(Strict):
     step: PositiveFloat | None = None   # RK4 step [s]; default the control period
     # the default of both voltage limits: the law's (controller.voltage_limit, Constraint 2.1)
     # and the amplifier's (plant.saturation); false lifts both for studies
-    voltage_limit: bool = True
+    voltage_limit: Flag = True
     max_error: PositiveFloat = 1.0      # [m], beyond: status 'diverged'
     transient: NonNegative = 1.0        # [s], excluded from max_error_after_transient_m
-    check_workspace: bool = True        # check the path is reachable before the run
+    check_workspace: Flag = True        # check the path is reachable before the run
     initial: InitialConfig = InitialConfig()
 
 
@@ -286,7 +299,7 @@ class SensorsConfig(Strict):
 
 
 class OutputConfig(Strict):
-    plots: bool = True
+    plots: Flag = True
 
 
 class RunConfig(Strict):
@@ -323,6 +336,32 @@ class RunConfig(Strict):
         if not v.strip():
             raise ValueError("robot path is empty")
         return v
+
+    @field_validator("name")
+    @classmethod
+    def _a_folder_name(cls, v):
+        # the run folder is runs/<name>: a name must stay one folder inside runs/
+        if v is not None and (not v.strip() or v.strip(". ") == "" or "/" in v or "\\" in v
+                              or "\0" in v):
+            raise ValueError(f"a run name is one folder name (no '/', not empty, not '.' or "
+                             f"'..'), got {v!r}")
+        return v
+
+    @model_validator(mode="after")
+    def _a_run_that_fits(self):
+        period, duration = self.controller.period, self.simulation.duration
+        if period > duration:
+            raise ValueError(f"the control period controller.period = {period} s is longer "
+                             f"than simulation.duration = {duration} s: the run would hold "
+                             "one sample")
+        samples = duration / period + 1
+        if samples > MAX_SAMPLES:
+            raise ValueError(f"simulation.duration = {duration:g} s at controller.period = "
+                             f"{period:g} s is {samples:.3g} samples, more than the "
+                             f"{MAX_SAMPLES:.0e} a run holds (about 150 B each for the elbow, "
+                             "400 B for a 7-joint arm): run it in pieces with 'tdbs continue "
+                             "--until'")
+        return self
 
     @model_validator(mode="after")
     def _whole_steps(self):
@@ -425,6 +464,10 @@ def load_config(path, overrides=()) -> RunConfig:
         if internal in data:
             raise ConfigError("unknown key", file=path, key=internal)
     data = apply_overrides(data, overrides)
+    if "name" in data and data["name"] is None:
+        raise ConfigError("is empty: a run name names the folder runs/<name>", file=path,
+                          key="name", hint="give a name, or leave the key out for the "
+                          "config's file name")
     data.setdefault("name", path.stem)
     data["base_dir"] = str(path.parent.resolve())
     data["source"] = str(path)

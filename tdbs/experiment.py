@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -325,6 +326,9 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
     period = config.controller.period
     t_last = float(earlier.checkpoint["t"])
     until = config.simulation.duration if until is None else float(until)
+    if not math.isfinite(until):
+        raise ContinueError(f"--until {until} is not a finite time", file=run_dir,
+                            hint="give the end time in seconds, e.g. --until 20")
     if until < t_last + 0.5 * period:
         raise ContinueError(f"the run already reached t = {t_last:g} s; nothing to run to "
                             f"t = {until:g} s", file=run_dir,

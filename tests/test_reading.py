@@ -16,7 +16,7 @@ from tdbs.cli import main
 
 BOMB = "".join(
     f"{name}: &{name} [" + ", ".join([f"*{prev}"] * 9 if prev else ['"lol"'] * 9) + "]\n"
-    for prev, name in zip([None, "a", "b", "c", "d", "e", "f", "g"], "abcdefgh"))
+    for prev, name in zip([None, *"abcdefg"], "abcdefgh", strict=True))
 
 BROKEN = {
     "a folder": None,

@@ -1,0 +1,49 @@
+"""Command-line and config values that cannot make a run get one clear error, in the layer
+that reads them (argparse types, the config schema), never an internal error (issue #13)."""
+
+import pytest
+from conftest import CONFIGS
+
+from tdbs.cli import main
+
+ELBOW = str(CONFIGS / "elbow.yaml")
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["sweep", ELBOW, "--jobs", "0"], "--jobs: needs at least 1, got 0"),
+    (["montecarlo", ELBOW, "--jobs", "-1"], "--jobs: needs at least 1, got -1"),
+    (["montecarlo", ELBOW, "--samples", "0"], "--samples: needs at least 1"),
+    (["replay", "runs/x", "--port", "99999"], "a TCP port is 1 to 65535, got 99999"),
+    (["continue", "runs/x", "--until", "nan"], "needs a finite time >= 0 [s], got nan"),
+    (["continue", "runs/x", "--until", "inf"], "needs a finite time >= 0 [s], got inf"),
+])
+def test_usage_errors_exit_2_naming_the_option(argv, text, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    assert text in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("sets, text", [
+    (["name="], "key 'name': is empty"),
+    (["name=''"], "a run name is one folder name"),
+    (["name=/tmp/elsewhere"], "a run name is one folder name"),
+    (["name=.."], "a run name is one folder name"),
+    (["simulation.duration=1e12"], "more than the 5e+07 a run holds"),
+    (["simulation.duration=0.0001"], "is longer than simulation.duration"),
+    (["simulation.voltage_limit=0"], "Input should be a valid boolean (got 0)"),
+    (["plant.saturation=1"], "Input should be a valid boolean (got 1)"),
+])
+def test_config_values_that_cannot_run_are_config_errors(tmp_path, capsys, sets, text):
+    argv = ["run", ELBOW, "--out", str(tmp_path / "out")]
+    for item in sets:
+        argv += ["--set", item]
+    assert main(argv) == 3
+    err = capsys.readouterr().err
+    assert text in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "out" / "result.npz").exists()
+
+
+def test_info_at_a_configuration_that_is_not_finite(capsys):
+    assert main(["info", str(CONFIGS.parent / "robots" / "elbow"), "--at", "nan,nan"]) == 3
+    assert "is not finite" in capsys.readouterr().err
