@@ -2,9 +2,9 @@
 
     python benchmarks/report.py [--results DIR]
 
-Each ``<name>.json`` (the compiled kernel) is paired with ``<name>_before.json`` when that
+Each ``<name>.json`` (the compiled backend) is paired with ``<name>_before.json`` when that
 exists (the same benchmark run on the code before the performance work) and with
-``<name>_python.json`` (the same code with ``TDBS_KERNEL=0``: the Python loop).
+``<name>_python.json`` (the same code with ``TDBS_KERNEL=0``: the Python code).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ def _load(folder: Path, name: str):
 def machine_line(data) -> str:
     m = data["machine"]
     load = m.get("load_average_1min")
-    kernel = {True: "; compiled kernel", False: "; Python loop"}.get(m.get("kernel"), "")
+    kernel = {True: "; compiled backend", False: "; Python"}.get(m.get("kernel"), "")
     return (f"{m['cpu']}, {m['cores']} cores; Python {m['python']}, numpy {m['numpy']}, scipy "
             f"{m['scipy']}, Pinocchio {m['pinocchio']}; {m['date']}"
             + (f"; load average {load:.2f}" if load is not None else "") + kernel)
@@ -37,9 +37,9 @@ def controller_table(after, before, python) -> str:
         return {(c["robot"], c["task"], c["strategy"]): c for c in (data or {}).get("cases", [])}
 
     old, py = by_case(before), by_case(python)
-    lines = ["| robot | task | strategy | before | Python loop | ratio | kernel median | p99 | "
-             "floor | step / floor |",
-             "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    lines = ["| robot | task | strategy | before | Python | ratio | compiled: checked step | "
+             "p99 | law | floor | step / floor | law / floor |",
+             "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for c in after["cases"]:
         key = (c["robot"], c["task"], c["strategy"])
         b, p = old.get(key), py.get(key)
@@ -48,15 +48,18 @@ def controller_table(after, before, python) -> str:
                      + (f"{p['step']['median_us']:.1f} | {p['ratio_step_to_floor']:.1f}"
                         if p else "– | –") +
                      f" | **{c['step']['median_us']:.2f}** | {c['step']['p99_us']:.1f} | "
-                     f"{c['floor']['median_us']:.2f} | **{c['ratio_step_to_floor']:.1f}** |")
+                     + (f"{c['law']['median_us']:.2f}" if "law" in c else "–") +
+                     f" | {c['floor']['median_us']:.2f} | **{c['ratio_step_to_floor']:.1f}** | "
+                     + (f"{c['law']['median_us'] / c['floor']['median_us']:.1f}"
+                        if "law" in c else "–") + " |")
     return "\n".join(lines)
 
 
 def simulation_table(after, before, python) -> str:
     old = {c["config"]: c for c in (before or {}).get("configs", [])}
     py = {c["config"]: c for c in (python or {}).get("configs", [])}
-    lines = ["| config | n | strategy | before: µs/step | RTF | Python loop: µs/step | RTF | "
-             "kernel: µs/step | RTF | RTF (CPU time) |",
+    lines = ["| config | n | strategy | before: µs/step | RTF | Python: µs/step | RTF | "
+             "compiled: µs/step | RTF | RTF (CPU time) |",
              "| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for c in after["configs"]:
         b, p = old.get(c["config"]), py.get(c["config"])
@@ -80,7 +83,7 @@ def main(argv=None) -> int:
             continue
         before = _load(args.results, f"{name}_before")
         python = _load(args.results, f"{name}_python")
-        print(f"### {name}\n\nkernel: {machine_line(after)}")
+        print(f"### {name}\n\ncompiled: {machine_line(after)}")
         if python:
             print(f"Python loop: {machine_line(python)}")
         if before:
@@ -94,7 +97,7 @@ def main(argv=None) -> int:
             print(f"\nwhole command `{cmd['command'].strip()}`: "
                   + (f"before {old['wall_s']:.2f} s, " if old else "")
                   + (f"Python loop {pyc['wall_s']:.2f} s, " if pyc else "")
-                  + f"kernel {cmd['wall_s']:.2f} s")
+                  + f"compiled {cmd['wall_s']:.2f} s")
         print()
     for name in ("sweep", "memory"):
         for suffix in ("_before", ""):
