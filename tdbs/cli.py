@@ -109,35 +109,26 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _count(text: str) -> int:
-    """A whole number >= 1 (worker counts, samples)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"needs at least 1, got {value}")
-    return value
+def _argument(convert, what: str, valid, rule: str):
+    """An argparse type: ``convert`` the text, then refuse what ``valid`` rejects, saying
+    ``rule``."""
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not {what}") from None
+        if not valid(value):
+            raise argparse.ArgumentTypeError(f"{rule}, got {text}")
+        return value
+
+    return parse
 
 
-def _port(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a port number") from None
-    if not 1 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"a TCP port is 1 to 65535, got {value}")
-    return value
-
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
-    if not (value >= 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"needs a finite time >= 0 [s], got {text}")
-    return value
+#: worker counts and sample counts; TCP ports; simulated times [s]
+_count = _argument(int, "a whole number", lambda v: v >= 1, "needs at least 1")
+_port = _argument(int, "a port number", lambda v: 1 <= v <= 65535, "a TCP port is 1 to 65535")
+_seconds = _argument(float, "a number of seconds", lambda v: 0 <= v < float("inf"),
+                     "needs a finite time >= 0 [s]")
 
 
 class _StopFlag:
