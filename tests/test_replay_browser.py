@@ -45,9 +45,11 @@ def _render(page: Path, budget_ms: int, tmp_path: Path, netlog: Path | None = No
     from PIL import Image
 
     png = tmp_path / f"{page.stem}-{budget_ms}.png"
-    # Headless Chromium takes 2-6 s per page here, but under heavy CPU load its virtual
-    # clock has been seen to stall for minutes: one retry with a fresh browser.
-    for attempt in (1, 2):
+    # Headless Chromium takes 2-10 s per page here, but its virtual clock has been seen to
+    # stall for minutes (under load, and once in CI on a mesh page): a stalled browser is
+    # killed after 45 s and a fresh one tries again, four times in all.
+    attempts = 4
+    for attempt in range(1, attempts + 1):
         # A fresh profile each time: a second Chromium on a profile still in use hands its
         # command line to the first one instead of running it.
         profile = tempfile.mkdtemp(prefix="chromium-", dir=tmp_path)
@@ -55,12 +57,16 @@ def _render(page: Path, budget_ms: int, tmp_path: Path, netlog: Path | None = No
                f"--virtual-time-budget={budget_ms}", f"--screenshot={png}"]
         if netlog is not None:
             cmd.append(f"--log-net-log={netlog}")
+        # its own process group, so that a stalled browser goes with all its helpers
+        browser = subprocess.Popen([*cmd, page.resolve().as_uri()], start_new_session=True,
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
-            subprocess.run([*cmd, page.resolve().as_uri()], check=True, timeout=120,
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            assert browser.wait(timeout=45) == 0, "chromium failed"
             break
         except subprocess.TimeoutExpired:
-            if attempt == 2:
+            os.killpg(browser.pid, signal.SIGKILL)
+            browser.wait()
+            if attempt == attempts:
                 raise
     return np.asarray(Image.open(png).convert("RGB")).astype(int)
 
