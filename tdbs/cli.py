@@ -104,6 +104,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="write a self-contained HTML file instead of opening a live viewer")
     replay.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
     replay.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
+    replay.add_argument("--force", action="store_true",
+                        help="let --html replace a file of a run folder")
     replay.add_argument("--port", type=_port, default=None,
                         help="port of the live viewer (default: the first free one from 7000)")
     return p
@@ -361,7 +363,8 @@ def cmd_replay(args) -> int:
     result = load_run(args.run_dir)
     robot = robot_of(result)
     if args.html:
-        path = export_html(result, args.html, robot, args.fps, speed=args.speed)
+        path = export_html(result, args.html, robot, args.fps, speed=args.speed,
+                           force=args.force)
         print(f"{path}: {_size_text(path.stat().st_size)}; open it in a web browser "
               "(no network needed)")
         return 0

@@ -40,7 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Result", "summarize", "atomic_write_bytes", "atomic_write_text", "STATUSES"]
+__all__ = ["Result", "summarize", "atomic_write_bytes", "atomic_write_text", "STATUSES",
+           "output_file"]
 
 STATUSES = ("ok", "singular", "diverged", "interrupted")
 CHECKPOINT = "checkpoint.json"
@@ -132,6 +133,38 @@ def summarize(arrays, u_max, *, transient: float = 1.0) -> dict:
         "duration_s": float(t[-1] - t[0]),
         "steps": int(t.size),
     }
+
+
+#: the files that make a folder a run folder
+RUN_MARKERS = ("result.npz", "summary.json")
+
+
+def output_file(path, force: bool = False, *, replaceable=(".html",)) -> Path:
+    """Check a file a command is asked to write: its folder can be made, and it is not a
+    file of a run folder (``result.npz``, ``summary.json``, a plot, ...) unless ``force``;
+    files ending in ``replaceable`` (an earlier export of the same kind) may be replaced.
+
+    Raises:
+        OutputExists: the path is a folder, its folder is a file, or it would replace a run's
+            file.
+    """
+    from .errors import OutputExists
+
+    path = Path(path)
+    if path.is_dir():
+        raise OutputExists("is a folder, not a file to write", file=path,
+                           hint="name a file, e.g. replay.html inside it")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputExists(f"cannot be written: {parent} is a file, not a folder",
+                                   file=path, hint="choose a path in a folder")
+            break
+    run_folder = any((path.parent / marker).exists() for marker in RUN_MARKERS)
+    if path.exists() and run_folder and not force and path.suffix not in replaceable:
+        raise OutputExists("would replace a file of a run folder", file=path,
+                           hint="write it elsewhere, or pass --force to replace it")
+    return path
 
 
 def atomic_write(path: Path, write) -> None:

@@ -47,3 +47,29 @@ def test_config_values_that_cannot_run_are_config_errors(tmp_path, capsys, sets,
 def test_info_at_a_configuration_that_is_not_finite(capsys):
     assert main(["info", str(CONFIGS.parent / "robots" / "elbow"), "--at", "nan,nan"]) == 3
     assert "is not finite" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    from tdbs import load_config, run_experiment
+
+    folder = tmp_path_factory.mktemp("inputs") / "run"
+    run_experiment(load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 0.2)]),
+                   folder, plots=False)
+    return folder
+
+
+def test_replay_never_replaces_a_file_of_a_run_folder(short_run, capsys):
+    """The writer refuses: summary.json stays as it was (issue #13)."""
+    before = (short_run / "summary.json").read_bytes()
+    assert main(["replay", str(short_run), "--html", str(short_run / "summary.json")]) == 6
+    assert "would replace a file of a run folder" in capsys.readouterr().err
+    assert (short_run / "summary.json").read_bytes() == before
+    under_a_file = short_run / "summary.json" / "replay.html"
+    assert main(["replay", str(short_run), "--html", str(under_a_file)]) == 6
+    assert "is a file, not a folder" in capsys.readouterr().err
+    assert main(["replay", str(short_run), "--html", str(short_run)]) == 6
+    assert "is a folder, not a file to write" in capsys.readouterr().err
+    # an HTML replay there may be written, and written again
+    for _ in range(2):
+        assert main(["replay", str(short_run), "--html", str(short_run / "replay.html")]) == 0

@@ -86,13 +86,15 @@ def _caption(result, robot) -> tuple[str, str]:
 
 
 def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
-                speed: float = 1.0) -> Path:
+                speed: float = 1.0, force: bool = False) -> Path:
     """Write a self-contained HTML replay of a run; returns its path.
 
     Args:
         run_dir_or_result: a run folder written by ``tdbs run``, or a
             :class:`~tdbs.results.Result`.
-        html_path: the file to write (its folder is created); replaced if it exists.
+        html_path: the file to write (its folder is created); an earlier HTML file there is
+            replaced, another file of a run folder only with ``force``
+            (:func:`~tdbs.results.output_file`).
         robot: the run's :class:`~tdbs.model.Robot`; by default the one named in the run's
             summary (``robot_path``).
         fps: animation frames per second of run time (fewer: a smaller file).
@@ -101,9 +103,10 @@ def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
     The file holds meshcat's viewer (about 0.85 MB) and every geometry: about 1 MB for the
     elbow, 9 MB for the UR5, 15 MB for the Panda (docs/replay.md).
     """
-    from ..results import atomic_write_text
+    from ..results import atomic_write_text, output_file
     from .html import RecordingWindow
 
+    html_path = output_file(html_path, force)
     _require_viewer()
     import meshcat
 
@@ -111,7 +114,6 @@ def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
     window = RecordingWindow()
     build_scene(meshcat.Visualizer(window=window), result, robot, fps=fps, speed=speed)
     title, caption = _caption(result, robot)
-    html_path = Path(html_path)
     html_path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(html_path, window.page(title=title, caption=caption))
     return html_path
