@@ -33,8 +33,10 @@ dx_meas    (N, m)
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -81,14 +83,25 @@ class Result:
 
     @classmethod
     def load(cls, folder) -> Result:
+        """Read a run folder, checking each file: a truncated or foreign ``result.npz``, a
+        summary or checkpoint that is not the JSON tdbs writes (a list, a missing key, a
+        NaN in the state) raise ValueError naming the file and what is wrong."""
         folder = Path(folder)
-        with np.load(folder / "result.npz") as data:
-            arrays = {k: data[k] for k in data.files}
-        summary_path = folder / "summary.json"
-        summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-        checkpoint_path = folder / CHECKPOINT
-        checkpoint = (json.loads(checkpoint_path.read_text()) if checkpoint_path.exists()
-                      else None)
+        try:
+            with np.load(folder / "result.npz") as data:
+                arrays = {k: data[k] for k in data.files}
+        except (zipfile.BadZipFile, EOFError, ValueError, KeyError, OSError) as exc:
+            if isinstance(exc, FileNotFoundError):
+                raise
+            raise ValueError(f"result.npz cannot be read (truncated, or not written by tdbs: "
+                             f"{type(exc).__name__})") from None
+        missing = {"t", "x", "u", "error_norm"} - set(arrays)
+        if missing:
+            raise ValueError(f"result.npz lacks the arrays {sorted(missing)}: not a tdbs run")
+        summary = _read_json(folder / "summary.json", dict) or {}
+        checkpoint = _read_json(folder / CHECKPOINT, dict)
+        if checkpoint is not None:
+            _check_checkpoint(checkpoint)
         return cls(arrays, summary, checkpoint)
 
     @classmethod
@@ -100,6 +113,49 @@ class Result:
             raise ValueError(f"the two parts do not log the same arrays: {sorted(missing)}")
         arrays = {k: np.concatenate([first.arrays[k], second.arrays[k]]) for k in first.arrays}
         return cls(arrays, dict(second.summary), second.checkpoint)
+
+
+def _read_json(path: Path, kind: type):
+    """The JSON value of ``path`` (None if there is no such file), which must be a ``kind``."""
+    if not path.exists():
+        return None
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path.name} is not valid JSON ({exc.__class__.__name__}): "
+                         "truncated or edited by hand?") from None
+    if not isinstance(value, kind):
+        raise ValueError(f"{path.name} holds a {type(value).__name__}, not the "
+                         f"{kind.__name__} tdbs writes")
+    return value
+
+
+#: what a checkpoint holds (tdbs.sim.simulate), and the JSON types of each entry
+CHECKPOINT_KEYS = {"format": int, "k": int, "t": (int, float), "period": (int, float),
+                   "state": list, "u": list, "controller": dict, "sensors": (dict, type(None))}
+
+
+def _check_checkpoint(checkpoint: dict) -> None:
+    missing = sorted(set(CHECKPOINT_KEYS) - set(checkpoint))
+    if missing:
+        raise ValueError(f"{CHECKPOINT} lacks {missing}")
+    for key, kind in CHECKPOINT_KEYS.items():
+        if not isinstance(checkpoint[key], kind) or isinstance(checkpoint[key], bool):
+            raise ValueError(f"{CHECKPOINT}: '{key}' is a {type(checkpoint[key]).__name__}")
+    for key in ("t", "period", "state", "u", "controller"):
+        if not _all_finite(checkpoint[key]):
+            raise ValueError(f"{CHECKPOINT}: '{key}' holds a value that is not finite (NaN or "
+                             "infinity): the run cannot go on from it")
+
+
+def _all_finite(value) -> bool:
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, (list, tuple)):
+        return all(_all_finite(v) for v in value)
+    if isinstance(value, dict):
+        return all(_all_finite(v) for v in value.values())
+    return True
 
 
 def summarize(arrays, u_max, *, transient: float = 1.0) -> dict:

@@ -73,3 +73,31 @@ def test_replay_never_replaces_a_file_of_a_run_folder(short_run, capsys):
     # an HTML replay there may be written, and written again
     for _ in range(2):
         assert main(["replay", str(short_run), "--html", str(short_run / "replay.html")]) == 0
+
+
+def _copy_run(short_run, tmp_path):
+    import shutil
+
+    folder = tmp_path / "copy"
+    shutil.copytree(short_run, folder)
+    return folder
+
+
+@pytest.mark.parametrize("damage, text", [
+    (lambda f: (f / "result.npz").write_bytes((f / "result.npz").read_bytes()[:500]),
+     "result.npz cannot be read (truncated"),
+    (lambda f: (f / "checkpoint.json").write_text("[1, 2]"),
+     "checkpoint.json holds a list, not the dict tdbs writes"),
+    (lambda f: (f / "checkpoint.json").write_text('{"format": 2}'), "checkpoint.json lacks"),
+    (lambda f: (f / "checkpoint.json").write_text(
+        (f / "checkpoint.json").read_text().replace('"state": [', '"state": [NaN, ', 1)),
+     "'state' holds a value that is not finite"),
+    (lambda f: (f / "summary.json").write_text("{ not json"), "summary.json is not valid JSON"),
+])
+def test_a_damaged_run_folder_is_refused_by_continue_in_one_line(short_run, tmp_path, capsys,
+                                                                damage, text):
+    folder = _copy_run(short_run, tmp_path)
+    damage(folder)
+    assert main(["continue", str(folder), "--until", "0.4"]) == 8
+    err = capsys.readouterr().err
+    assert text in err and len(err.strip().splitlines()) == 1, err

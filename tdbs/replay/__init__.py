@@ -34,8 +34,8 @@ def load_run(run_dir):
         raise ReplayError(what, file=run_dir, hint="give a folder written by 'tdbs run'")
     try:
         return Result.load(run_dir)
-    except Exception as exc:  # numpy and zipfile raise several types for a damaged file
-        raise ReplayError(f"cannot read result.npz: {exc}", file=run_dir / "result.npz",
+    except (OSError, ValueError) as exc:   # Result.load names the file and the fault
+        raise ReplayError(f"cannot read the run: {exc}", file=run_dir,
                           hint="the run may have been killed while saving; run it again") from None
 
 
