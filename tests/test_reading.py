@@ -93,3 +93,25 @@ def test_any_bytes_as_a_config_get_a_documented_exit_and_one_line(tmp_path, caps
     code = main(["run", str(path), "--out", str(tmp_path / "out"), "--no-plots"])
     assert code in (3, 4, 5), code
     _one_line_error(capsys, "any.yaml")
+
+
+def test_an_unknown_actuator_joint_is_named_with_the_closest_driven_one(tmp_path, capsys):
+    robot = tmp_path / "elbow"
+    shutil.copytree(ELBOW, robot)
+    path = robot / "actuators.yaml"
+    path.write_text(path.read_text(encoding="utf-8").replace("  joint2:", "  Joint2:"),
+                    encoding="utf-8")
+    assert main(["info", str(robot)]) == 4
+    err = _one_line_error(capsys, "joint 'Joint2'")
+    assert "is not a driven joint of the URDF (did you mean 'joint2'?" in err
+
+
+def test_a_locked_joint_listed_among_the_drives_says_it_is_locked(tmp_path, capsys):
+    robot = tmp_path / "panda"
+    shutil.copytree(CONFIGS.parent / "robots" / "panda", robot)
+    path = robot / "actuators.yaml"
+    path.write_text(path.read_text(encoding="utf-8") + "  panda_finger_joint1: {}\n",
+                    encoding="utf-8")
+    assert main(["info", str(robot)]) == 4
+    err = _one_line_error(capsys, "joint 'panda_finger_joint1'")
+    assert "is locked (robot.yaml locked_joints) and needs no drive" in err

@@ -9,6 +9,7 @@ remembered by its content in the user's cache folder, so that loading it again s
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import importlib.util
 import io
@@ -97,8 +98,12 @@ _LIMITS = {  # key: (strictly positive?, description)
 }
 
 
-def load_actuators(path, joint_names) -> Drives:
+def load_actuators(path, joint_names, locked=()) -> Drives:
     """Read an actuator YAML and return the drives of ``joint_names``, in that order.
+
+    ``locked``: joints robot.yaml holds fixed (``locked_joints``), which need no drive; naming
+    one here is an error that says so. An unknown joint is reported before a missing one, with
+    the closest driven joint's name (a typo such as ``Joint6`` for ``joint6``).
 
     Raises:
         RobotModelError: naming the file, key and joint, for a missing or extra joint, a
@@ -110,16 +115,25 @@ def load_actuators(path, joint_names) -> Drives:
     named = set(spec.joints)
     missing = [j for j in joint_names if j not in named]
     extra = sorted(named - set(joint_names))
+    if extra:
+        name = extra[0]
+        if name in locked:
+            raise RobotModelError("is locked (robot.yaml locked_joints) and needs no drive",
+                                  file=path, key=f"joints.{name}", joint=name,
+                                  hint="remove it from the actuator file, or from "
+                                       "locked_joints to drive it")
+        close = ([j for j in joint_names if j.lower() == name.lower()]
+                 or difflib.get_close_matches(name, joint_names, n=1, cutoff=0.6))
+        guess = f"did you mean '{close[0]}'? " if close else ""
+        raise RobotModelError("is not a driven joint of the URDF", file=path,
+                              key=f"joints.{name}", joint=name,
+                              hint=guess + "driven joints: " + ", ".join(joint_names))
     if missing:
         block = "; ".join(f"{j}: {{}}" for j in missing)
         raise RobotModelError(f"no drive for joint '{missing[0]}'", file=path, key="joints",
                               joint=missing[0], hint="add under 'joints:' (an empty entry "
                               f"takes the defaults): {block}; driven joints: "
                               + ", ".join(joint_names))
-    if extra:
-        raise RobotModelError(f"joint '{extra[0]}' is not a driven joint of the URDF",
-                              file=path, key=f"joints.{extra[0]}", joint=extra[0],
-                              hint="driven joints: " + ", ".join(joint_names))
     drives = []
     for name in joint_names:
         entry = spec.defaults.model_dump(exclude_none=True)
@@ -408,7 +422,7 @@ def robot_from_spec(spec: RobotFile, urdf: Path, actuators: Path, package_dirs, 
     check_urdf(urdf, package_dirs, check_meshes)
     model = _build_model(urdf, spec, source)
     joint_names = [model.names[j] for j in range(1, model.njoints)]
-    drives = load_actuators(actuators, joint_names)
+    drives = load_actuators(actuators, joint_names, tuple(spec.locked_joints))
     task = TaskSpace(spec.task.frame, tuple(spec.task.axes), spec.task.kind)
     if task.kind == "pose" and model.nv < 6:
         raise RobotModelError(f"a 6-D pose task needs at least 6 joints, this arm has "
