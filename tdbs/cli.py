@@ -245,9 +245,31 @@ def _print_summary(config, s: dict) -> None:
                  if backend else ""))
 
 
+def _interrupt_on_sigterm() -> None:
+    """SIGTERM stops a sweep as Ctrl-C does: the workers are stopped, the table written."""
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+
+
+def _interrupted_exit(table, out) -> int | None:
+    """130 and one line when a sweep was interrupted (its table is written), else None."""
+    from .sweep import interrupted
+
+    missing = interrupted(table)
+    if not missing:
+        return None
+    print(f"tdbs: interrupted: {len(table) - missing} of {len(table)} cases finished; the "
+          f"table of those is in {out}/ (run the same command to finish the rest)",
+          file=sys.stderr)
+    return 130
+
+
 def cmd_sweep(args) -> int:
     from .sweep import make_cases, progress_bar, run_sweep
 
+    _interrupt_on_sigterm()
     swept = [s for s in args.sets if "," in s.partition("=")[2]]
     fixed = [s for s in args.sets if s not in swept]
     cases = make_cases(args.configs, swept, fixed)
@@ -270,7 +292,8 @@ def cmd_sweep(args) -> int:
             print(f"  {row['case']}: {row['status']}, max error {err * 1e3:.3f} mm{tag}"
                   if err is not None else f"  {row['case']}: {row['status']}{tag}")
     print(f"  table: {out / 'sweep.csv'}")
-    return 12 if failed else 0
+    stopped = _interrupted_exit(table, out)
+    return stopped if stopped else 12 if failed else 0
 
 
 def cmd_info(args) -> int:
@@ -357,9 +380,9 @@ def cmd_robots(args) -> int:
 
 
 def cmd_replay(args) -> int:
+    """``tdbs replay``: write ``--html FILE``, or serve a live viewer until Ctrl-C."""
     from .replay import LiveViewer, _require_viewer, _size_text, export_html, load_run, robot_of
 
-    """``tdbs replay``: write ``--html FILE``, or serve a live viewer until Ctrl-C."""
     result = load_run(args.run_dir)
     robot = robot_of(result)
     if args.html:
@@ -400,11 +423,12 @@ def _wait(viewer) -> None:
 
 
 def cmd_montecarlo(args) -> int:
+    """``tdbs montecarlo CONFIG --samples N --seed S ...``; exit 12 if a sample could not run."""
+    _interrupt_on_sigterm()
     from .config import parse_overrides
     from .montecarlo import make_samples, run_montecarlo
     from .sweep import pending_cases, progress_bar, scheduler_address
 
-    """``tdbs montecarlo CONFIG --samples N --seed S ...``; exit 12 if a sample could not run."""
     fixed = parse_overrides(args.sets)
     out = Path(args.out) if args.out else Path("runs") / f"montecarlo-{Path(args.config).stem}"
     _, cases, _ = make_samples(args.config, args.samples, args.seed, fixed)
@@ -420,7 +444,8 @@ def cmd_montecarlo(args) -> int:
     finally:
         close()
     s = report["statistics"]
-    print(f"  failure rate {100 * s['failure_rate']:.1f} % ({s['failed']} of {s['samples']}; "
+    rate = "—" if s["failure_rate"] is None else f"{100 * s['failure_rate']:.1f} %"
+    print(f"  failure rate {rate} ({s['failed']} of {s['samples']}; "
           + ", ".join(f"{k} {v}" for k, v in sorted(s["statuses"].items())) + ")")
     for metric, label in (("max_error_m", "max error"),
                           ("max_error_after_transient_m", "after the transient")):
@@ -433,14 +458,16 @@ def cmd_montecarlo(args) -> int:
               f"{s['influence_on']})")
     print(f"  table: {out / 'montecarlo.csv'}")
     errors = s["statuses"].get("error", 0)
-    return 12 if errors else 0
+    stopped = _interrupted_exit(report["table"], out)
+    return stopped if stopped else 12 if errors else 0
 
 
 def cmd_compare(args) -> int:
+    """``tdbs compare CONFIG --controllers A B ...``; exit 12 if an entry could not run."""
+    _interrupt_on_sigterm()
     from .compare import _mm, run_compare
     from .sweep import progress_bar
 
-    """``tdbs compare CONFIG --controllers A B ...``; exit 12 if an entry could not run."""
     out = Path(args.out) if args.out else Path("runs") / f"compare-{Path(args.config).stem}"
     print(f"{len(args.controllers)} controllers on {args.config} into {out}/")
     update, close = progress_bar(len(args.controllers), "compare")
@@ -465,7 +492,8 @@ def cmd_compare(args) -> int:
               f"{_mm(r['max_error_after_transient_m']):>12}{_mm(r['rms_error_m']):>10}"
               f"{u:>16}{'' if sat is None else f'{100 * sat:.1f} %':>10}")
     print(f"  table: {out / 'compare.csv'}; plots: errors.png, paths.png, voltages.png")
-    return 12 if errors else 0
+    stopped = _interrupted_exit(table, out)
+    return stopped if stopped else 12 if errors else 0
 
 
 def cmd_kernel(args) -> int:

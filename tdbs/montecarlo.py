@@ -158,11 +158,12 @@ def statistics(table: list[dict], keys, tolerance: float | None = None) -> dict:
     maximum error after the transient (with the maximum error when there is none), a sample
     that stopped early (diverged, singular) counting as the worst.
     """
-    n = len(table)
-    failed = sum(bool(r["failed"]) for r in table)
     statuses = {}
     for r in table:
         statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    table = [r for r in table if r["status"] != "interrupted"]   # not run: not a sample
+    n = len(table)
+    failed = sum(bool(r["failed"]) for r in table)
     out = {"samples": n, "failed": failed, "failure_rate": failed / n if n else None,
            "statuses": statuses, "tolerance_m": tolerance}
     for metric in ("max_error_m", "max_error_after_transient_m", "rms_error_m"):
@@ -303,7 +304,8 @@ def run_montecarlo(path, out, *, samples: int, seed: int, fixed=(), jobs=None, f
             "timing": {"wall_s": wall, "workers": workers,
                        "resumed": sum(bool(r.get("resumed")) for r in rows)}}
     atomic_write_text(meta_path, json.dumps(_finite(meta), indent=2) + "\n")
-    plot_montecarlo(table, stats, out, title=config.name or Path(path).stem)
+    if stats["samples"]:                   # none, when interrupted before the first finished
+        plot_montecarlo(table, stats, out, title=config.name or Path(path).stem)
     return {"table": table, "statistics": stats, "out": out}
 
 

@@ -18,6 +18,7 @@ import json
 import multiprocessing
 import os
 import re
+import signal
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -30,6 +31,7 @@ from .errors import ConfigError, TdbsError
 from .results import atomic_write_bytes, atomic_write_text
 
 __all__ = ["Case", "make_cases", "run_cases", "run_sweep", "pending_cases", "progress_bar",
+           "interrupted",
            "scheduler_address", "TABLE_COLUMNS", "FINISHED"]
 
 TABLE_COLUMNS = ("case", "status", "max_error_m", "max_error_after_transient_m", "rms_error_m",
@@ -195,29 +197,68 @@ def run_cases(cases, out, *, jobs: int | None = None, force: bool = False, progr
     out.mkdir(parents=True, exist_ok=True)
     todo, rows = pending_cases(cases, out, force)
     address = scheduler_address(scheduler)
-    if todo and address:
-        rows.update(_run_on_dask(todo, out, address, plots, progress))
-    elif todo:
-        rows.update(_run_local(todo, out, jobs, plots, progress))
+    try:
+        if todo and address:
+            _run_on_dask(todo, out, address, plots, progress, rows)
+        elif todo:
+            _run_local(todo, out, jobs, plots, progress, rows)
+    except KeyboardInterrupt:
+        # SIGINT or SIGTERM (the CLI turns both into this): the workers are already stopped;
+        # the cases that finished keep their rows, the others say so, and the caller writes
+        # the table of what finished
+        for case in todo:
+            rows.setdefault(case.name, {"case": case.name, "status": "interrupted",
+                                        "message": "not run: the sweep was interrupted"})
     return [rows[c.name] for c in cases]
 
 
-def _run_local(todo, out: Path, jobs, plots, progress) -> dict[str, dict]:
-    rows = {}
+def interrupted(table) -> int:
+    """How many rows of a table were not run because the sweep was interrupted."""
+    return sum(row.get("status") == "interrupted" for row in table)
+
+
+def _worker_init() -> None:
+    """In each local worker: Ctrl-C is the parent's to handle (it stops the workers), and a
+    worker dies with its parent even if the parent is killed (Linux: PR_SET_PDEATHSIG)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Kill the pool's workers now (a case half done is run again on resume) and reap them."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        if process.is_alive():
+            process.kill()
+    for process in processes:
+        process.join(timeout=1.0)
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _run_local(todo, out: Path, jobs, plots, progress, rows: dict) -> None:
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo)))
     if jobs == 1:
         for case in todo:
             rows[case.name] = _run_case(case, str(out / case.name), True, plots)
             if progress:
                 progress(case.name)
-        return rows
+            if rows[case.name].get("status") == "interrupted":   # Ctrl-C inside the case
+                raise KeyboardInterrupt
+        return
     if plots is not False and multiprocessing.get_start_method() == "fork":
         # matplotlib's import and first figure, once here instead of in each worker (forked
         # workers inherit them), and this process needs them for the overlay anyway
         from .plots import preload
 
         preload()
-    pool = ProcessPoolExecutor(max_workers=jobs)
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init)
     try:
         futures = {pool.submit(_run_case, c, str(out / c.name), True, plots): c for c in todo}
         for future in as_completed(futures):
@@ -226,13 +267,12 @@ def _run_local(todo, out: Path, jobs, plots, progress) -> dict[str, dict]:
             if progress:
                 progress(case.name)
     except BaseException:
-        pool.shutdown(wait=True, cancel_futures=True)
+        _stop_workers(pool)
         raise
     pool.shutdown(wait=True)
-    return rows
 
 
-def _run_on_dask(todo, out: Path, address: str, plots, progress) -> dict[str, dict]:
+def _run_on_dask(todo, out: Path, address: str, plots, progress, rows: dict) -> None:
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -247,7 +287,7 @@ def _run_on_dask(todo, out: Path, address: str, plots, progress) -> dict[str, di
         raise ConfigError(f"cannot reach the Dask scheduler at {address}: {exc}",
                           key="--scheduler", hint="check the address (tcp://host:8786) and "
                           "that the scheduler runs, or unset TDBS_SCHEDULER") from None
-    rows, futures = {}, {}
+    futures = {}
     try:
         # the workers may run in other folders: the inputs go with absolute paths
         remote = [Case(str(Path(c.config).resolve()), c.overrides, c.name) for c in todo]
@@ -270,7 +310,6 @@ def _run_on_dask(todo, out: Path, address: str, plots, progress) -> dict[str, di
         raise
     finally:
         client.close()
-    return rows
 
 
 def run_sweep(cases, out, *, jobs: int | None = None, force: bool = False, progress=None,

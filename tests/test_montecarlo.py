@@ -146,7 +146,11 @@ def test_ctrl_c_keeps_the_samples_done_and_resume_finishes(tmp_path):
     statuses = {p.parent.name: json.loads(p.read_text())["status"]
                 for p in out.glob("sample_*/summary.json")}
     assert 4 <= len(statuses) < 400 and set(statuses.values()) <= {"ok", "interrupted"}
-    assert not (out / "montecarlo.csv").exists()
+    # the table of what finished is written; the rest say they were not run (issue #13)
+    rows = (out / "montecarlo.csv").read_text().splitlines()[1:]
+    assert len(rows) == 400
+    assert sum(",interrupted," in r for r in rows) == 400 - sum(
+        s == "ok" for s in statuses.values())
     first8_done = sum(statuses.get(f"sample_{i:05d}") == "ok" for i in range(8))
     args[args.index("--samples") + 1] = "8"
     resumed = subprocess.run(args, capture_output=True, text=True, timeout=120)

@@ -149,3 +149,53 @@ def test_outputs_are_readable_like_ordinary_files(tmp_path):
     finally:
         os.umask(old)
     assert (tmp_path / "summary.json").stat().st_mode & 0o777 == 0o644
+
+
+def _wait_for(path_glob_root, pattern, count, proc, seconds=60.0):
+    deadline = time.time() + seconds
+    while time.time() < deadline and proc.poll() is None:
+        if len(list(path_glob_root.glob(pattern))) >= count:
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"{pattern} did not appear {count} times in {seconds} s")
+
+
+@pytest.mark.parametrize("command", ["sweep", "montecarlo"])
+def test_sigterm_stops_a_parallel_study_its_workers_and_writes_the_table(tmp_path, command):
+    """SIGTERM to `tdbs sweep` / `tdbs montecarlo` with 2 workers: exit 130 within seconds,
+    the table of the cases that finished is written, and no worker outlives the parent by
+    more than 1 s (issue #13)."""
+    psutil = pytest.importorskip("psutil")
+    out = tmp_path / "study"
+    if command == "sweep":
+        # two quick cases finish, then two long ones are running when the signal comes
+        argv = ["sweep", str(CONFIGS / "elbow.yaml"), "--set", "controller.rho=5,6,7,8",
+                "--set", "output.plots=false"]
+    else:
+        argv = ["montecarlo", str(CONFIGS / "elbow_montecarlo.yaml"), "--samples", "6",
+                "--seed", "1"]
+    proc = subprocess.Popen([sys.executable, "-m", "tdbs.cli", *argv, "--out", str(out),
+                             "--jobs", "2", "--set", "simulation.duration=120"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    parent = psutil.Process(proc.pid)
+    deadline = time.time() + 60
+    workers = []
+    while time.time() < deadline and len(workers) < 2:     # both workers at work
+        workers = [p for p in parent.children(recursive=True)
+                   if "resource_tracker" not in " ".join(p.cmdline())]
+        time.sleep(0.2)
+    assert len(workers) >= 2, "the study did not start its workers"
+    time.sleep(2.0)                                         # the cases are simulating
+    sent = time.time()
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 130, stderr
+    assert time.time() - sent < 10.0
+    assert "interrupted" in stderr and "Traceback" not in stderr
+    gone, alive = psutil.wait_procs(workers, timeout=1.0)
+    assert alive == [], f"workers outlived the parent: {alive}"
+    table = out / ("sweep.csv" if command == "sweep" else "montecarlo.csv")
+    assert table.exists()
+    rows = table.read_text().splitlines()[1:]
+    assert len(rows) == (4 if command == "sweep" else 6)
+    assert all(",interrupted," in row for row in rows)      # none could finish in 2 s
