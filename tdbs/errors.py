@@ -20,6 +20,7 @@ __all__ = [
     "ControllerInputError",
     "ParameterLocked",
     "KernelError",
+    "OutputError",
     "EXIT_CODES",
 ]
 
@@ -131,6 +132,13 @@ class KernelError(TdbsError):
     exit_code = 13
 
 
+class OutputError(TdbsError):
+    """Results cannot be written: the output path is a file, the folder is read-only, the
+    disk is full or a file-size limit is hit. Nothing of an earlier run is lost."""
+
+    exit_code = 14
+
+
 #: Exit codes of the ``tdbs`` command, also listed in docs/troubleshooting.md.
 EXIT_CODES = {
     0: "success (run status 'ok')",
@@ -147,5 +155,6 @@ EXIT_CODES = {
     11: "run diverged (status 'diverged'); results so far saved",
     12: "sweep finished with failed cases (see the table)",
     13: "the compiled kernel cannot be built or loaded (KernelError)",
+    14: "results cannot be written (OutputError): not a folder, read-only, disk full",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

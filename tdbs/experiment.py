@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -15,7 +16,7 @@ from .control import Controller, TDCBackstepping
 from .control.computed_torque import ComputedTorque
 from .control.joint_pid import JointPID
 from .control.transpose_pd import JacobianTransposePD
-from .errors import ConfigError, ContinueError, OutputExists, TaskError
+from .errors import ConfigError, ContinueError, OutputError, OutputExists, TaskError
 from .model import Disturbance, Robot, Uncertainty, estimate, load_robot
 from .model.ik import check_reachable, inverse_kinematics
 from .results import Result, summarize
@@ -264,13 +265,23 @@ def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajector
 
 
 def prepare_output(folder, force: bool = False) -> Path:
-    """Create the run folder; refuse an earlier run's folder unless ``force``."""
+    """Create the run folder, before anything runs; refuse an earlier run's folder unless
+    ``force``, and a path that cannot hold a run (a file, a read-only folder) at once."""
     folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError("is a file, not a folder for the run", file=folder,
+                          hint="give --out a folder (new or empty)")
     if (folder / "summary.json").exists() or (folder / "result.npz").exists():
         if not force:
             raise OutputExists("an earlier run is in this folder", file=folder,
                                hint="pass --force to overwrite it, or --out another folder")
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=folder, prefix=".tdbs-write-test-")
+        probe.close()
+    except OSError as exc:
+        raise OutputError(f"cannot write here: {exc.strerror or exc}", file=folder,
+                          hint="choose a folder you can write to with --out") from None
     return folder
 
 

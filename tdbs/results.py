@@ -69,16 +69,35 @@ class Result:
         return self.summary.get("status", "ok")
 
     def save(self, folder) -> Path:
-        """Write ``result.npz`` and ``summary.json`` into ``folder`` (created) atomically."""
+        """Write ``result.npz``, ``summary.json`` and, for a run that can go on,
+        ``checkpoint.json`` into ``folder`` (created).
+
+        Every file is written to a temporary file first; only when all are written are they
+        put in place, the checkpoint last (so it never sits beside other arrays). A write
+        that fails (disk full, a file-size limit, a read-only folder) raises
+        :class:`~tdbs.errors.OutputError` and leaves an earlier run in the folder as it was.
+        """
+        from .errors import OutputError
+
         folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        checkpoint = folder / CHECKPOINT
-        checkpoint.unlink(missing_ok=True)
-        atomic_write(folder / "result.npz", lambda f: np.savez_compressed(f, **self.arrays))
-        atomic_write_text(folder / "summary.json",
-                          json.dumps(_jsonable(self.summary), indent=2) + "\n")
+        files = [("result.npz", lambda f: np.savez_compressed(f, **self.arrays)),
+                 ("summary.json", _text(json.dumps(_jsonable(self.summary), indent=2) + "\n"))]
         if self.checkpoint is not None:   # json writes floats by repr: they read back exact
-            atomic_write_text(checkpoint, json.dumps(self.checkpoint) + "\n")
+            files.append((CHECKPOINT, _text(json.dumps(self.checkpoint) + "\n")))
+        staged = []
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            for name, write in files:
+                staged.append((_stage(folder / name, write), folder / name))
+            (folder / CHECKPOINT).unlink(missing_ok=True)
+            for tmp, path in staged:
+                os.replace(tmp, path)
+        except OSError as exc:
+            for tmp, _ in staged:
+                Path(tmp).unlink(missing_ok=True)
+            raise OutputError(f"cannot write the results: {exc.strerror or exc}", file=folder,
+                              hint="free some space, or write elsewhere with --out; an "
+                                   "earlier run there is unchanged") from None
         return folder
 
     @classmethod
@@ -223,8 +242,17 @@ def output_file(path, force: bool = False, *, replaceable=(".html",)) -> Path:
     return path
 
 
+def _text(text: str):
+    return lambda f: f.write(text.encode("utf-8"))
+
+
 def atomic_write(path: Path, write) -> None:
     """Call ``write(file)`` on a temporary file beside ``path``, then rename it to ``path``."""
+    os.replace(_stage(path, write), path)
+
+
+def _stage(path: Path, write) -> str:
+    """``write(file)`` into a temporary file beside ``path``, synced; its name."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     # mkstemp makes the file private (0600); give it the mode an ordinary open() would
@@ -236,10 +264,10 @@ def atomic_write(path: Path, write) -> None:
             write(f)
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    return tmp
 
 
 def atomic_write_bytes(path, data: bytes) -> None:

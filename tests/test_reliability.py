@@ -199,3 +199,41 @@ def test_sigterm_stops_a_parallel_study_its_workers_and_writes_the_table(tmp_pat
     rows = table.read_text().splitlines()[1:]
     assert len(rows) == (4 if command == "sweep" else 6)
     assert all(",interrupted," in row for row in rows)      # none could finish in 2 s
+
+
+def test_a_failed_save_leaves_the_earlier_run_whole(tmp_path):
+    """A `--force` re-run whose save hits a file-size limit (EFBIG, as a full disk gives
+    ENOSPC): exit 14, one line, and the earlier run's files, checkpoint included, unchanged
+    (issue #13: the checkpoint used to be deleted first)."""
+    import resource
+
+    out = tmp_path / "run"
+    assert main(["run", str(CONFIGS / "elbow.yaml"), "--out", str(out), "--no-plots",
+                 "--set", "simulation.duration=0.2"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert "checkpoint.json" in before
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))   # bytes per file
+
+    done = subprocess.run(
+        [sys.executable, "-m", "tdbs.cli", "run", str(CONFIGS / "elbow.yaml"), "--out",
+         str(out), "--no-plots", "--force", "--set", "simulation.duration=20"],
+        capture_output=True, text=True, cwd=REPO, preexec_fn=limit, timeout=120)
+    assert done.returncode == 14, done.stderr
+    assert "cannot write the results" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    after = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert after == before                      # no temporary file left either
+
+
+@pytest.mark.parametrize("where", ["a file", "/dev/null"])
+def test_an_output_that_cannot_hold_a_run_is_refused_before_it_runs(tmp_path, capsys, where):
+    out = Path("/dev/null") if where == "/dev/null" else tmp_path / "file"
+    if where == "a file":
+        out.write_text("x")
+    assert main(["run", str(CONFIGS / "elbow.yaml"), "--out", str(out)]) == 14
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "is a file, not a folder" in err
+    if where == "a file":
+        assert out.read_text() == "x"
