@@ -295,7 +295,7 @@ class SensorsConfig(Strict):
     encoder: EncoderConfig | None = None                  # None: exact joint positions
     joint_velocity: Literal["exact", "difference"] = "exact"   # difference: of encoder q
     vision: VisionConfig = VisionConfig()
-    seed: int = 0                                         # of the sensor noise
+    seed: Annotated[int, Field(ge=0)] = 0                  # of the sensor noise (numpy's)
 
 
 class OutputConfig(Strict):

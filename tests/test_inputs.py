@@ -33,6 +33,7 @@ def test_usage_errors_exit_2_naming_the_option(argv, text, capsys):
     (["simulation.duration=0.0001"], "is longer than simulation.duration"),
     (["simulation.voltage_limit=0"], "Input should be a valid boolean (got 0)"),
     (["plant.saturation=1"], "Input should be a valid boolean (got 1)"),
+    (["sensors.seed=-1"], "key 'sensors.seed'"),
 ])
 def test_config_values_that_cannot_run_are_config_errors(tmp_path, capsys, sets, text):
     argv = ["run", ELBOW, "--out", str(tmp_path / "out")]
