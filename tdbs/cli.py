@@ -14,7 +14,7 @@ from .errors import EXIT_CODES, TdbsError
 
 _default_format = _warnings.formatwarning
 
-STATUS_EXIT = {"ok": 0, "singular": 10, "diverged": 11, "interrupted": 130}
+STATUS_EXIT = {"ok": 0, "singular": 10, "diverged": 11, "off_track": 15, "interrupted": 130}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -237,6 +237,10 @@ def _print_summary(config, s: dict) -> None:
         print("  max |u|: " + ", ".join(f"{v:.1f}" for v in s["max_abs_u_V"]) +
               (" V; at the voltage limit " if limited else " V (limit lifted); at or over "
                "u_max ") + f"{100 * s['saturation_fraction']:.1f} % of steps")
+        if limited and s["saturation_fraction"] > 0.05:
+            print(f"  warning: {100 * s['saturation_fraction']:.0f} % of the periods at the "
+                  "voltage limit: the drives cannot follow this path as asked (docs/"
+                  "reproduction.md, Fig. 3)")
         rtf = s.get("real_time_factor")
         backend = s.get("backend") or {}
         print(f"  {s['duration_s']:.3f} s simulated in {s['wall_time_s']:.2f} s"

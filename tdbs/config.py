@@ -267,6 +267,9 @@ class SimulationConfig(Strict):
     voltage_limit: Flag = True
     max_error: PositiveFloat = 1.0      # [m], beyond: status 'diverged'
     transient: NonNegative = 1.0        # [s], excluded from max_error_after_transient_m
+    # [m]: the error after the transient an 'ok' run may keep (else status 'off_track');
+    # None: 10 % of the path's extent, at least 5 mm
+    tolerance: PositiveFloat | None = None
     check_workspace: Flag = True        # check the path is reachable before the run
     initial: InitialConfig = InitialConfig()
 

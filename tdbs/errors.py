@@ -156,5 +156,7 @@ EXIT_CODES = {
     12: "sweep finished with failed cases (see the table)",
     13: "the compiled kernel cannot be built or loaded (KernelError)",
     14: "results cannot be written (OutputError): not a folder, read-only, disk full",
+    15: "run off track (status 'off_track'): it ran to the end, but the error after the "
+        "transient exceeds simulation.tolerance; results saved",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

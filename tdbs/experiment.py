@@ -22,6 +22,7 @@ from .model.ik import check_reachable, inverse_kinematics
 from .results import Result, summarize
 from .sim import simulate
 from .sim.sensors import Sensors
+from .sim.simulate import track_status
 from .trajectories import Circle, Line, MinimumJerk, Pose, Trajectory
 
 __all__ = ["Experiment", "build", "build_controller", "build_sensors", "run_experiment",
@@ -52,6 +53,7 @@ class Experiment:
                           duration=sim.duration, substeps=self.config.substeps, q0=self.q0,
                           dq0=self.dq0, saturation=self.config.amplifier_saturation,
                           max_error=sim.max_error, backend=self.backend,
+                          tolerance=sim.tolerance,
                           transient=sim.transient, progress=progress, stop=stop,
                           sensors=self.sensors, start=start)
         result.summary["q0_rad"] = self.q0.tolist()
@@ -360,9 +362,16 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
     pieces = [*pieces, _piece(piece.summary, piece.arrays)]
     summary = {key: earlier.summary[key] for key in ("overrides", "robot", "robot_path",
                                                      "q0_rad") if key in earlier.summary}
-    summary.update(status=piece.summary["status"], message=piece.summary["message"])
-    summary.update(summarize(result.arrays, experiment.plant.u_max,
-                             transient=config.simulation.transient))
+    figures = summarize(result.arrays, experiment.plant.u_max,
+                        transient=config.simulation.transient)
+    status = piece.summary["status"]
+    message = piece.summary["message"] if status != "off_track" else ""
+    if status == "off_track":                   # judged again on the whole run below
+        status = "ok"
+    tolerance = piece.summary.get("tolerance_m")
+    status, message = track_status(status, message, figures, tolerance)
+    summary.update(status=status, message=message, tolerance_m=tolerance)
+    summary.update(figures)
     wall = sum(p["wall_time_s"] for p in pieces)
     summary["wall_time_s"] = wall
     summary["real_time_factor"] = summary["duration_s"] / wall if wall > 0 else None

@@ -45,7 +45,9 @@ import numpy as np
 __all__ = ["Result", "summarize", "atomic_write_bytes", "atomic_write_text", "STATUSES",
            "output_file"]
 
-STATUSES = ("ok", "singular", "diverged", "interrupted")
+#: ok: ran to the end within the tolerance; off_track: ran to the end, the error after the
+#: transient above simulation.tolerance; the others stopped early
+STATUSES = ("ok", "off_track", "singular", "diverged", "interrupted")
 CHECKPOINT = "checkpoint.json"
 
 

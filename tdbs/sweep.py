@@ -91,7 +91,7 @@ def _override_strings(case: Case) -> list[str]:
 
 
 #: statuses of a finished case; an ``interrupted`` case is run again on resume
-FINISHED = ("ok", "singular", "diverged")
+FINISHED = ("ok", "off_track", "singular", "diverged")
 
 
 def _run_case(case: Case, folder: str, force: bool, plots: bool | None = None) -> dict:

@@ -5,6 +5,8 @@ the comments; the bounds are the paper's claims with the margins stated, not tun
 docs/reproduction.md discusses every difference from the paper.
 """
 
+import json
+
 import numpy as np
 import pytest
 from conftest import CONFIGS
@@ -83,3 +85,37 @@ def test_inverse_law_stops_at_the_singular_point_and_keeps_its_results():
     # tdbs: stops at t = 4.995 s, 5 ms before X_d reaches (0, 0)
     assert 4.5 < result.t[-1] < 5.0
     assert result.t.size == s["steps"] and np.all(np.isfinite(result.u))
+
+
+def test_ok_promises_tracking_within_the_tolerance(tmp_path, capsys):
+    """Issue #13: a run that reaches its end but does not track is `off_track` (exit 15),
+    with a warning when it spent long at the voltage limit; `ok` means within
+    simulation.tolerance (default 10 % of the path's extent: 14.1 mm on the paper's circle)."""
+    from tdbs.cli import main
+
+    q2_positive = ["--set", "simulation.initial.q_guess=[0.0,1.6]", "--set",
+                   "simulation.duration=3.0", "--no-plots"]
+    out = tmp_path / "branch"
+    assert main(["run", str(CONFIGS / "elbow.yaml"), "--out", str(out), *q2_positive]) == 15
+    text = capsys.readouterr().out
+    assert "status off_track" in text and "exceeds the tolerance 14.1 mm" in text
+    assert "% of the periods at the voltage limit" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "off_track" and summary["tolerance_m"] == pytest.approx(
+        0.1 * 0.1 * np.sqrt(2), rel=1e-3)
+    # the same run with a tolerance that admits its 20.5 mm is ok
+    assert main(["run", str(CONFIGS / "elbow.yaml"), "--out", str(tmp_path / "wide"),
+                 *q2_positive, "--set", "simulation.tolerance=0.05"]) == 0
+
+
+def test_the_api_judges_a_start_off_the_path_too(elbow, elbow_estimated):
+    """simulate() from 6 cm off the path with a slow law: not 'ok' without a word."""
+    from tdbs import TDCBackstepping, paper_circle, simulate
+    from tdbs.model.ik import inverse_kinematics
+
+    path = paper_circle()
+    q0, _ = inverse_kinematics(elbow, path(0.0)[0] + np.array([0.06, 0.0]), [1.6, -1.6])
+    slow = TDCBackstepping.law34(elbow_estimated, mu=0.2, rho=0.0)
+    result = simulate(elbow, slow, path, duration=2.0, q0=q0)
+    assert result.summary["status"] == "off_track"
+    assert result.summary["max_error_after_transient_m"] > result.summary["tolerance_m"]

@@ -15,7 +15,7 @@ from ..trajectories import Trajectory
 from .plant import Plant
 from .sensors import Sensors
 
-__all__ = ["simulate", "CHECKPOINT_FORMAT"]
+__all__ = ["simulate", "default_tolerance", "CHECKPOINT_FORMAT"]
 
 #: version of the checkpoint a result carries (see :func:`simulate`'s ``start``)
 CHECKPOINT_FORMAT = 1
@@ -25,7 +25,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
              period: float | None = None, substeps: int = 1, q0=None, dq0=None,
              saturation: bool = True, max_error: float = 1.0, transient: float = 1.0,
              progress=None, stop=None, sensors: Sensors | None = None,
-             start: dict | None = None, backend: str = "auto") -> Result:
+             start: dict | None = None, backend: str = "auto",
+             tolerance: float | None = None) -> Result:
     """Run the controller on the true plant ``robot`` along ``trajectory``.
 
     Each period λ (the controller's ``period`` [s]) the controller reads q, q̇ (encoders), X
@@ -54,6 +55,9 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         saturation: the amplifier clips to ±u_max of the true drives.
         backend: the plant's integrator (``auto``, ``python``, ``compiled``); the controller's
             backend was chosen when it was built.
+        tolerance: the tracking error after the transient [m] a run may keep and still be
+            ``ok``; beyond it the status is ``off_track``. None: :func:`default_tolerance`
+            of the path (10 % of its extent, at least 5 mm).
         max_error: ‖X − X_d‖ [m] beyond which the run stops with status ``diverged``.
         progress: a callable(k, N) told the step count now and then, or None.
         stop: a callable returning True to stop now with status ``interrupted``.
@@ -63,7 +67,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
             those of one uninterrupted run.
 
     Returns:
-        A :class:`Result` whose summary has ``status`` (ok, singular, diverged, interrupted),
+        A :class:`Result` whose summary has ``status`` (ok, off_track, singular, diverged,
+        interrupted),
         ``message`` and the figures of :func:`~tdbs.results.summarize`. Samples computed
         before a stop are kept. Its ``checkpoint`` (for runs that end ok or are stopped by
         ``stop``) lets :func:`simulate` continue the run.
@@ -195,8 +200,12 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     if robot.task.kind == "pose":
         arrays["orientation_error"] = _rotation_angle(arrays["x"][:, 3:7],
                                                       arrays["x_des"][:, 3:7])
-    summary = {"status": status, "message": message}
-    summary.update(summarize(arrays, robot.u_max, transient=transient))
+    figures = summarize(arrays, robot.u_max, transient=transient)
+    if tolerance is None:
+        tolerance = default_tolerance(trajectory, duration, position)
+    status, message = track_status(status, message, figures, tolerance)
+    summary = {"status": status, "message": message, "tolerance_m": tolerance}
+    summary.update(figures)
     summary["wall_time_s"] = wall
     summary["backend"] = {"controller": getattr(controller, "backend", "python"),
                           "plant": plant.backend}
@@ -204,6 +213,26 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
         if count > 1 and wall > 0 else None)
     return Result(arrays, summary, checkpoint)
+
+
+def track_status(status: str, message: str, figures: dict, tolerance: float):
+    """``off_track`` (and why) for a run that ended ``ok`` with its error after the transient
+    above ``tolerance`` [m]; the status and message unchanged otherwise."""
+    late = figures.get("max_error_after_transient_m")
+    if status == "ok" and late is not None and late > tolerance:
+        return "off_track", (f"tracking error after the transient {late * 1e3:.3g} mm exceeds "
+                             f"the tolerance {tolerance * 1e3:.3g} mm (simulation.tolerance)")
+    return status, message
+
+
+def default_tolerance(trajectory: Trajectory, duration: float, position: bool = True) -> float:
+    """What an ``ok`` run promises by default [m]: an error after the transient of at most
+    10 % of the path's extent (the diagonal of the box its position spans over the run),
+    and at least 5 mm (a path that stands still)."""
+    times = np.linspace(0.0, duration, 201)
+    points = np.array([trajectory(t)[0][:3] for t in times])
+    extent = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+    return max(0.1 * extent, 0.005)
 
 
 def _resume(start: dict, plant: Plant, controller: Controller, sensors, period: float,
