@@ -45,10 +45,11 @@ def _render(page: Path, budget_ms: int, tmp_path: Path, netlog: Path | None = No
     from PIL import Image
 
     png = tmp_path / f"{page.stem}-{budget_ms}.png"
-    # Headless Chromium takes 2-10 s per page here, but its virtual clock has been seen to
-    # stall for minutes (under load, and once in CI on a mesh page): a stalled browser is
-    # killed after 45 s and a fresh one tries again, four times in all.
-    attempts = 4
+    # Headless Chromium takes 4-10 s per page here, but its virtual clock stalls for minutes
+    # on some starts (measured: 3 of 6 starts on the UR5's mesh page, whatever the load),
+    # Chromium's fault, not the page's: a stalled browser is killed after 25 s and a fresh
+    # one tries again, ten times in all (all ten stalling: about 1 in 1000).
+    attempts = 10
     for attempt in range(1, attempts + 1):
         # A fresh profile each time: a second Chromium on a profile still in use hands its
         # command line to the first one instead of running it.
@@ -61,7 +62,7 @@ def _render(page: Path, budget_ms: int, tmp_path: Path, netlog: Path | None = No
         browser = subprocess.Popen([*cmd, page.resolve().as_uri()], start_new_session=True,
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
-            assert browser.wait(timeout=45) == 0, "chromium failed"
+            assert browser.wait(timeout=25) == 0, "chromium failed"
             break
         except subprocess.TimeoutExpired:
             os.killpg(browser.pid, signal.SIGKILL)
