@@ -335,9 +335,9 @@ def test_info_and_kernel_status_say_which_backend_runs(capsys, monkeypatch):
     assert "turned off by TDBS_KERNEL=0" in capsys.readouterr().out
 
 
-def test_estimate_model_is_what_both_backends_read(elbow):
+def test_the_chosen_backend_reads_the_controllers_model(elbow):
     """The backend reads the controller's model, never another: a controller on a 0.9-model
-    and one on the true model give different commands on every backend."""
+    and one on the true model give different commands."""
     est = estimate(elbow, Uncertainty.links(0.9))
     q = np.array([1.6, -1.6])
     x = elbow.task_position(q)

@@ -32,7 +32,7 @@ def _run_estimator(elbow, elbow_estimated, lam):
             h_tilde = K_hat * u - D_hat @ ddq
             worst = max(worst, float(np.linalg.norm(h_hat - h_tilde)))
         u = np.array([120 + 10 * np.sin(2 * t), 30 * np.cos(3 * t)])
-        est.update(dq, K_hat * u)
+        est.update(dq, K_hat, u)
         plant.step(u, 10)
     return worst
 

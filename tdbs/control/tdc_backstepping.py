@@ -215,10 +215,11 @@ class TimeDelayEstimator:
         h = D.dot(ddq)
         return np.subtract(self.tau_prev, h, out=h)
 
-    def update(self, dq, tau_applied) -> None:
-        """Remember this period's q̇ and applied torque K̂ u [N·m] for the next one."""
+    def update(self, dq, K, u) -> None:
+        """Remember this period's q̇ [rad/s] and the torque K̂ u [N·m] of the voltage ``u`` [V]
+        applied over it (``K``: K̂ [N·m/V]) for the next period."""
         self.dq_prev[...] = dq
-        self.tau_prev[...] = tau_applied
+        np.multiply(K, u, out=self.tau_prev)
 
 
 class _Memory:
@@ -526,8 +527,7 @@ class TDCBackstepping(Controller):
         u = tau / self.K
         if self._limited:                                               # Constraint 2.1
             _clip(u, self._u_min, self.u_max, out=u)
-        estimator.dq_prev[...] = dq                                     # for Eq. (8) next period:
-        np.multiply(self.K, u, out=estimator.tau_prev)                  # K̂ u of this u
+        estimator.update(dq, self.K, u)                                 # for Eq. (8) next period
         memory.u, memory.Z, memory.h, memory.t_prev = u, Z, h_hat, t
         return u
 
