@@ -200,7 +200,8 @@ def test_a_strategy_the_kernel_lacks_runs_in_python_with_one_notice(elbow_estima
         with pytest.raises(KernelError, match="ScaledTranspose"):
             TDCBackstepping(elbow_estimated, jacobian=ScaledTranspose(), backend="compiled")
     else:
-        assert notices == [] and c.backend_note == "is not built"
+        assert notices == [] and c.backend_note in ("is not built",
+                                                    "is turned off (TDBS_KERNEL=0)")
     q = np.array([1.6, -1.6])
     x = elbow_estimated.task_position(q)
     c.reset(0.0, q, np.zeros(2))
