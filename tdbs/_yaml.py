@@ -53,36 +53,67 @@ def read_text(path: Path, error: type[TdbsError] = ConfigError, what: str = "fil
 
 
 def read_yaml(path: Path, error: type[TdbsError] = ConfigError) -> tuple[Any, dict]:
-    """Load a YAML file with the safe loader, after checking its structure: no duplicate
-    keys, no alias that refers to itself, at most :data:`MAX_VALUES` values once the aliases
-    are expanded.
+    """Load a YAML file with the safe loader, after checking its structure (see
+    :func:`parse_yaml`).
 
     Returns:
         The data and a map from key path (tuple) to 1-based line number, used to point
         errors at the line of the offending key.
     """
     path = Path(path)
-    text = read_text(path, error)
+    data, lines = parse_yaml(read_text(path, error), path, error)
+    return ({} if data is None else data), lines
+
+
+class _Loader(yaml.SafeLoader):
+    """The safe loader, with integers too long for Python (over ``sys.get_int_max_str_digits``
+    digits) a YAML error at their line rather than a ValueError from ``int``."""
+
+    def construct_yaml_int(self, node):
+        try:
+            return super().construct_yaml_int(node)
+        except ValueError:
+            digits = sum(ch.isdigit() for ch in node.value)
+            raise yaml.constructor.ConstructorError(
+                None, None, f"an integer of {digits} digits is more than a number tdbs "
+                "reads", node.start_mark) from None
+
+
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+
+
+def parse_yaml(text: str, path: Path | None = None,
+               error: type[TdbsError] = ConfigError) -> tuple[Any, dict]:
+    """Parse YAML text (of the file ``path``, named by errors) with the safe loader, after
+    checking its structure: no duplicate keys, no alias that refers to itself, at most
+    :data:`MAX_VALUES` values once the aliases are expanded, integers Python can hold.
+
+    Returns:
+        The data (None for an empty document) and the key-path → line map of
+        :func:`read_yaml`.
+    """
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = yaml.compose(text, Loader=_Loader)
         lines: dict = {}
         if node is not None:
             _check_nodes(node, (), lines, {}, set(), path, error)
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 (a subclass of the safe loader)
     except yaml.MarkedYAMLError as exc:
         mark, context = exc.problem_mark, exc.context_mark
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
         if context is not None and exc.context:
             where += f"{exc.context} at line {context.line + 1}: "
-        raise error(f"YAML syntax error: {where}{exc.problem}", file=path,
-                    hint="fix the YAML syntax at that place") from None
+        kind = ("YAML value error" if isinstance(exc, yaml.constructor.ConstructorError)
+                else "YAML syntax error")
+        raise error(f"{kind}: {where}{exc.problem}", file=path,
+                    hint="fix the YAML at that place") from None
     except yaml.reader.ReaderError as exc:
         line = text[:exc.position].count("\n") + 1
         raise error(f"character {exc.character!r} at line {line} is not allowed in YAML "
                     "(a control character)", file=path, hint="remove it") from None
     except yaml.YAMLError as exc:
         raise error(f"YAML error: {str(exc).splitlines()[0]}", file=path) from None
-    return ({} if data is None else data), lines
+    return data, lines
 
 
 def _check_nodes(node, prefix, lines, sizes, open_nodes, path, error) -> int:

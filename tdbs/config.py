@@ -10,7 +10,6 @@ import copy
 from pathlib import Path
 from typing import Annotated, Literal
 
-import yaml
 from pydantic import (
     Field,
     PositiveFloat,
@@ -20,7 +19,7 @@ from pydantic import (
     model_validator,
 )
 
-from ._yaml import Strict, read_yaml, validate
+from ._yaml import Strict, parse_yaml, read_yaml, validate
 from .control.jacobian import STRATEGIES
 from .errors import ConfigError
 
@@ -423,10 +422,11 @@ def parse_overrides(items) -> list[tuple[str, object]]:
         if not sep or not key:
             raise ConfigError(f"--set '{item}' is not of the form key.path=value",
                               hint="e.g. --set controller.rho=10")
-        try:
-            value = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise ConfigError(f"--set value '{text}' does not parse", key=key,
+        try:  # the reader of the config files, with its guards (aliases, long integers)
+            value = parse_yaml(text)[0]
+        except ConfigError as exc:
+            shown = text if len(text) <= 40 else text[:37] + "..."
+            raise ConfigError(f"--set value '{shown}' does not parse: {exc.message}", key=key,
                               hint="values are YAML: 10, 1.0e-3, true, [0.1, 0.2]") from None
         out.append((key, value))
     return out

@@ -18,7 +18,7 @@ from .control.joint_pid import JointPID
 from .control.transpose_pd import JacobianTransposePD
 from .errors import ConfigError, ContinueError, OutputError, OutputExists, TaskError
 from .model import Disturbance, Robot, Uncertainty, estimate, load_robot
-from .model.ik import check_reachable, inverse_kinematics
+from .model.ik import check_reachable, distance, inverse_kinematics, miss
 from .results import Result, summarize
 from .sim import simulate
 from .sim.sensors import Sensors
@@ -104,10 +104,10 @@ def _position_trajectory(cfg, m: int, offset) -> Trajectory:
             raise ConfigError(f"needs {m} values, one per task axis, got "
                               f"{len(getattr(cfg, key))}", key=f"trajectory.{key}")
     if kind == "circle":
-        if cfg.axes is not None and (len(cfg.axes) != 2 or any(len(a) != m for a in cfg.axes)):
-            raise ConfigError(f"needs two unit vectors of {m} values (the circle's plane)",
-                              key="trajectory.axes")
-        return Circle(offset + cfg.center, cfg.radius, cfg.omega, cfg.phase, cfg.axes)
+        try:
+            return Circle(offset + cfg.center, cfg.radius, cfg.omega, cfg.phase, cfg.axes)
+        except ValueError as exc:  # the class checks its plane, for Python users as well
+            raise ConfigError(str(exc), key="trajectory.axes") from None
     if kind == "line":
         return Line(offset + cfg.start, cfg.velocity)
     return MinimumJerk(offset + cfg.start, offset + cfg.goal, cfg.duration, cfg.t0)
@@ -252,15 +252,16 @@ def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajector
         q0 = np.array(init.q0, dtype=float)
         off = float(np.linalg.norm(plant.task_error(plant.task_position(q0), x0)))
         if off > init.tolerance:
-            raise TaskError(f"the start configuration q0 puts the tip {off * 1e3:.2f} mm from "
+            raise TaskError(f"the start configuration q0 puts the task frame "
+                            f"{distance(plant, q0, x0)} from "
                             f"X_d(0) = ({point}) m", key="simulation.initial.q0", time=0.0,
                             hint="give q0 on the path, or drop q0 to let tdbs solve it from "
                             "q_guess")
         return q0
     q0, off = inverse_kinematics(plant, x0, start_guess(config, plant))
     if off > init.tolerance:
-        raise TaskError(f"the path's start X_d(0) = ({point}) m cannot be reached (closest "
-                        f"reach {off * 1e3:.1f} mm away)", key="trajectory", time=0.0,
+        raise TaskError(f"the path's start X_d(0) = ({point}) m cannot be reached: "
+                        f"{miss(plant, q0, x0)}", key="trajectory", time=0.0,
                         hint="move the path into the workspace, or try another "
                         "simulation.initial.q_guess")
     return q0

@@ -35,7 +35,12 @@ class Circle(Trajectory):
         radius: ρ [m].
         omega: angular rate ω [rad/s]; negative runs clockwise in the (a₁, a₂) plane.
         phase: φ [rad], the angle at t = 0.
-        axes: the plane's unit vectors (a₁, a₂), shape (2, m); default the first two axes.
+        axes: the plane's unit vectors (a₁, a₂), shape (2, m), orthogonal; default the first
+            two axes.
+
+    Raises:
+        ValueError: axes of another shape, not of unit length or not orthogonal (within
+            1e-9): the radius and the speed would silently not be those asked for.
 
     The paper's Table 2, ``X_d = 0.95 + 0.05 sin 3t``, ``Y_d = 0.95 + 0.05 cos 3t``, is
     ``Circle((0.95, 0.95), 0.05, omega=-3, phase=π/2)``.
@@ -47,9 +52,7 @@ class Circle(Trajectory):
         self.radius = float(radius)
         self.omega = float(omega)
         self.phase = float(phase)
-        if axes is None:
-            axes = np.eye(self.m)[:2]
-        self.axes = np.asarray(axes, dtype=float).reshape(2, self.m)
+        self.axes = _plane(axes, self.m)
         # (cos, sin, 1) · W = (X_d, Ẋ_d, Ẍ_d) side by side: one product per call
         a1, a2 = self.axes
         r, w, zero = self.radius, self.omega, np.zeros(self.m)
@@ -62,6 +65,30 @@ class Circle(Trajectory):
         out = np.array((math.cos(a), math.sin(a), 1.0)).dot(self._W)
         m = self.m
         return out[:m], out[m:2 * m], out[2 * m:]
+
+
+def _plane(axes, m: int) -> np.ndarray:
+    """The circle's (a₁, a₂), checked: shape (2, m), unit, orthogonal."""
+    if axes is None:
+        if m < 2:
+            raise ValueError(f"a circle needs a task of at least 2 axes, this one has {m}")
+        return np.eye(m)[:2]
+    a = np.asarray(axes, dtype=float)
+    if a.shape != (2, m):
+        raise ValueError(f"needs two vectors of {m} values (the circle's plane), got shape "
+                         f"{a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("the plane's vectors must be finite")
+    norms = np.linalg.norm(a, axis=1)
+    if np.any(np.abs(norms - 1.0) > 1e-9):
+        unit = [[round(float(v), 6) for v in row / n] if n > 0 else None
+                for row, n in zip(a, norms, strict=True)]
+        raise ValueError(f"the plane's vectors must have length 1, got {np.round(norms, 6)}"
+                         + (f"; as unit vectors: {unit}" if all(n > 0 for n in norms) else ""))
+    if abs(float(a[0] @ a[1])) > 1e-9:
+        raise ValueError(f"the plane's two vectors must be orthogonal, their dot product is "
+                         f"{float(a[0] @ a[1]):.6g}")
+    return a
 
 
 class Line(Trajectory):

@@ -1,6 +1,8 @@
 """Command-line and config values that cannot make a run get one clear error, in the layer
 that reads them (argparse types, the config schema), never an internal error (issue #13)."""
 
+import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import CONFIGS
 
@@ -34,6 +36,10 @@ def test_usage_errors_exit_2_naming_the_option(argv, text, capsys):
     (["simulation.voltage_limit=0"], "Input should be a valid boolean (got 0)"),
     (["plant.saturation=1"], "Input should be a valid boolean (got 1)"),
     (["sensors.seed=-1"], "key 'sensors.seed'"),
+    (["trajectory.axes=[[1,1],[0,1]]"], "must have length 1, got [1.414214 1."),
+    (["trajectory.axes=[[1,0],[1,0]]"], "must be orthogonal, their dot product is 1"),
+    (["trajectory.axes=[[1,0,0],[0,1,0]]"], "needs two vectors of 2 values"),
+    (["simulation.duration=" + "9" * 5000], "an integer of 5000 digits"),
 ])
 def test_config_values_that_cannot_run_are_config_errors(tmp_path, capsys, sets, text):
     argv = ["run", ELBOW, "--out", str(tmp_path / "out")]
@@ -102,3 +108,64 @@ def test_a_damaged_run_folder_is_refused_by_continue_in_one_line(short_run, tmp_
     assert main(["continue", str(folder), "--until", "0.4"]) == 8
     err = capsys.readouterr().err
     assert text in err and len(err.strip().splitlines()) == 1, err
+
+
+# --- an unreachable path says why: the joints held at a limit, position and orientation apart
+def _elbow_with_joint2_limits(tmp_path, lower, upper):
+    import shutil
+
+    folder = tmp_path / "elbow"
+    shutil.copytree(CONFIGS.parent / "robots" / "elbow", folder)
+    urdf = folder / "elbow.urdf"
+    text = urdf.read_text(encoding="utf-8")
+    limits = 'lower="-6.283185307179586" upper="6.283185307179586"'
+    head, joint2 = text.split('<joint name="joint2"')
+    urdf.write_text(head + '<joint name="joint2"' + joint2.replace(
+        limits, f'lower="{lower}" upper="{upper}"', 1), encoding="utf-8")
+    return folder
+
+
+def test_a_start_out_of_reach_says_no_joint_is_at_a_limit(tmp_path, capsys):
+    argv = ["run", ELBOW, "--out", str(tmp_path / "out"), "--set", "trajectory.center=[2.2,0.5]"]
+    assert main(argv) == 5
+    err = capsys.readouterr().err
+    assert "closest reach 271.25 mm away; no joint at a limit" in err, err
+
+
+def test_a_start_behind_a_joint_limit_names_the_joint(tmp_path, capsys):
+    # the circle needs |q2| ≈ 1.6-1.74 rad; with q2 in [-1, 1] the elbow cannot bend enough
+    robot = _elbow_with_joint2_limits(tmp_path, -1.0, 1.0)
+    argv = ["run", ELBOW, "--out", str(tmp_path / "out"), "--set", f"robot={robot}"]
+    assert main(argv) == 5
+    err = capsys.readouterr().err
+    # closest: the elbow bent to its limit, |X| = √(l₁² + l₂² + 2 l₁l₂ cos 1) with l₁ = l₂ = 1 m
+    gap = np.sqrt(2.0 + 2.0 * np.cos(1.0)) - np.hypot(0.95, 1.0)
+    assert f"closest reach {gap * 1e3:.2f} mm away; joint2 at its lower limit -1.0000" in err
+    assert "joint1" not in err, err
+
+
+def test_a_path_that_leaves_the_range_of_a_joint_names_it(tmp_path):
+    from tdbs import Circle, check_reachable, inverse_kinematics, load_robot
+    from tdbs.errors import TaskError
+
+    robot = load_robot(_elbow_with_joint2_limits(tmp_path, 1.0, 1.65))
+    circle = Circle((0.95, 0.95), 0.05, omega=-3.0, phase=np.pi / 2)
+    q0, off = inverse_kinematics(robot, circle(0.0)[0], [0.0, 1.6])
+    assert off < 1e-9  # the start (|q2| = 1.62 rad) is within the range
+    with pytest.raises(TaskError) as info:
+        check_reachable(robot, circle, 2.0, q0)
+    assert "joint2 at its upper limit 1.6500" in str(info.value)
+    assert 0.0 < info.value.time < 2.0
+
+
+def test_a_pose_miss_gives_millimetres_and_milliradians_apart():
+    from tdbs import load_robot
+    from tdbs.model.ik import distance
+
+    robot = load_robot(CONFIGS.parent / "robots" / "ur5")
+    q = np.array([0.1, -1.2, 1.4, -0.3, 1.1, 0.2])
+    pose = robot.task_pose(q)
+    moved = pin.SE3(pin.exp3(np.array([0.0, 0.0, 0.010])) @ pose.rotation,
+                    pose.translation + np.array([0.001, 0.0, 0.0]))
+    x = np.concatenate([moved.translation, pin.Quaternion(moved.rotation).coeffs()])
+    assert distance(robot, q, x) == "1.00 mm and 10.00 mrad"

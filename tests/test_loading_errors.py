@@ -13,6 +13,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+import pinocchio as pin
 import pytest
 
 from tdbs.cli import main
@@ -114,6 +116,62 @@ CASES = {
     "YAML bracket left open": Case(
         "actuators.yaml", "  Km: 0.01", "  Km: [0.01", says=("YAML syntax error",),
         says_line_of="Km: [0.01"),
+    # the URDF's tree and numbers, read by tdbs before Pinocchio (tdbs/model/urdf.py)
+    "two root links": Case(
+        "elbow.urdf", '<link name="tip">', '<link name="stray"/>\n  <link name="tip">',
+        says=("2 root links", "'base_link', 'stray'", "attach 'stray' with a joint")),
+    "NaN in an origin": Case(
+        "elbow.urdf", '<origin xyz="1 0 0" rpy="0 0 0"/>', '<origin xyz="nan 0 0" rpy="0 0 0"/>',
+        says=("joint 'joint2' <origin>", 'xyz="nan 0 0"', "finite"),
+        says_line_of='xyz="nan 0 0"'),
+    "infinite mass": Case(
+        "elbow.urdf", '<mass value="6"/>', '<mass value="inf"/>',
+        says=("link 'link2' <mass>", 'value="inf"', "finite"), says_line_of='value="inf"'),
+    "inertia not a number": Case(
+        "elbow.urdf", 'izz="2"', 'izz="two"', says=("link 'link2' <inertia>", 'izz="two"')),
+    "link defined twice": Case(
+        "elbow.urdf", '<link name="tip">', '<link name="link1"/>\n  <link name="tip">',
+        says=("link 'link1' is defined twice", "first at line 30")),
+    "joint defined twice": Case(
+        "elbow.urdf", '<joint name="tip_joint"', '<joint name="joint1"',
+        says=("joint 'joint1' is defined twice", "first at line 23"),
+        says_line_of='<joint name="joint1" type="fixed"'),
+    "revolute joint without limit": Case(
+        "elbow.urdf", '<limit lower="-6.283185307179586" upper="6.283185307179586" effort="1000"'
+        ' velocity="10"/>\n  </joint>\n  <link name="link2">', '</joint>\n  <link name="link2">',
+        says=("revolute joint 'joint2' has no <limit>", "effort"),
+        says_line_of='<joint name="joint2"'),
+    "limit without velocity": Case(
+        "elbow.urdf", 'effort="1000" velocity="10"/>', 'effort="1000"/>',
+        says=("joint 'joint1' <limit> has no 'velocity'",)),
+    "zero axis": Case(
+        "elbow.urdf", '<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>',
+        says=("joint 'joint1' has the zero axis",), says_line_of='<axis xyz="0 0 0"/>'),
+    "lower limit above upper": Case(
+        "elbow.urdf", 'lower="-6.283185307179586" upper="6.283185307179586"',
+        'lower="1" upper="-1"', says=("joint 'joint1' has lower limit 1.0 > upper limit -1.0",)),
+    "closed loop": Case(
+        "elbow.urdf", "</robot>", '<joint name="brace" type="fixed"><parent link="base_link"/>'
+        '<child link="tip"/></joint>\n</robot>',
+        says=("link 'tip' is the child of joints 'tip_joint' and 'brace'", "closed loop"),
+        says_line_of='name="brace"'),
+    "joint type unknown": Case(
+        "elbow.urdf", '<joint name="joint2" type="revolute">', '<joint name="joint2" type="hinge">',
+        says=("joint 'joint2' has type 'hinge'", "revolute, continuous")),
+    "parent link not defined": Case(
+        "elbow.urdf", '<parent link="link2"/>', '<parent link="link_2"/>',
+        says=("joint 'tip_joint': parent link 'link_2' is not defined",)),
+    "driven joint mimics another": Case(
+        "elbow.urdf", 'velocity="10"/>\n  </joint>\n  <link name="link2">',
+        'velocity="10"/>\n    <mimic joint="joint1"/>\n  </joint>\n  <link name="link2">',
+        says=("joint 'joint2'", "mimics joint 'joint1'", "locked_joints: {joint2: VALUE}")),
+    "driven joint with an empty range": Case(
+        "elbow.urdf", 'lower="-6.283185307179586" upper="6.283185307179586"',
+        'lower="0" upper="0"', says=("joint 'joint1'", "lower limit = upper limit")),
+    "driven joint moves no mass": Case(
+        "elbow.urdf", '<inertial>\n      <origin xyz="0.5 0 0" rpy="0 0 0"/>\n      '
+        '<mass value="6"/>\n      <inertia ixx="0.2" ixy="0" ixz="0" iyy="2" iyz="0" izz="2"/>\n'
+        '    </inertial>', "", says=("joint 'joint2'", "moves no mass")),
     "missing mesh file": Case(
         "elbow.urdf", '<geometry><sphere radius="0.03"/></geometry>',
         '<geometry><mesh filename="meshes/tip.stl"/></geometry>',
@@ -266,3 +324,91 @@ def test_cli_info_on_the_elbow(capsys):
         K, B, Ja, u_max, Fd, Fs = map(float, constants)
         assert (K, B, Ja, u_max, Fd, Fs) == (1.0, 101.0, 1.0, 150.0, 1.0, 1.0)
     assert "tanh (v_s = 0.01 rad/s)" in out
+
+
+# --- the URDF's tree: cases that need more than one edit ------------------------------------
+def _chain(depth: int) -> str:
+    """A URDF of ``depth`` fixed links under one revolute joint (Pinocchio's reader recurses
+    per link: a few thousand overflow its stack)."""
+    inertial = ('<inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" '
+                'iyz="0"/></inertial>')
+    parts = ['<robot name="deep"><link name="l0"/>',
+             '<joint name="j0" type="revolute"><parent link="l0"/><child link="l1"/>'
+             '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>',
+             f'<link name="l1">{inertial}</link>']
+    for i in range(1, depth):
+        parts.append(f'<joint name="f{i}" type="fixed"><parent link="l{i}"/>'
+                     f'<child link="l{i + 1}"/><origin xyz="0 0 0.01"/></joint>'
+                     f'<link name="l{i + 1}">{inertial}</link>')
+    return "\n".join(parts + ["</robot>"])
+
+
+def _one_joint_robot(tmp_path: Path, urdf: str, frame: str = "l1") -> Path:
+    folder = tmp_path / "arm"
+    folder.mkdir(parents=True)
+    (folder / "arm.urdf").write_text(urdf, encoding="utf-8")
+    (folder / "robot.yaml").write_text(f"urdf: arm.urdf\ntask: {{frame: {frame}, axes: [x]}}\n")
+    (folder / "actuators.yaml").write_text(
+        "defaults: {r: 10, Jm: 1.0e-4, R: 1.0, Km: 0.1, Kb: 0.1, Bm: 0.0, u_max: 24}\n"
+        "joints: {j0: {}}\n")
+    return folder
+
+
+def test_a_chain_deeper_than_tdbs_reads_is_refused_not_a_crash(tmp_path, capsys):
+    from tdbs.model.urdf import MAX_DEPTH
+
+    assert load_robot(_one_joint_robot(tmp_path / "ok", _chain(50))).n == 1  # control
+    folder = _one_joint_robot(tmp_path, _chain(5000))   # Pinocchio alone: SIGSEGV
+    assert main(["info", str(folder)]) == 4
+    err = capsys.readouterr().err
+    assert f"5001 links deep, more than the {MAX_DEPTH}" in err and "arm.urdf" in err
+
+
+def test_a_urdf_without_a_movable_joint_says_so_not_the_actuator_file(tmp_path):
+    folder = elbow_copy(tmp_path)
+    edit(folder, "elbow.urdf", 'name="joint1" type="revolute"', 'name="joint1" type="fixed"')
+    edit(folder, "elbow.urdf", 'name="joint2" type="revolute"', 'name="joint2" type="fixed"')
+    with pytest.raises(RobotModelError, match="has no movable joint") as info:
+        load_robot(folder)
+    assert info.value.file == str(folder / "elbow.urdf")
+
+
+def test_locking_every_joint_names_locked_joints(tmp_path):
+    folder = elbow_copy(tmp_path)
+    edit(folder, "robot.yaml", "gravity:", "locked_joints: {joint1: 0.0, joint2: 0.0}\ngravity:")
+    with pytest.raises(RobotModelError) as info:
+        load_robot(folder)
+    assert "has no joint left to drive" in str(info.value)
+    assert info.value.key == "locked_joints" and info.value.file == str(folder / "robot.yaml")
+
+
+def test_a_locked_mimic_joint_is_fine(tmp_path):
+    # a gripper's second finger mimics the first: locked, it needs no motor of its own
+    folder = elbow_copy(tmp_path)
+    edit(folder, "elbow.urdf", 'velocity="10"/>\n  </joint>\n  <link name="link2">',
+         'velocity="10"/>\n    <mimic joint="joint1"/>\n  </joint>\n  <link name="link2">')
+    edit(folder, "robot.yaml", "gravity:", "locked_joints: {joint2: 0.5}\ngravity:")
+    edit(folder, "actuators.yaml", "  joint2:\n    Td: {constant: 10.0}", "")
+    assert load_robot(folder).joint_names == ("joint1",)
+
+
+def test_a_link_and_a_joint_of_the_same_name_mean_the_link(tmp_path):
+    # ROS URDFs often name a fixed joint like its child link (the Unitree Z1's gripperStator):
+    # Pinocchio then has two frames of that name; the task frame is the link's.
+    folder = elbow_copy(tmp_path)
+    edit(folder, "elbow.urdf", '<joint name="tip_joint" type="fixed">',
+         '<joint name="tip" type="fixed">')
+    edit(folder, "elbow.urdf", '<origin xyz="1 0 0" rpy="0 0 0"/>\n  </joint>\n  <link name="tip">',
+         '<origin xyz="1 0 0" rpy="0 0 0"/>\n  </joint>\n  <joint name="end" type="fixed">\n'
+         '    <parent link="tip"/><child link="end"/><origin xyz="0.2 0 0"/>\n  </joint>\n'
+         '  <link name="end"/>\n  <link name="tip">')
+    robot = load_robot(folder)
+    frames = [f for f in robot.model.frames if f.name == "tip"]
+    assert len(frames) == 2  # the joint's and the link's
+    assert robot.model.frames[robot.frame_id].type == pin.FrameType.BODY
+    q = np.array([0.3, -0.7])
+    x = robot.task_position(q)
+    l1 = l2 = 1.0  # Table 1: the tip of link 2
+    expected = [l1 * np.cos(q[0]) + l2 * np.cos(q[0] + q[1]),
+                l1 * np.sin(q[0]) + l2 * np.sin(q[0] + q[1])]
+    assert np.allclose(x, expected, atol=1e-12)

@@ -26,6 +26,7 @@ BROKEN = {
     "duplicate key": b"robot: a\nrobot: b\n",
     "alias bomb": BOMB.encode(),
     "self-reference": b"robot: &r [*r]\n",
+    "5000-digit integer": b"robot: x\nrho: " + b"9" * 5000 + b"\n",
 }
 
 MESSAGES = {
@@ -33,6 +34,7 @@ MESSAGES = {
     "UTF-16": "is UTF-16, not UTF-8 text", "Latin-1 comment": "byte 0xe9 at line 1",
     "duplicate key": "given twice, at lines 1 and 2", "alias bomb": "expands to more than",
     "self-reference": "refers to the value that contains it",
+    "5000-digit integer": "line 2, column 6: an integer of 5000 digits",
 }
 
 

@@ -16,7 +16,7 @@ from conftest import CONFIGS, REPO
 from tdbs import TaskError, build, load_config
 from tdbs.cli import main
 from tdbs.errors import ConfigError
-from tdbs.model.loading import resolve_uri
+from tdbs.model.urdf import resolve_uri
 from tdbs.results import Result, atomic_write
 
 

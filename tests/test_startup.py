@@ -17,6 +17,7 @@ import pytest
 
 from tdbs.errors import RobotModelError
 from tdbs.model import load_robot, loading
+from tdbs.model import urdf as urdf_check
 from tdbs.plots import (
     MAX_POINTS,
     envelope,
@@ -40,13 +41,13 @@ def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("TDBS_CACHE_DIR", str(folder))
     monkeypatch.delenv("TDBS_NO_CACHE", raising=False)
     calls = []
-    full = loading._check_urdf
+    full = urdf_check._check_urdf
 
     def counted(*args, **kwargs):
         calls.append(args[0])
         return full(*args, **kwargs)
 
-    monkeypatch.setattr(loading, "_check_urdf", counted)
+    monkeypatch.setattr(urdf_check, "_check_urdf", counted)
     return folder / "urdf-check", calls
 
 
@@ -122,7 +123,7 @@ def test_a_remembered_file_elsewhere_checks_its_own_meshes(tmp_path, cache):
     other.mkdir()
     shutil.copy(urdf, other / "elbow.urdf")
     with pytest.raises(RobotModelError, match="mesh file not found"):
-        loading.check_urdf(other / "elbow.urdf", [other])
+        urdf_check.check_urdf(other / "elbow.urdf", [other])
 
 
 def test_an_unreadable_entry_is_a_new_check(tmp_path, cache):
@@ -133,7 +134,7 @@ def test_an_unreadable_entry_is_a_new_check(tmp_path, cache):
     entry.write_text("{not json")
     load_robot(folder)
     assert len(calls) == 2
-    entry.write_text('{"key": "another", "meshes": []}')
+    entry.write_text('{"key": "another", "facts": {}}')
     load_robot(folder)
     assert len(calls) == 3
 
@@ -158,7 +159,7 @@ def test_the_default_cache_follows_xdg(tmp_path, monkeypatch):
     monkeypatch.delenv("TDBS_NO_CACHE", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     if sys.platform not in ("win32", "darwin"):
-        assert loading._check_cache() == tmp_path / "tdbs" / "urdf-check"
+        assert urdf_check._check_cache() == tmp_path / "tdbs" / "urdf-check"
 
 
 def test_a_remembered_check_imports_no_yourdfpy(tmp_path):

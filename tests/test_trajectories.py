@@ -50,3 +50,20 @@ def test_minimum_jerk_rests_at_both_ends():
         np.testing.assert_allclose(x, goal, atol=1e-15)
         np.testing.assert_allclose(dx, 0.0, atol=1e-15)
         np.testing.assert_allclose(ddx, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("axes, text", [
+    ([[1, 1], [0, 1]], "must have length 1"),       # radius and speed would be off by √2
+    ([[1, 0], [1, 0]], "must be orthogonal"),       # a line, not a circle
+    ([[1, 0, 0], [0, 1, 0]], "needs two vectors of 2 values"),
+    ([[1, 0], [0, np.nan]], "must be finite"),
+])
+def test_a_circle_refuses_a_plane_that_is_not_orthonormal(axes, text):
+    with pytest.raises(ValueError, match=text):
+        Circle([0.0, 0.0], 0.1, 1.0, axes=axes)
+
+
+def test_the_circle_radius_is_the_one_asked_for():
+    c = Circle([0.1, 0.2, 0.3], 0.2, 1.5, axes=[[1, 0, 0], [0, 0.6, 0.8]])
+    for t in np.linspace(0.0, 4.0, 9):
+        assert np.linalg.norm(c(t)[0] - c.center) == pytest.approx(0.2, rel=1e-12)

@@ -7,7 +7,7 @@ import numpy as np
 from ..errors import TaskError
 from .robot import Robot
 
-__all__ = ["inverse_kinematics", "check_reachable"]
+__all__ = ["inverse_kinematics", "check_reachable", "miss", "distance"]
 
 
 def inverse_kinematics(robot: Robot, x, q_guess, *, tol: float = 1e-10, iterations: int = 200,
@@ -15,6 +15,8 @@ def inverse_kinematics(robot: Robot, x, q_guess, *, tol: float = 1e-10, iteratio
     """Joint positions q [rad] with X(q) = x, by damped Newton steps from ``q_guess``.
 
     The branch found is the one the guess is nearest to (for the elbow, the sign of q₂).
+    Joint limits are kept: a joint at a limit that a step would push further out is held
+    there and the step is taken by the others (a projected Gauss-Newton step).
 
     Returns:
         (q, residual) with the residual ‖e(X(q), x)‖ (m, and rad for pose tasks).
@@ -29,7 +31,15 @@ def inverse_kinematics(robot: Robot, x, q_guess, *, tol: float = 1e-10, iteratio
         if residual < tol:
             break
         J = robot.jacobian(q)
-        step = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(len(err)), err)
+        free = np.ones(len(q), dtype=bool)
+        while True:  # joints at a limit that the step pushes further out are held there
+            Jf = J[:, free]
+            step = np.zeros(len(q))
+            step[free] = Jf.T @ np.linalg.solve(Jf @ Jf.T + damping * np.eye(len(err)), err)
+            blocked = free & (((q <= lo) & (step < 0)) | ((q >= hi) & (step > 0)))
+            if not blocked.any():
+                break
+            free &= ~blocked
         norm = np.linalg.norm(step)
         if norm > 0.5:  # keep each step small enough that the linearisation holds
             step *= 0.5 / norm
@@ -50,5 +60,30 @@ def check_reachable(robot: Robot, trajectory, duration: float, q_start, *, sampl
         if residual > tol:
             point = ", ".join(f"{v:.4f}" for v in x[:3])
             raise TaskError(f"the desired path leaves the reachable workspace at X_d = ({point})"
-                            f" m (closest reach {residual * 1e3:.1f} mm away)", time=float(t),
-                            key="trajectory", hint="move or shrink the path, or check the robot")
+                            f" m: {miss(robot, q, x)}", time=float(t), key="trajectory",
+                            hint="move or shrink the path, or check the robot's joint limits")
+
+
+def miss(robot: Robot, q, x) -> str:
+    """How the configuration q misses the task value x, for error messages: the closest reach
+    in position [mm] and, for pose tasks, orientation [mrad] apart, and the joints held at a
+    limit (the usual cause when the point itself is within the arm's length)."""
+    text = f"closest reach {distance(robot, q, x)} away"
+    lo, hi = robot.lower_limits, robot.upper_limits
+    span = np.maximum(hi - lo, 1e-9)
+    held = [f"{name} at its {side} limit {value:.4f}"
+            for name, qi, a, b, s in zip(robot.joint_names, q, lo, hi, span, strict=True)
+            for side, value in (("lower", a), ("upper", b))
+            if np.isfinite(value) and abs(qi - value) <= 1e-6 * s]
+    return text + ("; " + ", ".join(held) + " (rad or m)" if held
+                   else "; no joint at a limit: beyond the arm's reach")
+
+
+def distance(robot: Robot, q, x) -> str:
+    """‖e‖ between X(q) and x as text: position in mm and, for pose tasks, orientation in
+    mrad apart (never one number of mixed units)."""
+    e = robot.task_error(robot.task_position(q), np.asarray(x, dtype=float))
+    text = f"{np.linalg.norm(e[:3]) * 1e3:.2f} mm"
+    if robot.task.kind == "pose":
+        text += f" and {np.linalg.norm(e[3:]) * 1e3:.2f} mrad"
+    return text

@@ -1,22 +1,17 @@
 """Loading a robot: a folder with ``robot.yaml``, a URDF (or an example-robot-data name) and an
 actuator YAML, checked and turned into a :class:`Robot`.
 
-The URDF is first read by yourdfpy, which reports what is wrong with it (syntax, missing mesh
-files, non-physical inertia) before Pinocchio builds the dynamics from it; a file that passed is
-remembered by its content in the user's cache folder, so that loading it again skips yourdfpy
-(see :func:`check_urdf`). The file formats are described in ``docs/models.md``.
+The URDF is checked by tdbs (:mod:`tdbs.model.urdf`: XML, tree, numbers, inertias, meshes)
+before Pinocchio builds the dynamics from it, and the model Pinocchio built is checked against
+robot.yaml (mimic joints, locked joints, a driven joint that moves no mass). The file formats
+are described in ``docs/models.md``.
 """
 
 from __future__ import annotations
 
 import difflib
-import hashlib
-import importlib.util
-import io
-import json
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Literal
 
@@ -28,6 +23,7 @@ from .._yaml import Strict, read_yaml, validate
 from ..errors import RobotModelError
 from .drives import DCMotor, Disturbance, Drive, Drives, JointFriction
 from .robot import Robot, TaskSpace
+from .urdf import UrdfFacts, check_urdf
 
 __all__ = ["load_robot", "load_actuators", "robot_from_spec", "example_robot_data_names",
            "ROBOT_FILE"]
@@ -166,173 +162,6 @@ def _origin(key: str, joint: str, own: dict) -> str:
     return f"joints.{joint}.{key}" if key in own else f"defaults.{key}"
 
 
-# --- URDF checks ----------------------------------------------------------------------------
-def resolve_uri(uri: str, base: Path, package_dirs) -> Path | None:
-    """Resolve a mesh URI: ``package://pkg/rel`` only inside ``package_dirs``; others from ``base``.
-
-    Returns None when a ``package://`` URI would leave every package folder.
-    """
-    if uri.startswith("package://"):
-        rest = uri[len("package://"):]
-        for folder in list(package_dirs) + _ancestor_package_dirs(rest, base):
-            folder = Path(folder).resolve()
-            candidate = (folder / rest).resolve()
-            if candidate.is_relative_to(folder) and candidate.exists():
-                return candidate
-        return None
-    if uri.startswith("file://"):
-        uri = uri[len("file://"):]
-    return (base / uri).resolve()
-
-
-def _ancestor_package_dirs(rest: str, base: Path) -> list[Path]:
-    """Parents of the folders named like the package above ``base`` (ROS's own layout:
-    ``package://NAME/...`` in a URDF that lives inside the folder NAME)."""
-    name = rest.split("/", 1)[0]
-    base = Path(base).resolve()
-    return [a.parent for a in (base, *base.parents) if a.name == name]
-
-
-def check_urdf(path: Path, package_dirs=(), check_meshes: bool = True) -> None:
-    """Read a URDF with yourdfpy and report the first problem as a RobotModelError.
-
-    Checks: the XML parses as a URDF; each mesh file exists; each link with an ``<inertial>``
-    has mass > 0 (or mass 0 with zero inertia: a massless dummy) and a positive-definite
-    inertia that satisfies the triangle inequality.
-
-    A file that passed is remembered by the SHA-256 of its bytes (see :func:`_check_cache`):
-    the same bytes again skip yourdfpy (and its import of trimesh, half a second), and only
-    the existence of its mesh files is checked again. Any change to the file is a new check.
-    """
-    path = Path(path)
-    data = path.read_bytes()  # checked and remembered from the same bytes
-    cache = _check_cache()
-    key = _check_key(data) if cache is not None else None
-    if key is not None:
-        meshes = _cached_meshes(cache, key)
-        if meshes is not None and (not check_meshes or all(
-                _mesh_found(uri, path, package_dirs) for _, uri in meshes)):
-            return
-    meshes = _check_urdf(path, data, package_dirs, check_meshes)
-    if key is not None:
-        _remember(cache, key, meshes)
-
-
-def _check_urdf(path: Path, data: bytes, package_dirs, check_meshes: bool) -> list:
-    """The check itself; returns the (link, mesh URI) pairs of the file, in link order."""
-    import yourdfpy
-    from lxml import etree
-
-    try:  # strict XML first: yourdfpy and urdfdom recover from some errors, or print them
-        root = etree.parse(io.BytesIO(data), base_url=str(path)).getroot()
-    except etree.XMLSyntaxError as exc:
-        line = f"line {exc.lineno}: " if exc.lineno else ""
-        raise RobotModelError(f"URDF does not parse: {line}{exc.msg}", file=path,
-                              hint="fix the XML at that line") from None
-    if root.tag != "robot":
-        raise RobotModelError(f"URDF root element is <{root.tag}>, not <robot>", file=path)
-    try:
-        urdf = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False,
-                                  load_meshes=False, load_collision_meshes=False)
-    except Exception as exc:  # yourdfpy raises lxml, ValueError, KeyError... for bad files
-        what = (f"a required attribute {exc} is missing" if isinstance(exc, KeyError)
-                else str(exc))
-        raise RobotModelError(f"URDF does not parse: {what}", file=path,
-                              hint="check that the file is a valid URDF (XML) robot") from None
-    robot = urdf.robot
-    meshes = []
-    for link in robot.links:
-        inertial = link.inertial
-        if inertial is not None:
-            mass = inertial.mass or 0.0
-            inertia = np.asarray(inertial.inertia if inertial.inertia is not None
-                                 else np.zeros((3, 3)), dtype=float)
-            where = dict(file=path, key=f"link '{link.name}' inertial")
-            if mass < 0 or (mass == 0 and np.any(inertia != 0)):
-                raise RobotModelError(f"link mass must be > 0 kg, got {mass}", **where,
-                                      hint="a moving link needs a positive mass")
-            if mass > 0:
-                eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
-                if eig[0] <= 0 or 2 * eig.max() > eig.sum() * (1 + 1e-9):
-                    raise RobotModelError(
-                        f"inertia is not physical (principal moments {np.round(eig, 9)} kg·m²)",
-                        **where, hint="moments must be > 0 and satisfy the triangle inequality")
-        for item in list(link.visuals or []) + list(link.collisions or []):
-            mesh = getattr(item.geometry, "mesh", None)
-            if mesh is None:
-                continue
-            meshes.append((link.name, mesh.filename))
-            if check_meshes and not _mesh_found(mesh.filename, path, package_dirs):
-                package = (mesh.filename[len("package://"):].split("/", 1)[0]
-                           if mesh.filename.startswith("package://") else None)
-                hint = (f"give the folder that holds the folder '{package}' in robot.yaml "
-                        "'package_dirs'" if package else "fix the path (relative to the "
-                        "URDF's folder)")
-                raise RobotModelError(f"mesh file not found: {mesh.filename}", file=path,
-                                      key=f"link '{link.name}'", hint=hint)
-    return meshes
-
-
-def _mesh_found(uri: str, urdf: Path, package_dirs) -> bool:
-    found = resolve_uri(uri, urdf.parent, package_dirs)
-    return found is not None and found.exists()
-
-
-# --- the cache of passed URDF checks --------------------------------------------------------
-#: bump when check_urdf checks more, so that files passed by an older check are checked again
-_CHECK_VERSION = 1
-
-
-def _check_cache() -> Path | None:
-    """The folder of remembered URDF checks, ``urdf-check`` in :func:`tdbs._cache.cache_dir`.
-    ``TDBS_NO_CACHE=1``: none (always check)."""
-    if os.environ.get("TDBS_NO_CACHE", "").strip() not in ("", "0"):
-        return None
-    from .._cache import cache_dir
-
-    return cache_dir() / "urdf-check"
-
-
-def _check_key(data: bytes) -> str | None:
-    """SHA-256 of the URDF's bytes, of this check's version and of the installed yourdfpy's
-    parser (size and time of its source, found without importing it). None: no yourdfpy."""
-    spec = importlib.util.find_spec("yourdfpy")
-    if spec is None or not spec.origin:
-        return None
-    try:
-        parser = os.stat(Path(spec.origin).with_name("urdf.py"))
-    except OSError:
-        parser = os.stat(spec.origin)
-    salt = f"tdbs urdf check {_CHECK_VERSION}; yourdfpy {parser.st_size} {parser.st_mtime_ns}\n"
-    return hashlib.sha256(salt.encode() + data).hexdigest()
-
-
-def _cached_meshes(cache: Path, key: str) -> list | None:
-    """The mesh URIs of a remembered file, or None when it was not checked (or unreadable)."""
-    try:
-        entry = json.loads((cache / f"{key}.json").read_text(encoding="utf-8"))
-        if entry["key"] != key:
-            return None
-        return [(str(link), str(uri)) for link, uri in entry["meshes"]]
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-
-
-def _remember(cache: Path, key: str, meshes) -> None:
-    """Record a passed check (atomically; a cache that cannot be written is skipped)."""
-    text = json.dumps({"key": key, "meshes": [list(m) for m in meshes]})
-    tmp = None
-    try:
-        cache.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{key[:16]}.", suffix=".tmp", dir=cache)
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, cache / f"{key}.json")
-    except OSError:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
-
-
 # --- robot ----------------------------------------------------------------------------------
 def example_robot_data_names() -> list[str]:
     """Names that example-robot-data can load (``example_robot_data.ROBOTS``)."""
@@ -353,7 +182,7 @@ def _example_robot_data_urdf(name: str, where) -> tuple[Path, list[Path]]:
         raise RobotModelError(f"'{name}' is a floating-base robot; tdbs drives fixed-base arms",
                               **where)
     # URIs read package://example-robot-data/robots/...: the package folder is share/.
-    return urdf, [model_path.parent.parent]
+    return urdf.resolve(), [model_path.parent.parent.resolve()]
 
 
 def _loader_paths(loader) -> tuple[Path, Path, bool]:
@@ -419,8 +248,8 @@ def robot_from_spec(spec: RobotFile, urdf: Path, actuators: Path, package_dirs, 
     Shared by :func:`load_robot` (a folder) and :func:`~tdbs.model.arm.load_arm` (Python).
     ``source`` is the file that errors about the description name.
     """
-    check_urdf(urdf, package_dirs, check_meshes)
-    model = _build_model(urdf, spec, source)
+    facts = check_urdf(urdf, package_dirs, check_meshes)
+    model = _build_model(urdf, spec, source, facts)
     joint_names = [model.names[j] for j in range(1, model.njoints)]
     drives = load_actuators(actuators, joint_names, tuple(spec.locked_joints))
     task = TaskSpace(spec.task.frame, tuple(spec.task.axes), spec.task.kind)
@@ -435,22 +264,47 @@ def robot_from_spec(spec: RobotFile, urdf: Path, actuators: Path, package_dirs, 
         raise
 
 
-def _build_model(urdf: Path, spec: RobotFile, path: Path) -> pin.Model:
+def _build_model(urdf: Path, spec: RobotFile, path: Path, facts: UrdfFacts) -> pin.Model:
+    """Pinocchio's model of the URDF, with robot.yaml's locked joints held and its gravity.
+
+    ``path`` is robot.yaml (errors about its keys name it). Raises RobotModelError for what the
+    URDF alone cannot tell: a driven joint that mimics another or has an empty range, no
+    driven joint left, a joint type tdbs cannot drive, a driven joint that moves no mass.
+    """
     try:
         model = pin.buildModelFromUrdf(str(urdf))
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
         raise RobotModelError(f"Pinocchio cannot build the model: {exc}", file=urdf) from None
-    if spec.locked_joints:
+    locked = spec.locked_joints
+    for name in locked:
+        if not model.existJointName(name):
+            movable = ", ".join(model.names[j] for j in range(1, model.njoints))
+            raise RobotModelError(f"locked joint '{name}' is not in the URDF", file=path,
+                                  key=f"locked_joints.{name}", joint=name,
+                                  hint=f"movable joints: {movable}" if movable else None)
+    for name, leader in facts.mimic.items():
+        if name not in locked:
+            raise RobotModelError(
+                f"mimics joint '{leader}' (<mimic>): tdbs drives each joint with its own motor",
+                file=urdf, joint=name, hint=f"lock it in robot.yaml (locked_joints: {{{name}: "
+                "VALUE}), or remove the <mimic> to drive it")
+    for name in facts.empty_range:
+        if name not in locked:
+            raise RobotModelError("has lower limit = upper limit: it cannot move", file=urdf,
+                                  joint=name, hint="give its real range, make it fixed, or "
+                                  "lock it in robot.yaml")
+    if locked:
         q_ref = pin.neutral(model)
-        ids = []
-        for name, value in spec.locked_joints.items():
-            if not model.existJointName(name):
-                raise RobotModelError(f"locked joint '{name}' is not in the URDF", file=path,
-                                      key=f"locked_joints.{name}", joint=name)
-            jid = model.getJointId(name)
+        ids = [model.getJointId(name) for name in locked]
+        for jid, value in zip(ids, locked.values(), strict=True):
             q_ref[model.joints[jid].idx_q] = value
-            ids.append(jid)
         model = pin.buildReducedModel(model, ids, q_ref)
+    if model.nv == 0:
+        raise RobotModelError(
+            "has no joint left to drive" if locked else "has no movable joint",
+            file=path if locked else urdf, key="locked_joints" if locked else None,
+            hint="tdbs drives revolute and prismatic joints; " + (
+                "lock fewer joints" if locked else "give the arm's joints a type"))
     for j in range(1, model.njoints):
         joint = model.joints[j]
         if joint.nq != 1 or joint.nv != 1:
@@ -458,6 +312,18 @@ def _build_model(urdf: Path, spec: RobotFile, path: Path) -> pin.Model:
                 f"joint type {joint.shortname()} cannot be driven by tdbs", file=urdf,
                 joint=model.names[j], hint="tdbs drives 1-DOF revolute and prismatic joints; "
                 "give a continuous joint limits (type 'revolute') or lock it in robot.yaml")
+    _check_moves_mass(model, urdf)
     model.gravity = pin.Motion(np.asarray(spec.gravity, dtype=float), np.zeros(3))
     return model
 
+
+def _check_moves_mass(model: pin.Model, urdf: Path) -> None:
+    """Each driven joint moves some mass: links without an <inertial> are massless frames
+    (tool flanges, sensors), but a joint whose whole subtree is massless is a URDF whose
+    dynamics are missing, not a light arm."""
+    for j in range(1, model.njoints):
+        if sum(model.inertias[k].mass for k in model.subtrees[j]) <= 0.0:
+            raise RobotModelError(
+                "moves no mass: no link after it has an <inertial>", file=urdf,
+                joint=model.names[j], hint="give its links their masses and inertias "
+                "(docs/models.md); a kinematics-only URDF has no dynamics to control")

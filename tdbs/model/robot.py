@@ -156,7 +156,7 @@ class Robot:
             frames = sorted({f.name for f in self.model.frames} - {"universe"})
             raise FrameNotFound(f"task frame '{task.frame}' is not in the model",
                                 key="task.frame", hint="frames that exist: " + ", ".join(frames))
-        self.frame_id = self.model.getFrameId(task.frame)
+        self.frame_id = _frame_id(self.model, task.frame)
         self.rows = task.rows
         self._zero = np.zeros(self.model.nv)
         self._select = _selection(self.rows)
@@ -343,3 +343,17 @@ class Robot:
     def __repr__(self) -> str:
         return (f"Robot({self.name!r}, n={self.n}, task={self.task.frame}:"
                 f"{''.join(self.task.axes)})")
+
+
+#: which frame a name means when a URDF gives a link and a joint the same name (ROS URDFs
+#: often do): the link, as in URDF tools
+_FRAME_PREFERENCE = (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT,
+                     pin.FrameType.JOINT, pin.FrameType.SENSOR)
+
+
+def _frame_id(model: pin.Model, name: str) -> int:
+    """The id of the frame called ``name``, the link's when several frames share the name."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    return min(ids, key=lambda i: _FRAME_PREFERENCE.index(model.frames[i].type)
+               if model.frames[i].type in _FRAME_PREFERENCE else len(_FRAME_PREFERENCE))
+

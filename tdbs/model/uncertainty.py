@@ -76,7 +76,7 @@ def estimate(robot: Robot, uncertainty: Uncertainty) -> Robot:
     for fid in range(len(model.frames)):
         frame = model.frames[fid]
         if frame.parentJoint > 0:
-            scale = u.kinematics * (u.tool if frame.name == robot.task.frame else 1.0)
+            scale = u.kinematics * (u.tool if fid == robot.frame_id else 1.0)
             frame.placement = pin.SE3(frame.placement.rotation, frame.placement.translation * scale)
             model.frames[fid] = frame
     drives = [
