@@ -412,3 +412,18 @@ def test_a_link_and_a_joint_of_the_same_name_mean_the_link(tmp_path):
     expected = [l1 * np.cos(q[0]) + l2 * np.cos(q[0] + q[1]),
                 l1 * np.sin(q[0]) + l2 * np.sin(q[0] + q[1])]
     assert np.allclose(x, expected, atol=1e-12)
+
+
+def test_what_urdfdom_prints_is_the_message_not_noise_on_stderr(tmp_path, capfd, monkeypatch):
+    # A URDF that passed tdbs's own check but that urdfdom refuses (here: the check is
+    # skipped) gives urdfdom's reason in the one line, and nothing else on file descriptor 2.
+    from tdbs.model import loading
+    from tdbs.model.urdf import UrdfFacts
+
+    monkeypatch.setattr(loading, "check_urdf", lambda *args, **kwargs: UrdfFacts())
+    folder = elbow_copy(tmp_path)
+    edit(folder, "elbow.urdf", '<axis xyz="0 0 1"/>', '<axis xyz="0 0 one"/>')
+    assert main(["info", str(folder)]) == 4
+    err = capfd.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert "Pinocchio cannot build the model: urdfdom says" in err and "axis" in err, err

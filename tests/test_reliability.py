@@ -237,3 +237,35 @@ def test_an_output_that_cannot_hold_a_run_is_refused_before_it_runs(tmp_path, ca
     assert len(err.strip().splitlines()) == 1 and "is a file, not a folder" in err
     if where == "a file":
         assert out.read_text() == "x"
+
+
+def test_a_read_only_folder_is_refused_before_it_runs(tmp_path, capsys):
+    """`--out` under a folder that cannot be written: exit 14 at once, one line, nothing
+    made. Root writes through permissions, so as root (CI) the folder is a read-only tmpfs."""
+    import os
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    mounted = False
+    if os.geteuid() == 0:
+        mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=1m", "tmpfs",
+                                  str(locked)], capture_output=True).returncode == 0
+        if not mounted:
+            pytest.skip("running as root without the right to mount a read-only tmpfs")
+    else:
+        locked.chmod(0o555)
+    try:
+        code = main(["run", str(CONFIGS / "elbow.yaml"), "--out", str(locked / "run"),
+                     "--no-plots"])
+        err = capsys.readouterr().err
+        assert code == 14, err
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and "cannot write here:" in lines[0], lines
+        assert ("Read-only file system" if mounted else "Permission denied") in lines[0]
+        assert str(locked / "run") in lines[0]
+        assert list(locked.iterdir()) == []
+    finally:
+        if mounted:
+            subprocess.run(["umount", str(locked)], check=True)
+        else:
+            locked.chmod(0o755)

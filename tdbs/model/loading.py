@@ -9,9 +9,13 @@ are described in ``docs/models.md``.
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import math
 import os
+import sys
+import tempfile
+import threading
 from pathlib import Path
 from typing import Literal
 
@@ -271,10 +275,14 @@ def _build_model(urdf: Path, spec: RobotFile, path: Path, facts: UrdfFacts) -> p
     URDF alone cannot tell: a driven joint that mimics another or has an empty range, no
     driven joint left, a joint type tdbs cannot drive, a driven joint that moves no mass.
     """
-    try:
-        model = pin.buildModelFromUrdf(str(urdf))
-    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
-        raise RobotModelError(f"Pinocchio cannot build the model: {exc}", file=urdf) from None
+    with _stderr_kept() as said:  # urdfdom prints its reasons on stderr, not in the error
+        try:
+            model = pin.buildModelFromUrdf(str(urdf))
+        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
+            reason = next((line.strip()[len("Error:"):].strip() for line in said()
+                           if line.strip().startswith("Error:")), None)
+            raise RobotModelError("Pinocchio cannot build the model: " + (
+                f"urdfdom says '{reason}'" if reason else str(exc)), file=urdf) from None
     locked = spec.locked_joints
     for name in locked:
         if not model.existJointName(name):
@@ -315,6 +323,28 @@ def _build_model(urdf: Path, spec: RobotFile, path: Path, facts: UrdfFacts) -> p
     _check_moves_mass(model, urdf)
     model.gravity = pin.Motion(np.asarray(spec.gravity, dtype=float), np.zeros(3))
     return model
+
+
+_STDERR_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _stderr_kept():
+    """Hold what C++ code writes to the process's stderr (file descriptor 2) in a temporary
+    file; yields a function that returns those lines. Python's own sys.stderr is untouched."""
+    with _STDERR_LOCK, tempfile.TemporaryFile(mode="w+b") as held:
+        try:
+            sys.stderr.flush()
+            saved = os.dup(2)
+        except (OSError, ValueError):  # no file descriptor 2 (an embedded interpreter)
+            yield lambda: []
+            return
+        os.dup2(held.fileno(), 2)
+        try:
+            yield lambda: held.seek(0) or held.read().decode("utf-8", "replace").splitlines()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
 
 
 def _check_moves_mass(model: pin.Model, urdf: Path) -> None:

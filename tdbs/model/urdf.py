@@ -161,10 +161,15 @@ def _check_structure(path: Path, root) -> tuple[dict, list]:
     Returns:
         (mimic, empty_range) of :class:`UrdfFacts`.
     """
+    materials: dict[str, object] = {}
+    for material in root.iterchildren("material"):
+        _named_once(path, material, materials)
+        _check_material(path, material, materials, top=True)
     links: dict[str, object] = {}
     for link in root.iterchildren("link"):
         name = _named_once(path, link, links)
         _check_numbers(path, link, f"link '{name}'")
+        _check_shapes(path, link, name, materials)
     if not links:
         raise RobotModelError("the URDF has no <link>", file=path, hint="see docs/models.md")
     joints: dict[str, object] = {}
@@ -265,6 +270,60 @@ def _check_joint(path, joint, name, kind, mimic, empty_range) -> None:
     element = joint.find("mimic")
     if element is not None:
         mimic[name] = element.get("joint", "?")
+
+
+#: URDF geometries and their required attributes: name → (attribute, count of numbers)
+_SHAPES = {"box": (("size", 3),), "cylinder": (("radius", 1), ("length", 1)),
+           "sphere": (("radius", 1),), "mesh": (("filename", 0),)}
+
+
+def _check_shapes(path, link, name, materials) -> None:
+    """Each <visual> and <collision> has one <geometry> of one known shape with its
+    attributes, and its <material> is defined (here, or at the top of the file)."""
+    for item in link.iterchildren("visual", "collision"):
+        what = f"link '{name}' <{item.tag}>"
+        geometries = list(item.iterchildren("geometry"))
+        if len(geometries) != 1:
+            raise _error(path, item, f"{what} has {len(geometries)} <geometry> elements, not 1",
+                         "give it one <geometry> with a box, cylinder, sphere or mesh")
+        shapes = [e for e in geometries[0] if isinstance(e.tag, str)]
+        if len(shapes) != 1 or shapes[0].tag not in _SHAPES:
+            found = ", ".join(f"<{e.tag}>" for e in shapes) or "nothing"
+            raise _error(path, geometries[0], f"{what} <geometry> holds {found}",
+                         "one of <box>, <cylinder>, <sphere>, <mesh>")
+        shape = shapes[0]
+        for attribute, count in _SHAPES[shape.tag]:
+            value = shape.get(attribute)
+            if value is None or not value.strip():
+                raise _error(path, shape, f"{what} <{shape.tag}> has no '{attribute}'")
+            if count == 1:
+                _number(path, shape, attribute, value, f"{what} <{shape.tag}>")
+            elif count == 3:
+                _vector(path, shape, attribute, f"{what} <{shape.tag}>")
+        if shape.tag == "mesh" and shape.get("scale") is not None:
+            _vector(path, shape, "scale", f"{what} <mesh>")
+        if item.tag == "visual":
+            for material in item.iterchildren("material"):
+                _check_material(path, material, materials, top=False)
+
+
+def _check_material(path, material, materials, top: bool) -> None:
+    """A material has a colour (rgba: 4 numbers in [0, 1]) or a texture, or, inside a
+    visual, the name of a material defined at the top of the file."""
+    color = material.find("color")
+    if color is not None:
+        rgba = (color.get("rgba") or "").split()
+        try:
+            values = [float(v) for v in rgba]
+        except ValueError:
+            values = []
+        if len(values) != 4 or not all(0.0 <= v <= 1.0 for v in values):
+            raise _error(path, color, f"material '{material.get('name', '')}' color "
+                         f"rgba=\"{color.get('rgba', '')}\" is not 4 numbers in [0, 1]")
+    elif material.find("texture") is None and (top or material.get("name") not in materials):
+        raise _error(path, material, f"material '{material.get('name', '')}' has no color and "
+                     "is not defined at the top of the file",
+                     "give it <color rgba=\"r g b a\"/>, or define it under <robot>")
 
 
 def _check_numbers(path, element, what) -> None:
