@@ -18,6 +18,16 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+class KeyedValueError(ValueError):
+    """Raised by a validator that checks several keys together (pydantic gives such an error
+    the location of the model, not of a key): ``key`` is the dotted path, within the schema,
+    of the key the message is about, so the error names it and its line."""
+
+    def __init__(self, key: str, message: str):
+        super().__init__(message)
+        self.key = key
+
+
 #: the most values a YAML file may expand to through its aliases (an "alias bomb" guard: the
 #: largest shipped file holds a few hundred)
 MAX_VALUES = 100_000
@@ -224,6 +234,9 @@ def _translate(schema, exc: ValidationError, *, file, lines, error, prefix, over
     # an unknown key is most often a misspelt one: report it before the key it misses
     err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
     loc = _clean_loc(schema, err["loc"])
+    keyed = (err.get("ctx") or {}).get("error")
+    if isinstance(keyed, KeyedValueError):  # a check of several keys names the one it is about
+        loc = loc + tuple(keyed.key.split("."))
     key = ".".join(str(p) for p in loc)
     if prefix:
         key = f"{prefix}.{key}" if key else prefix

@@ -19,7 +19,7 @@ from pydantic import (
     model_validator,
 )
 
-from ._yaml import Strict, parse_yaml, read_yaml, validate
+from ._yaml import KeyedValueError, Strict, parse_yaml, read_yaml, validate
 from .control.jacobian import STRATEGIES
 from .errors import ConfigError
 
@@ -353,16 +353,16 @@ class RunConfig(Strict):
     def _a_run_that_fits(self):
         period, duration = self.controller.period, self.simulation.duration
         if period > duration:
-            raise ValueError(f"the control period controller.period = {period} s is longer "
-                             f"than simulation.duration = {duration} s: the run would hold "
-                             "one sample")
+            raise KeyedValueError(
+                "controller.period", f"the control period controller.period = {period} s is "
+                f"longer than simulation.duration = {duration} s: the run would hold one sample")
         samples = duration / period + 1
         if samples > MAX_SAMPLES:
-            raise ValueError(f"simulation.duration = {duration:g} s at controller.period = "
-                             f"{period:g} s is {samples:.3g} samples, more than the "
-                             f"{MAX_SAMPLES:.0e} a run holds (about 150 B each for the elbow, "
-                             "400 B for a 7-joint arm): run it in pieces with 'tdbs continue "
-                             "--until'")
+            raise KeyedValueError(
+                "simulation.duration", f"simulation.duration = {duration:g} s at "
+                f"controller.period = {period:g} s is {samples:.3g} samples, more than the "
+                f"{MAX_SAMPLES:.0e} a run holds (about 150 B each for the elbow, 400 B for a "
+                "7-joint arm): run it in pieces with 'tdbs continue --until'")
         return self
 
     @model_validator(mode="after")
@@ -371,9 +371,10 @@ class RunConfig(Strict):
         if step is not None:
             ratio = self.controller.period / step
             if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-                raise ValueError(f"simulation.step = {step} s must divide the control period "
-                                 f"controller.period = {self.controller.period} s a whole "
-                                 "number of times")
+                raise KeyedValueError(
+                    "simulation.step", f"simulation.step = {step} s must divide the control "
+                    f"period controller.period = {self.controller.period} s a whole number "
+                    "of times")
         return self
 
     @property
@@ -466,7 +467,11 @@ def load_config(path, overrides=()) -> RunConfig:
     for internal in ("base_dir", "source"):
         if internal in data:
             raise ConfigError("unknown key", file=path, key=internal)
-    data = apply_overrides(data, overrides)
+    try:
+        data = apply_overrides(data, overrides)
+    except ConfigError as exc:  # the file's value is in the way of the override
+        exc.file = exc.file or str(path)
+        raise
     if "name" in data and data["name"] is None:
         raise ConfigError("is empty: a run name names the folder runs/<name>", file=path,
                           key="name", hint="give a name, or leave the key out for the "

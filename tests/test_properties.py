@@ -1,7 +1,9 @@
 """Property tests: any mutation of a config or an actuator file either loads or raises a
-TdbsError; nothing else escapes."""
+TdbsError that names the file and the key, joint or line, in one line with a documented exit
+code; nothing else escapes."""
 
 import shutil
+from pathlib import Path
 
 import yaml
 from conftest import CONFIGS, ELBOW
@@ -9,6 +11,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from tdbs import TdbsError, build, load_config, load_robot
+from tdbs.errors import EXIT_CODES
 
 VALUES = st.one_of(
     st.none(), st.booleans(), st.integers(-5, 5),
@@ -29,6 +32,16 @@ def _paths(data, prefix=()):
             yield from _paths(value, prefix + (key,))
 
 
+def _named(exc: TdbsError, *files) -> None:
+    """The error says where: one of ``files``, and a key, joint or line in it."""
+    text = str(exc)
+    assert "\n" not in text and len(text) < 600, text
+    assert exc.exit_code in EXIT_CODES and exc.exit_code not in (0, 1), text
+    assert exc.file in {str(f) for f in files}, text
+    assert exc.key or exc.joint or "line " in exc.message, text
+    event(f"refused: {type(exc).__name__}")
+
+
 def _mutate(data, path, value, delete):
     node = data
     for part in path[:-1]:
@@ -39,6 +52,14 @@ def _mutate(data, path, value, delete):
         node.pop(path[-1], None)
     else:
         node[path[-1]] = value
+
+
+def _robot_files(data) -> list:
+    """The files of the robot a mutated config names (its errors name those)."""
+    robot = data.get("robot")
+    if not isinstance(robot, str):
+        return []
+    return [Path(robot), Path(robot) / "robot.yaml", Path(robot) / "actuators.yaml"]
 
 
 BASE_CONFIG = yaml.safe_load((CONFIGS / "elbow.yaml").read_text())
@@ -71,7 +92,7 @@ def test_mutated_configs_load_or_raise_tdbs_errors(tmp_path_factory, mutations):
         build(load_config(path, [("simulation.check_workspace", False)]))
         event("loaded")
     except TdbsError as exc:
-        event(f"refused: {type(exc).__name__}")
+        _named(exc, path, *_robot_files(data))
 
 
 @settings(max_examples=60, deadline=None,
@@ -93,7 +114,7 @@ def test_mutated_sensor_settings_load_or_raise_tdbs_errors(tmp_path_factory, mut
         twenty = config.simulation.model_copy(update={"duration": 20 * config.controller.period})
         experiment = build(config.model_copy(update={"simulation": twenty}))
     except TdbsError as exc:
-        event(f"refused: {type(exc).__name__}")
+        _named(exc, path, *_robot_files(data))
         return
     event("loaded")
     experiment.simulate()
@@ -113,7 +134,7 @@ def test_mutated_actuator_files_load_or_raise_tdbs_errors(tmp_path_factory, muta
     try:
         robot = load_robot(folder)
     except TdbsError as exc:
-        event(f"refused: {type(exc).__name__}")
+        _named(exc, folder / "actuators.yaml")
         return
     event("loaded")
     assert robot.n == 2 and (robot.K > 0).all()
