@@ -21,6 +21,7 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="tdbs", description="Robust task-space control of electrically driven arms.",
         epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()))
+    p.add_argument("--version", action="version", version=f"tdbs {_version()}")
     sub = p.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="simulate one config and write a run folder")
@@ -60,7 +61,15 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("--at", metavar="Q", help="also print X(q), the task frame's roll-pitch-"
                       "yaw and the Jacobian's singular values at q, e.g. --at 0.1,1.5 [rad]")
 
-    sub.add_parser("robots", help="list the robots tdbs ships and example-robot-data names")
+    sub.add_parser("robots", help="list the robots and configs tdbs ships, by name, and the "
+                                  "example-robot-data arms it can drive")
+
+    init = sub.add_parser("init", help="copy a shipped config and its robot folder into DIR, "
+                                       "to start a study from")
+    init.add_argument("dir", help="folder to copy into (made if missing)")
+    init.add_argument("--from", dest="source", default="elbow", metavar="NAME",
+                      help="the shipped config (default elbow; 'tdbs robots' lists them)")
+    init.add_argument("--force", action="store_true", help="replace files already there")
 
     mc = sub.add_parser("montecarlo", help="closed loops over sampled uncertainty")
     mc.add_argument("config", help="run configuration (YAML)")
@@ -109,6 +118,15 @@ def _parser() -> argparse.ArgumentParser:
     replay.add_argument("--port", type=_port, default=None,
                         help="port of the live viewer (default: the first free one from 7000)")
     return p
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("tdbs")
+    except PackageNotFoundError:  # run from a checkout that is not installed
+        return "(not installed)"
 
 
 def _argument(convert, what: str, valid, rule: str):
@@ -370,16 +388,99 @@ def robot_info(robot) -> str:
 
 
 def cmd_robots(args) -> int:
+    """``tdbs robots``: the shipped robots and configs by name, and the example-robot-data
+    arms tdbs can drive."""
+    from . import _shipped
     from .model import example_robot_data_names
 
-    shipped = sorted(p.parent for p in Path("robots").glob("*/robot.yaml"))
-    print("shipped robot folders (from the current folder):")
-    for folder in shipped:
-        print(f"  {folder}")
-    if not shipped:
-        print("  (none here: run from the tdbs source folder)")
-    print("example-robot-data names (use as 'example_robot_data: NAME' in a robot.yaml):")
-    print("  " + ", ".join(example_robot_data_names()))
+    for title, items in (("shipped robots ('tdbs info NAME', 'robot: NAME' in a config)",
+                          {n: p / "robot.yaml" for n, p in _shipped.robots().items()}),
+                         ("shipped run configs ('tdbs run NAME', 'tdbs init DIR --from NAME')",
+                          _shipped.configs())):
+        print(title + ":")
+        for name, path in items.items():
+            print(f"  {name:<20} {_first_comment(path)}")
+        if not items:
+            print("  (none found: this installation lacks its robots/ and configs/)")
+    print("example-robot-data arms, fixed base ('example_robot_data: NAME' in a robot.yaml; "
+          "docs/new-arm.md):")
+    import textwrap
+
+    print(textwrap.fill(", ".join(example_robot_data_names()), width=96, initial_indent="  ",
+                        subsequent_indent="  "))
+    return 0
+
+
+def _first_comment(path: Path, width: int = 72) -> str:
+    """The first sentence of a YAML file's leading comment: what it is, in its author's
+    words, shortened to ``width`` characters."""
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError:
+        return ""
+    block = []
+    for line in lines:
+        if not line.startswith("#"):
+            break
+        block.append(line.lstrip("# ").strip())
+    sentence = " ".join(block).split(". ")[0].rstrip(".")
+    return sentence if len(sentence) <= width else sentence[:width - 1].rstrip(" ,;:") + "…"
+
+
+def _bring_in(robot: Path, copy: Path) -> None:
+    """Files the robot.yaml names outside its folder (``actuators: ../panda/actuators.yaml``)
+    copied into the copy's folder, and the keys pointed at them, so the copy stands alone."""
+    import shutil
+
+    from ._yaml import read_yaml
+    from .model.loading import ROBOT_FILE
+
+    spec, _ = read_yaml(robot / ROBOT_FILE)
+    text = (copy / ROBOT_FILE).read_text(encoding="utf-8")
+    for key in ("urdf", "actuators"):
+        value = spec.get(key)
+        if isinstance(value, str) and not (robot / value).resolve().is_relative_to(robot):
+            shutil.copy2(robot / value, copy / Path(value).name)
+            text = text.replace(f"{key}: {value}", f"{key}: {Path(value).name}", 1)
+    (copy / ROBOT_FILE).write_text(text, encoding="utf-8")
+
+
+def cmd_init(args) -> int:
+    """``tdbs init DIR --from NAME``: a shipped config and its robot folder copied into DIR,
+    to start a new study from."""
+    import shutil
+
+    from . import _shipped
+    from ._yaml import read_yaml
+    from .errors import ConfigError, OutputError
+    from .model.loading import ROBOT_FILE
+
+    configs = _shipped.configs()
+    if args.source not in configs:
+        raise ConfigError(f"'{args.source}' is not a config tdbs ships", key="--from",
+                          hint="shipped configs: " + ", ".join(configs))
+    source = configs[args.source]
+    data, _ = read_yaml(source)
+    robot = (source.parent / data["robot"]).resolve()
+    target = Path(args.dir)
+    config = target / source.name
+    robot_target = target / "robots" / robot.name
+    for path in (config, robot_target):
+        if path.exists() and not args.force:
+            raise OutputError("exists already", file=path, hint="pass --force to replace it, "
+                              "or choose another DIR")
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+        shutil.copytree(robot, robot_target, dirs_exist_ok=True)
+        _bring_in(robot, robot_target)
+        text = source.read_text(encoding="utf-8")
+        config.write_text(text.replace(f"robot: {data['robot']}",
+                                       f"robot: robots/{robot.name}", 1), encoding="utf-8")
+    except OSError as exc:
+        raise OutputError(f"cannot write here: {exc.strerror or exc}", file=target) from None
+    print(f"{config}  (from the shipped config '{args.source}')")
+    print(f"{robot_target / ROBOT_FILE}  (and the robot's other files)")
+    print(f"next: tdbs run {config}")
     return 0
 
 
@@ -515,7 +616,7 @@ def cmd_kernel(args) -> int:
 
 COMMANDS = {"run": cmd_run, "continue": cmd_continue, "sweep": cmd_sweep, "info": cmd_info,
             "robots": cmd_robots, "replay": cmd_replay, "montecarlo": cmd_montecarlo,
-            "compare": cmd_compare, "kernel": cmd_kernel}
+            "compare": cmd_compare, "kernel": cmd_kernel, "init": cmd_init}
 
 
 def _one_line_notices(message, category, filename, lineno, file=None, line=None):

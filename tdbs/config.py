@@ -396,7 +396,16 @@ class RunConfig(Strict):
 
     @property
     def robot_path(self) -> Path:
-        return (Path(self.base_dir) / self.robot).resolve()
+        """The robot folder: ``robot`` relative to the config's folder, or a shipped robot's
+        name (``robot: elbow``) when no such folder is there."""
+        local = Path(self.base_dir) / self.robot
+        if not local.exists() and Path(self.robot).name == self.robot:
+            from ._shipped import robots
+
+            shipped = robots().get(self.robot)
+            if shipped is not None:
+                return shipped.resolve()
+        return local.resolve()
 
 
 def split_values(text: str) -> list[str]:
@@ -454,13 +463,19 @@ def load_config(path, overrides=()) -> RunConfig:
     """Read, override and validate a run configuration.
 
     Args:
-        path: the YAML file.
+        path: the YAML file, or the name of a config tdbs ships (``"elbow"``, see
+            ``tdbs robots``).
         overrides: ``(key.path, value)`` pairs (see :func:`parse_overrides`).
 
     Raises:
         ConfigError: naming the file, key path and line.
     """
-    path = Path(path)
+    from ._shipped import config_path, configs
+
+    path = config_path(path)
+    if not path.exists() and Path(path).name == str(path) and not path.suffix:
+        raise ConfigError("is neither a file nor a config tdbs ships", file=path,
+                          hint="shipped configs: " + ", ".join(configs()))
     data, lines = read_yaml(path)
     if not isinstance(data, dict):
         raise ConfigError("a run configuration is a mapping of sections", file=path)

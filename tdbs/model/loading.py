@@ -167,11 +167,28 @@ def _origin(key: str, joint: str, own: dict) -> str:
 
 
 # --- robot ----------------------------------------------------------------------------------
-def example_robot_data_names() -> list[str]:
-    """Names that example-robot-data can load (``example_robot_data.ROBOTS``)."""
-    import example_robot_data
+def example_robot_data_names(*, drivable: bool = True) -> list[str]:
+    """Names that example-robot-data can load (``example_robot_data.ROBOTS``).
 
-    return sorted(example_robot_data.ROBOTS)
+    ``drivable``: only the fixed-base robots described by a URDF, the ones tdbs can load
+    (their continuous or wheel joints may still need ``locked_joints``); floating-base robots
+    (legged, humanoid, aerial) and those whose loader needs building to tell are left out.
+    """
+    import example_robot_data
+    from example_robot_data.utils import RobotLoader
+
+    names = sorted(example_robot_data.ROBOTS)
+    if not drivable:
+        return names
+    return [n for n in names if _fixed_base_urdf(example_robot_data.ROBOTS[n], RobotLoader)]
+
+
+def _fixed_base_urdf(loader, base) -> bool:
+    """A loader with the library's own constructor, a URDF and a fixed base (read from its
+    class attributes, without building the robot)."""
+    return (isinstance(loader, type) and issubclass(loader, base)
+            and loader.__init__ is base.__init__ and bool(loader.urdf_filename)
+            and not loader.sdf_filename and not loader.free_flyer)
 
 
 def _example_robot_data_urdf(name: str, where) -> tuple[Path, list[Path]]:
@@ -212,17 +229,20 @@ def load_robot(source, *, check_meshes: bool = True) -> Robot:
     """Load a robot from a folder (or its ``robot.yaml``).
 
     Args:
-        source: a folder holding ``robot.yaml``, or the path of such a YAML file.
+        source: a folder holding ``robot.yaml``, the path of such a YAML file, or the name of
+            a robot tdbs ships (``"panda"``, see ``tdbs robots``).
         check_meshes: report missing mesh files (needed by the viewer, not by the dynamics).
 
     Returns:
         The true-plant :class:`Robot`, with drives from the actuator YAML.
     """
-    source = Path(source)
+    from .._shipped import robot_path
+
+    source = robot_path(source)
     path = source / ROBOT_FILE if source.is_dir() else source
     if not path.exists():
         hint = ("a robot folder holds robot.yaml, a URDF and an actuator YAML; "
-                "'tdbs robots' lists those tdbs ships")
+                "'tdbs robots' lists those tdbs ships, by name")
         raise RobotModelError("robot description not found", file=path, hint=hint)
     data, lines = read_yaml(path, RobotModelError)
     spec = validate(RobotFile, data, file=path, lines=lines, error=RobotModelError)
