@@ -21,10 +21,12 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="tdbs", description="Robust task-space control of electrically driven arms.",
         epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()))
-    p.add_argument("--version", action="version", version=f"tdbs {_version()}")
+    from .provenance import tdbs_version
+
+    p.add_argument("--version", action="version", version=f"tdbs {tdbs_version()}")
     sub = p.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="simulate one config and write a run folder")
+    run = _command(sub, "run", help="simulate one config and write a run folder")
     run.add_argument("config", help="run configuration (YAML)")
     run.add_argument("--out", help="run folder (default runs/<config name>/)")
     run.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
@@ -35,7 +37,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="also write a self-contained HTML replay (default FILE: "
                           "replay.html in the run folder)")
 
-    cont = sub.add_parser("continue", help="continue a run folder from its last sample")
+    cont = _command(sub, "continue", help="continue a run folder from its last sample")
     cont.add_argument("run_dir", help="a run folder written by 'tdbs run' (status ok or "
                                       "interrupted)")
     cont.add_argument("--until", type=_seconds, metavar="T",
@@ -44,7 +46,7 @@ def _parser() -> argparse.ArgumentParser:
     cont.add_argument("--force", action="store_true", help="overwrite an earlier run in --out")
     cont.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
 
-    sweep = sub.add_parser("sweep", help="run configs over lists of values, in parallel")
+    sweep = _command(sub, "sweep", help="run configs over lists of values, in parallel")
     sweep.add_argument("configs", nargs="+", help="one or more run configurations")
     sweep.add_argument("--set", dest="sets", action="append", default=[],
                        metavar="KEY=V1,V2,...",
@@ -56,22 +58,22 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
                                            "else local processes)")
 
-    info = sub.add_parser("info", help="print a robot's joints, masses, task frame and drives")
+    info = _command(sub, "info", help="print a robot's joints, masses, task frame and drives")
     info.add_argument("robot", help="robot folder (holding robot.yaml) or its robot.yaml")
     info.add_argument("--at", metavar="Q", help="also print X(q), the task frame's roll-pitch-"
                       "yaw and the Jacobian's singular values at q, e.g. --at 0.1,1.5 [rad]")
 
-    sub.add_parser("robots", help="list the robots and configs tdbs ships, by name, and the "
+    _command(sub, "robots", help="list the robots and configs tdbs ships, by name, and the "
                                   "example-robot-data arms it can drive")
 
-    init = sub.add_parser("init", help="copy a shipped config and its robot folder into DIR, "
+    init = _command(sub, "init", help="copy a shipped config and its robot folder into DIR, "
                                        "to start a study from")
     init.add_argument("dir", help="folder to copy into (made if missing)")
     init.add_argument("--from", dest="source", default="elbow", metavar="NAME",
                       help="the shipped config (default elbow; 'tdbs robots' lists them)")
     init.add_argument("--force", action="store_true", help="replace files already there")
 
-    mc = sub.add_parser("montecarlo", help="closed loops over sampled uncertainty")
+    mc = _command(sub, "montecarlo", help="closed loops over sampled uncertainty")
     mc.add_argument("config", help="run configuration (YAML)")
     mc.add_argument("--samples", type=_count, default=100, help="number of samples")
     mc.add_argument("--seed", type=int, default=0, help="random seed (same seed, same table)")
@@ -83,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
                                         "else local processes)")
     mc.add_argument("--force", action="store_true", help="re-run samples already done")
 
-    compare = sub.add_parser("compare", help="several controllers on one task")
+    compare = _command(sub, "compare", help="several controllers on one task")
     compare.add_argument("config", help="run configuration (YAML)")
     compare.add_argument("--controllers", nargs="+", required=True,
                          help="controller types to compare, e.g. tdc_backstepping "
@@ -96,7 +98,7 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("--scheduler", help="Dask scheduler address (default: "
                                              "$TDBS_SCHEDULER, else local processes)")
 
-    kernel = sub.add_parser("kernel", help="the optional compiled backend: build it, or say "
+    kernel = _command(sub, "kernel", help="the optional compiled backend: build it, or say "
                                            "whether it is built (docs/performance.md)")
     kernel.add_argument("action", choices=("build", "status"),
                         help="build: compile it into the cache (needs a C++17 compiler and "
@@ -107,7 +109,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="the compilers' memory budget [MiB] (default 2000; 0: none)")
     kernel.add_argument("--force", action="store_true", help="rebuild even if cached")
 
-    replay = sub.add_parser("replay", help="replay a run folder in the browser (meshcat)")
+    replay = _command(sub, "replay", help="replay a run folder in the browser (meshcat)")
     replay.add_argument("run_dir", help="a run folder written by 'tdbs run'")
     replay.add_argument("--html", metavar="FILE",
                         help="write a self-contained HTML file instead of opening a live viewer")
@@ -120,13 +122,30 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
+#: per command: one example, and the docs page it belongs to
+_EXAMPLES = {
+    "run": ("tdbs run elbow --set controller.rho=10   (a shipped config by name, or a file)",
+            "docs/configuration.md"),
+    "continue": ("tdbs continue runs/elbow --until 20", "docs/configuration.md"),
+    "sweep": ("tdbs sweep elbow --set controller.mu=5,10,20 --jobs 2", "docs/configuration.md"),
+    "info": ("tdbs info panda --at 0,0,0,-1.5,0,1.5,0.8", "docs/models.md"),
+    "robots": ("tdbs robots", "docs/new-arm.md"),
+    "init": ("tdbs init my-study --from elbow && tdbs run my-study/elbow.yaml",
+             "docs/new-arm.md"),
+    "montecarlo": ("tdbs montecarlo elbow_montecarlo --samples 200 --jobs 2",
+                   "docs/montecarlo.md"),
+    "compare": ("tdbs compare elbow --controllers tdc_backstepping computed_torque",
+                "docs/comparison.md"),
+    "kernel": ("tdbs kernel build", "docs/performance.md"),
+    "replay": ("tdbs replay runs/elbow --html elbow.html", "docs/replay.md"),
+}
 
-    try:
-        return version("tdbs")
-    except PackageNotFoundError:  # run from a checkout that is not installed
-        return "(not installed)"
+
+def _command(sub, name: str, **kwargs) -> argparse.ArgumentParser:
+    """A subcommand whose --help ends with its example and docs page (:data:`_EXAMPLES`)."""
+    example, page = _EXAMPLES[name]
+    return sub.add_parser(name, epilog=f"example:\n  {example}\n\ndocs: {page}",
+                          formatter_class=argparse.RawDescriptionHelpFormatter, **kwargs)
 
 
 def _argument(convert, what: str, valid, rule: str):
@@ -629,9 +648,14 @@ def _one_line_notices(message, category, filename, lineno, file=None, line=None)
 
 
 def main(argv=None) -> int:
+    import json
     import warnings
 
+    from .provenance import COMMAND_VARIABLE
+
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
+    os.environ[COMMAND_VARIABLE] = json.dumps(["tdbs", *argv])  # recorded in each run
     warnings.formatwarning = _one_line_notices
     try:
         return COMMANDS[args.command](args)

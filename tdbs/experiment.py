@@ -295,8 +295,6 @@ def run_experiment(config: RunConfig, out, *, force=False, overrides=(), progres
     experiment = build(config)
     result = experiment.simulate(progress=progress, stop=stop)
     result.summary["overrides"] = [f"{k}={json.dumps(v)}" for k, v in overrides]
-    result.summary["robot"] = experiment.plant.name
-    result.summary["robot_path"] = str(config.robot_path)
     _save(result, experiment, out, plots)
     return result
 
@@ -376,8 +374,10 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
     wall = sum(p["wall_time_s"] for p in pieces)
     summary["wall_time_s"] = wall
     summary["real_time_factor"] = summary["duration_s"] / wall if wall > 0 else None
-    summary["config"] = piece.summary["config"]
-    summary["config_dir"] = piece.summary["config_dir"]
+    for key in ("backend", "robot", "joints", "joint_units", "task", "robot_path",
+                "robot_arm", "config", "config_dir", "provenance"):  # the last piece's
+        if key in piece.summary:
+            summary[key] = piece.summary[key]
     summary["pieces"] = pieces
     result.summary = summary
     _save(result, experiment, out, plots)

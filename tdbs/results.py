@@ -49,6 +49,15 @@ __all__ = ["Result", "summarize", "atomic_write_bytes", "atomic_write_text", "ST
 #: transient above simulation.tolerance; the others stopped early
 STATUSES = ("ok", "off_track", "singular", "diverged", "interrupted")
 CHECKPOINT = "checkpoint.json"
+#: the resolved run configuration, which ``tdbs run RUN/config.yaml`` runs again
+CONFIG = "config.yaml"
+
+#: unit of each array's values; joint arrays take each joint's unit (rad or m) instead
+UNITS = {"t": "s", "x": "m", "dx": "m/s", "x_des": "m", "dx_des": "m/s", "u": "V",
+         "error_norm": "m", "orientation_error": "rad", "h_hat": "N·m", "x_meas": "m",
+         "dx_meas": "m/s"}
+_JOINT_ARRAYS = {"q": "", "dq": "/s", "q_meas": "", "dq_meas": "/s"}
+_PER_JOINT = {"u": "V", "h_hat": None}  # h_hat: N·m on revolute joints, N on prismatic
 
 
 @dataclass
@@ -82,8 +91,13 @@ class Result:
         from .errors import OutputError
 
         folder = Path(folder)
-        files = [("result.npz", lambda f: np.savez_compressed(f, **self.arrays)),
+        columns = np.array(json.dumps(column_labels(self.arrays, self.summary)))
+        files = [("result.npz", lambda f: np.savez_compressed(f, **self.arrays,
+                                                              columns=columns)),
                  ("summary.json", _text(json.dumps(_jsonable(self.summary), indent=2) + "\n"))]
+        config = run_config_text(self.summary)
+        if config is not None:
+            files.append((CONFIG, _text(config)))
         if self.checkpoint is not None:   # json writes floats by repr: they read back exact
             files.append((CHECKPOINT, _text(json.dumps(self.checkpoint) + "\n")))
         staged = []
@@ -116,6 +130,7 @@ class Result:
                 raise
             raise ValueError(f"result.npz cannot be read (truncated, or not written by tdbs: "
                              f"{type(exc).__name__})") from None
+        arrays.pop("columns", None)  # the labels, rebuilt from the summary when needed
         missing = {"t", "x", "u", "error_norm"} - set(arrays)
         if missing:
             raise ValueError(f"result.npz lacks the arrays {sorted(missing)}: not a tdbs run")
@@ -278,6 +293,65 @@ def atomic_write_bytes(path, data: bytes) -> None:
 
 def atomic_write_text(path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def column_labels(arrays: dict, summary: dict) -> dict:
+    """``{array: [[label, unit], ...]}``, one pair per column (one pair for a 1-D array),
+    from the joint names and task recorded in the summary (``joint1``, ``x``, ``qw``...)."""
+    joints = summary.get("joints") or []
+    units = summary.get("joint_units") or ["rad"] * len(joints)
+    task = summary.get("task") or {}
+    pose = task.get("kind") == "pose"
+    position = ["x", "y", "z", "qx", "qy", "qz", "qw"] if pose else list(task.get("axes", []))
+    velocity = (["vx", "vy", "vz", "wx", "wy", "wz"] if pose
+                else ["v" + a for a in task.get("axes", [])])
+    out = {}
+    for name, value in arrays.items():
+        width = value.shape[1] if value.ndim == 2 else 1
+        if name in _JOINT_ARRAYS:
+            labels = [[j, u + _JOINT_ARRAYS[name]] for j, u in zip(joints, units, strict=True)]
+        elif name == "u":
+            labels = [[j, "V"] for j in joints]
+        elif name == "h_hat":
+            labels = [[j, "N" if u == "m" else "N·m"] for j, u in zip(joints, units,
+                                                                       strict=True)]
+        elif name in ("x", "x_des", "x_meas"):
+            labels = [[a, "-" if a.startswith("q") else "m"] for a in position]
+        elif name in ("dx", "dx_des", "dx_meas"):
+            labels = [[a, "rad/s" if a.startswith("w") else "m/s"] for a in velocity]
+        else:
+            labels = [[name, UNITS.get(name, "")]]
+        if len(labels) != width:  # a summary from elsewhere: number the columns
+            labels = [[f"{name}[{i}]", UNITS.get(name, "")] for i in range(width)]
+        out[name] = labels
+    return out
+
+
+def run_config_text(summary: dict) -> str | None:
+    """The YAML of the run's configuration, resolved (overrides applied, every key given, the
+    robot an absolute path), that makes the same run again; None when the summary holds no
+    config (a run made with :func:`tdbs.simulate` directly)."""
+    import yaml
+
+    config = summary.get("config")
+    if not isinstance(config, dict) or "robot" not in config:
+        return None
+    data = _without_none(_jsonable({k: v for k, v in config.items() if k != "source"}))
+    robot = summary.get("robot_path") or str(
+        (Path(summary.get("config_dir", ".")) / config["robot"]).resolve())
+    data["robot"] = str(robot)
+    return ("# The resolved configuration of this run: overrides applied, defaults written\n"
+            "# out, the robot's path absolute. 'tdbs run config.yaml' makes the same run.\n"
+            + yaml.safe_dump(data, sort_keys=False, allow_unicode=True))
+
+
+def _without_none(value):
+    """Keys whose value is None dropped (None is each optional key's default)."""
+    if isinstance(value, dict):
+        return {k: _without_none(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [_without_none(v) for v in value]
+    return value
 
 
 def _jsonable(value):

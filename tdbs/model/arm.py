@@ -65,8 +65,12 @@ def load_arm(urdf, actuators, *, frame: str, kind: str = "position", axes=("x", 
     spec = _spec(urdf, actuators, frame, kind, axes, locked_joints, gravity, package_dirs,
                  name)
     dirs = [Path(p).resolve() for p in spec.package_dirs] or [urdf.parent]
+    arm = {"urdf": str(urdf), "actuators": str(actuators), "frame": frame, "kind": kind,
+           "axes": list(axes), "locked_joints": dict(spec.locked_joints),
+           "gravity": list(spec.gravity), "package_dirs": [str(p) for p in dirs],
+           "name": name}
     return robot_from_spec(spec, urdf, actuators, dirs, name=name or urdf.stem, source=urdf,
-                           check_meshes=check_meshes)
+                           check_meshes=check_meshes, origin={"arm": arm})
 
 
 def write_robot_folder(folder, urdf, actuators, *, frame: str, kind: str = "position",

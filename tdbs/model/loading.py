@@ -262,15 +262,17 @@ def load_robot(source, *, check_meshes: bool = True) -> Robot:
             spec.example_robot_data, dict(file=path, key="example_robot_data"))
     return robot_from_spec(spec, urdf, (folder / spec.actuators).resolve(), package_dirs,
                            name=spec.name or folder.name, source=path,
-                           check_meshes=check_meshes)
+                           check_meshes=check_meshes,
+                           origin={"robot_path": str(folder.resolve())})
 
 
 def robot_from_spec(spec: RobotFile, urdf: Path, actuators: Path, package_dirs, *, name: str,
-                    source: Path, check_meshes: bool = True) -> Robot:
+                    source: Path, check_meshes: bool = True, origin=None) -> Robot:
     """Check the URDF, build the Pinocchio model, read the drives and make the Robot.
 
     Shared by :func:`load_robot` (a folder) and :func:`~tdbs.model.arm.load_arm` (Python).
-    ``source`` is the file that errors about the description name.
+    ``source`` is the file that errors about the description name; ``origin`` how to load
+    the robot again (see :class:`~tdbs.model.robot.Robot`).
     """
     facts = check_urdf(urdf, package_dirs, check_meshes)
     model = _build_model(urdf, spec, source, facts)
@@ -282,7 +284,8 @@ def robot_from_spec(spec: RobotFile, urdf: Path, actuators: Path, package_dirs, 
                               f"{model.nv}", file=source, key="task.kind",
                               hint="use kind: position with the axes you need")
     try:
-        return Robot(model, drives, task, name=name, urdf=urdf, package_dirs=package_dirs)
+        return Robot(model, drives, task, name=name, urdf=urdf, package_dirs=package_dirs,
+                     origin=origin)
     except RobotModelError as exc:
         exc.file = exc.file or str(source)
         raise

@@ -130,10 +130,14 @@ class Robot:
         name: a label for reports.
         urdf: path of the URDF the model came from (for the viewer), if any.
         package_dirs: folders that ``package://`` URIs of that URDF resolve in.
+        origin: how to load this robot again, recorded in each run's summary (so that
+            ``tdbs replay`` finds it): ``{"robot_path": folder}`` for
+            :func:`~tdbs.model.load_robot`, ``{"arm": {...}}`` (the keyword arguments) for
+            :func:`~tdbs.model.load_arm`; None for a robot built from a model in Python.
     """
 
     def __init__(self, model: pin.Model, drives: Drives, task: TaskSpace, *, name="robot",
-                 urdf=None, package_dirs=()):
+                 urdf=None, package_dirs=(), origin: dict | None = None):
         if len(drives) != model.nv:
             raise RobotModelError(f"{len(drives)} drives for a model with {model.nv} joints")
         names = tuple(model.names[j] for j in range(1, model.njoints))
@@ -152,6 +156,7 @@ class Robot:
         self.name = name
         self.urdf = urdf
         self.package_dirs = tuple(package_dirs)
+        self.origin = origin
         if not self.model.existFrame(task.frame):
             frames = sorted({f.name for f in self.model.frames} - {"universe"})
             raise FrameNotFound(f"task frame '{task.frame}' is not in the model",
@@ -186,6 +191,12 @@ class Robot:
     @property
     def joint_names(self) -> tuple[str, ...]:
         return self.drives.joint_names
+
+    @property
+    def joint_units(self) -> tuple[str, ...]:
+        """The unit of each joint's position: ``rad`` (revolute) or ``m`` (prismatic)."""
+        return tuple("m" if self.model.joints[j].shortname().startswith("JointModelP")
+                     else "rad" for j in range(1, self.model.njoints))
 
     @property
     def gravity(self) -> np.ndarray:
@@ -327,7 +338,7 @@ class Robot:
     def with_model(self, model: pin.Model, drives: Drives | None = None, name=None) -> Robot:
         """A new Robot on another Pinocchio model (copied), same task and geometry source."""
         return Robot(model, drives or self.drives, self.task, name=name or self.name,
-                     urdf=self.urdf, package_dirs=self.package_dirs)
+                     urdf=self.urdf, package_dirs=self.package_dirs, origin=self.origin)
 
     def with_payload(self, mass: float, offset=(0.0, 0.0, 0.0)) -> Robot:
         """A new Robot carrying a point mass [kg] at ``offset`` [m] in the task frame."""

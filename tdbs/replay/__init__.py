@@ -40,12 +40,23 @@ def load_run(run_dir):
 
 
 def robot_of(result, robot=None):
-    """``robot`` if given, else the robot named by the run's summary (``robot_path``)."""
+    """``robot`` if given, else the robot named by the run's summary: ``robot_path`` (a robot
+    folder) or ``robot_arm`` (the arguments of :func:`~tdbs.model.load_arm`), which every
+    run records (:func:`tdbs.simulate`)."""
     if robot is not None:
         return robot
     from ..model import load_robot
 
     path = result.summary.get("robot_path")
+    arm = result.summary.get("robot_arm")
+    if not path and isinstance(arm, dict):  # a run of a robot from tdbs.load_arm
+        from ..model import load_arm
+
+        try:
+            return load_arm(**arm)
+        except TypeError:
+            raise ReplayError("summary.json's 'robot_arm' is not what load_arm takes",
+                              hint="pass the robot: replay(result, robot)") from None
     if not path:
         raise ReplayError("the run does not say which robot it used (no 'robot_path' in "
                           "summary.json)", hint="pass the robot: replay(result, robot)")

@@ -212,7 +212,26 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     summary["real_time_factor"] = (
         float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
         if count > 1 and wall > 0 else None)
+    summary.update(_what_ran(robot))
     return Result(arrays, summary, checkpoint)
+
+
+def _what_ran(robot: Robot) -> dict:
+    """The robot (its name, joints with their units, task, and how to load it again, for
+    replays and exports) and the provenance of the run."""
+    from ..provenance import provenance
+
+    out = {"robot": robot.name, "joints": list(robot.joint_names),
+           "joint_units": list(robot.joint_units),
+           "task": {"frame": robot.task.frame, "kind": robot.task.kind,
+                    "axes": list(robot.task.axes)}}
+    origin = robot.origin or {}
+    if "robot_path" in origin:
+        out["robot_path"] = origin["robot_path"]
+    if "arm" in origin:
+        out["robot_arm"] = origin["arm"]
+    out["provenance"] = provenance()
+    return out
 
 
 def track_status(status: str, message: str, figures: dict, tolerance: float):
