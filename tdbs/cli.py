@@ -109,6 +109,16 @@ def _parser() -> argparse.ArgumentParser:
                         help="the compilers' memory budget [MiB] (default 2000; 0: none)")
     kernel.add_argument("--force", action="store_true", help="rebuild even if cached")
 
+    export = _command(sub, "export", help="write a run's time series as .mat (MATLAB, "
+                                           "Octave) or CSV, columns named with units")
+    export.add_argument("run_dir", help="a run folder")
+    export.add_argument("--format", choices=("mat", "csv"), default="mat",
+                        help="mat: scipy.io MATLAB 5 file; csv: a header row of names and "
+                             "units (default mat)")
+    export.add_argument("--out", metavar="FILE",
+                        help="file to write (default RUN_DIR/result.mat or result.csv)")
+    export.add_argument("--force", action="store_true", help="replace an earlier export")
+
     replay = _command(sub, "replay", help="replay a run folder in the browser (meshcat)")
     replay.add_argument("run_dir", help="a run folder written by 'tdbs run'")
     replay.add_argument("--html", metavar="FILE",
@@ -138,6 +148,7 @@ _EXAMPLES = {
                 "docs/comparison.md"),
     "kernel": ("tdbs kernel build", "docs/performance.md"),
     "replay": ("tdbs replay runs/elbow --html elbow.html", "docs/replay.md"),
+    "export": ("tdbs export runs/elbow --format csv", "docs/configuration.md"),
 }
 
 
@@ -503,6 +514,26 @@ def cmd_init(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    """``tdbs export``: the run's arrays as .mat or CSV (tdbs/export.py)."""
+    from .errors import OutputError, OutputExists
+    from .export import export_csv, export_mat
+    from .replay import load_run
+    from .results import output_file
+
+    result = load_run(args.run_dir)
+    path = Path(args.out) if args.out else Path(args.run_dir) / f"result.{args.format}"
+    path = output_file(path, args.force, replaceable=())
+    if path.exists() and not args.force:
+        raise OutputExists("exists already", file=path, hint="pass --force to replace it")
+    try:
+        (export_mat if args.format == "mat" else export_csv)(result, path)
+    except OSError as exc:
+        raise OutputError(f"cannot write it: {exc.strerror or exc}", file=path) from None
+    print(f"{path}: {len(result.arrays['t'])} samples of {len(result.arrays)} arrays")
+    return 0
+
+
 def cmd_replay(args) -> int:
     """``tdbs replay``: write ``--html FILE``, or serve a live viewer until Ctrl-C."""
     from .replay import LiveViewer, _require_viewer, _size_text, export_html, load_run, robot_of
@@ -635,7 +666,8 @@ def cmd_kernel(args) -> int:
 
 COMMANDS = {"run": cmd_run, "continue": cmd_continue, "sweep": cmd_sweep, "info": cmd_info,
             "robots": cmd_robots, "replay": cmd_replay, "montecarlo": cmd_montecarlo,
-            "compare": cmd_compare, "kernel": cmd_kernel, "init": cmd_init}
+            "compare": cmd_compare, "kernel": cmd_kernel, "init": cmd_init,
+            "export": cmd_export}
 
 
 def _one_line_notices(message, category, filename, lineno, file=None, line=None):
