@@ -32,7 +32,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                      help="override a config key, e.g. --set controller.rho=10 (repeatable)")
     run.add_argument("--force", action="store_true", help="overwrite an earlier run's folder")
-    run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    run.add_argument("--no-plots", action="store_true", help="skip the plots")
+    run.add_argument("--plot-format", choices=("png", "svg", "pdf"),
+                     help="the plots' file format (default: output.plot_format, png)")
     run.add_argument("--html", nargs="?", const="replay.html", metavar="FILE",
                      help="also write a self-contained HTML replay (default FILE: "
                           "replay.html in the run folder)")
@@ -223,6 +225,9 @@ def cmd_run(args) -> int:
 
     overrides = parse_overrides(args.sets)
     config = load_config(args.config, overrides)
+    if args.plot_format:  # a choice of output, not of the run: not among the overrides
+        config = config.model_copy(update={"output": config.output.model_copy(
+            update={"plot_format": args.plot_format})})
     out = Path(args.out) if args.out else Path("runs") / config.name
     stop = _StopFlag()
     stop.install()

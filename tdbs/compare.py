@@ -94,7 +94,7 @@ def run_compare(path, controllers, out, *, sets=(), jobs=None, force=False, prog
 
 
 def _plot(cases, table, out: Path, title: str) -> None:
-    from .plots import pyplot, save_png
+    from .plots import figure, save_png
 
     results = {}
     for case, row in zip(cases, table, strict=True):
@@ -102,8 +102,7 @@ def _plot(cases, table, out: Path, title: str) -> None:
             results[case.name] = Result.load(out / case.name)
     if not results:
         return
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = figure((7, 4))
     floor = []
     for label, r in results.items():
         ax.plot(r.t, 1e3 * r.error_norm, lw=1, label=label)
@@ -119,7 +118,7 @@ def _plot(cases, table, out: Path, title: str) -> None:
     ax.set_title(f"{title}: tracking error")
     save_png(fig, out / "errors.png")
     first = next(iter(results.values()))
-    fig, ax = plt.subplots(figsize=(6, 5.5))
+    fig, ax = figure((6, 5.5))
     if first.x.shape[1] == 2:
         ax.plot(first.x_des[:, 0], first.x_des[:, 1], "k--", lw=2.5, label="desired $X_d$")
         for label, r in results.items():
@@ -137,11 +136,12 @@ def _plot(cases, table, out: Path, title: str) -> None:
     ax.set_title(f"{title}: task paths")
     save_png(fig, out / "paths.png")
     n = first.u.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(7, 2.2 * n + 0.6), sharex=True, squeeze=False)
+    fig, axes = figure((7, 2.2 * n + 0.6), nrows=n, ncols=1, sharex=True, squeeze=False)
     for i, ax in enumerate(axes[:, 0]):
         for label, r in results.items():
             ax.plot(r.t, r.u[:, i], lw=0.8, label=label)
-        ax.set_ylabel(f"$u_{i + 1}$ [V]")
+        joints = first.summary.get("joints") or []
+        ax.set_ylabel(f"{joints[i] if len(joints) == n else f'$u_{i + 1}$'} [V]")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="best", fontsize=7)
     axes[-1, 0].set_xlabel("time [s]")

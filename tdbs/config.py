@@ -302,6 +302,7 @@ class SensorsConfig(Strict):
 
 class OutputConfig(Strict):
     plots: Flag = True
+    plot_format: Literal["png", "svg", "pdf"] = "png"   # the run's plots' file format
 
 
 class RunConfig(Strict):

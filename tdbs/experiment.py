@@ -295,8 +295,14 @@ def run_experiment(config: RunConfig, out, *, force=False, overrides=(), progres
     experiment = build(config)
     result = experiment.simulate(progress=progress, stop=stop)
     result.summary["overrides"] = [f"{k}={json.dumps(v)}" for k, v in overrides]
+    result.summary["label"] = run_label(config.name, result.summary["overrides"])
     _save(result, experiment, out, plots)
     return result
+
+
+def run_label(name, overrides) -> str:
+    """The run's title on its plots: the config's name and the overrides it ran with."""
+    return f"{name} ({', '.join(overrides)})" if overrides else str(name)
 
 
 def _save(result: Result, experiment: Experiment, out, plots) -> None:
@@ -305,7 +311,9 @@ def _save(result: Result, experiment: Experiment, out, plots) -> None:
     if config.output.plots if plots is None else plots:
         from .plots import plot_run
 
-        plot_run(result, out, u_max=experiment.plant.u_max, title=config.name)
+        plot_run(result, out, u_max=experiment.plant.u_max,
+                 title=result.summary.get("label") or config.name,
+                 format=config.output.plot_format)
 
 
 def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, stop=None,
@@ -359,8 +367,9 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
     result = Result.concatenate(earlier, piece)
     pieces = earlier.summary.get("pieces") or [_piece(earlier.summary, earlier.arrays)]
     pieces = [*pieces, _piece(piece.summary, piece.arrays)]
-    summary = {key: earlier.summary[key] for key in ("overrides", "robot", "robot_path",
-                                                     "q0_rad") if key in earlier.summary}
+    summary = {key: earlier.summary[key] for key in ("overrides", "label", "robot",
+                                                     "robot_path", "q0_rad")
+               if key in earlier.summary}
     figures = summarize(result.arrays, experiment.plant.u_max,
                         transient=config.simulation.transient)
     status = piece.summary["status"]

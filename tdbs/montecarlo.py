@@ -214,10 +214,9 @@ def write_table(table: list[dict], keys, out: Path) -> None:
 
 def plot_montecarlo(table: list[dict], stats: dict, out: Path, title: str = "") -> None:
     """``max_error.png`` (histograms) and ``influence.png`` (error against a parameter)."""
-    from .plots import pyplot, save_png
+    from .plots import figure, save_png
 
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = figure((7, 4))
     for metric, label in (("max_error_m", "max error"),
                           ("max_error_after_transient_m", "max error after the transient")):
         v = np.array([r[metric] for r in table if r.get(metric) is not None], dtype=float)
@@ -239,7 +238,7 @@ def plot_montecarlo(table: list[dict], stats: dict, out: Path, title: str = "") 
     if key is None:
         return
     target = stats["influence_on"]
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = figure((7, 4))
     for failed, marker, label in ((False, "o", "ok"), (True, "x", "failed")):
         pts = [(r[key], r[target]) for r in table
                if r.get(target) is not None and bool(r["failed"]) == failed]

@@ -1,36 +1,29 @@
-"""PNG plots of runs, after the paper's figures: path (Fig. 2), voltages (Fig. 3), error (Fig. 4),
+"""Plots of runs, after the paper's figures: path (Fig. 2), voltages (Fig. 3), error (Fig. 4),
 and overlays of several runs' error norms (Figs. 5–7).
 
-The figures are drawn on matplotlib's Agg canvas without pyplot (no global figure registry,
-nothing to close). Runs of up to :data:`MAX_POINTS` samples are drawn sample by sample; longer
-ones are drawn through an envelope (:func:`envelope`): per bucket of consecutive samples its
-first and last sample and the samples at each curve's minimum and maximum, so that no peak is
-lost and the plot looks as it would with every sample, while matplotlib holds a few tens of
-thousands of points instead of the whole run.
+Each plot function returns its matplotlib Figure and writes it only when given a path (PNG,
+SVG or PDF, by the path's suffix or ``format``). The figures are drawn on their own Agg
+canvas, never through pyplot: no global figure registry, nothing to close, and the user's
+matplotlib backend (a notebook's inline one) is never changed; a Figure displays inline in
+Jupyter as it is. Runs of up to :data:`MAX_POINTS` samples are drawn sample by sample; longer
+ones through an envelope (:func:`envelope`): per bucket of consecutive samples its first and
+last sample and the samples at each curve's minimum and maximum, so that no peak is lost while
+matplotlib holds a few tens of thousands of points instead of the whole run.
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["pyplot", "figure", "save_png", "preload", "envelope", "MAX_POINTS", "plot_run",
-           "plot_path", "plot_voltages", "plot_error", "plot_error_overlay"]
+__all__ = ["figure", "save", "save_png", "preload", "envelope", "MAX_POINTS", "FORMATS",
+           "plot_run", "plot_path", "plot_voltages", "plot_error", "plot_error_overlay"]
 
 #: runs with more samples than this are plotted through :func:`envelope`
 MAX_POINTS = 20_000
-
-
-def pyplot():
-    """matplotlib.pyplot on the non-interactive Agg backend (imported on first use)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+#: file formats of the plots (``output.plot_format``, ``--plot-format``)
+FORMATS = ("png", "svg", "pdf")
 
 
 def figure(figsize, **subplots):
@@ -44,19 +37,33 @@ def figure(figsize, **subplots):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize)
+    fig = Figure(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)
     return fig, fig.subplots(**subplots)
 
 
-def save_png(fig, path):
-    """Write a figure as a PNG atomically and close it (figures of pyplot or of :func:`figure`)."""
+def save(fig, path, format: str | None = None) -> Path:
+    """Write a figure atomically as PNG, SVG or PDF (``format``, else the path's suffix)."""
     from .results import atomic_write
 
-    atomic_write(Path(path), lambda f: fig.savefig(f, format="png", dpi=110))
-    plt = sys.modules.get("matplotlib.pyplot")
-    if plt is not None:  # a pyplot figure leaves pyplot's registry; ours was never in it
-        plt.close(fig)
+    path = Path(path)
+    kind = format or path.suffix.lstrip(".").lower() or "png"
+    if kind not in FORMATS:
+        raise ValueError(f"plots are written as {', '.join(FORMATS)}, not '{kind}'")
+    atomic_write(path, lambda f: fig.savefig(f, format=kind, dpi=110))
+    return path
+
+
+def save_png(fig, path) -> Path:
+    """:func:`save` as PNG."""
+    return save(fig, path, "png")
+
+
+def _done(fig, path, format=None):
+    """The figure, written first when a path is given."""
+    if path is not None:
+        save(fig, path, format)
+    return fig
 
 
 def preload() -> None:
@@ -105,7 +112,14 @@ def _line(ax, t, y, *args, **kwargs):
     return ax.plot(t[keep], y[keep], *args, **kwargs)
 
 
-def plot_path(result, path, title=""):
+def _joint_labels(result) -> list[str]:
+    """The joints' names from the run's summary, else u₁, u₂..."""
+    names = (getattr(result, "summary", None) or {}).get("joints")
+    n = result.u.shape[1]
+    return list(names) if names and len(names) == n else [f"$u_{i + 1}$" for i in range(n)]
+
+
+def plot_path(result, path=None, title="", format=None):
     """Desired and actual task path (Fig. 2); x–y for planar tasks, components otherwise."""
     x, xd, t = result.x, result.x_des, result.t
     if x.shape[1] == 2:
@@ -127,14 +141,14 @@ def plot_path(result, path, title=""):
     ax.legend(loc="best")
     ax.grid(alpha=0.3)
     ax.set_title(f"{title}: task path" if title else "task path")
-    save_png(fig, path)
+    return _done(fig, path, format)
 
 
-def plot_voltages(result, path, u_max=None, title=""):
-    """Applied voltages with the ±u_max lines (Fig. 3)."""
+def plot_voltages(result, path=None, u_max=None, title="", format=None):
+    """Applied voltages [V], one line per joint, with the ±u_max lines (Fig. 3)."""
     fig, ax = figure((7, 4))
-    for i in range(result.u.shape[1]):
-        _line(ax, result.t, result.u[:, i], lw=1, label=f"$u_{i + 1}$")
+    for i, label in enumerate(_joint_labels(result)):
+        _line(ax, result.t, result.u[:, i], lw=1, label=label)
     if u_max is not None:
         for j, limit in enumerate(np.unique(np.asarray(u_max))):
             label = "±$u_{max}$" if j == 0 else None
@@ -142,24 +156,40 @@ def plot_voltages(result, path, u_max=None, title=""):
             ax.axhline(-limit, color="k", ls=":", lw=1)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("voltage [V]")
-    ax.legend(loc="best")
+    ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     ax.set_title(f"{title}: control inputs" if title else "control inputs")
-    save_png(fig, path)
+    return _done(fig, path, format)
 
 
-def plot_error(result, path, title=""):
-    """Norm of the task-space tracking error in mm (Fig. 4)."""
-    fig, ax = figure((7, 4))
-    _line(ax, result.t, 1e3 * result.error_norm, lw=1)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("‖X − X_d‖ [mm]")
-    ax.grid(alpha=0.3)
-    ax.set_title(f"{title}: tracking error" if title else "tracking error")
-    save_png(fig, path)
+def plot_error(result, path=None, title="", format=None):
+    """The tracking error (Fig. 4): ‖p − p_d‖ [mm] on a linear axis, where the start-up
+    transient shows, and on a log axis below, where the residual error after it shows (tens
+    of µm for the paper's case, invisible on the linear one); pose tasks add the orientation
+    error ‖log₃(R R_dᵀ)‖ [mrad] on both."""
+    t, e = result.t, 1e3 * result.error_norm
+    angle = getattr(result, "arrays", {}).get("orientation_error")
+    fig, (linear, log) = figure((7, 5.5), nrows=2, sharex=True)
+    for ax in (linear, log):
+        _line(ax, t, e, lw=1, label="position [mm]")
+        if angle is not None:
+            _line(ax, t, 1e3 * angle, lw=1, color="C1", label="orientation [mrad]")
+        ax.grid(alpha=0.3, which="both")
+    linear.set_ylabel("‖X − X_d‖ [mm]" if angle is None else "error [mm, mrad]")
+    log.set_ylabel("log scale")
+    moving = e[t >= min(0.05, t[-1])] if t.size else e
+    positive = moving[moving > 0]
+    if positive.size:  # e = 0 at the start on the path would stretch a log axis to 0
+        log.set_yscale("log")
+        log.set_ylim(bottom=positive.min() / 3)
+    log.set_xlabel("time [s]")
+    if angle is not None:
+        linear.legend(loc="best", fontsize=8)
+    linear.set_title(f"{title}: tracking error" if title else "tracking error")
+    return _done(fig, path, format)
 
 
-def plot_error_overlay(results: dict, path, title="", log=False):
+def plot_error_overlay(results: dict, path=None, title="", log=False, format=None):
     """Error norms [mm] of several runs on one axis (Figs. 5–7); ``results``: label → Result
     (or anything with ``t`` and ``error_norm``)."""
     fig, ax = figure((7, 4))
@@ -173,14 +203,19 @@ def plot_error_overlay(results: dict, path, title="", log=False):
     ax.grid(alpha=0.3)
     if title:
         ax.set_title(title)
-    save_png(fig, path)
+    return _done(fig, path, format)
 
 
-def plot_run(result, folder, u_max=None, title=""):
-    """The three plots of one run, as path.png, voltages.png, error.png in ``folder``."""
-    folder = Path(folder)
+def plot_run(result, folder=None, u_max=None, title="", format="png") -> dict:
+    """The three plots of one run, as ``{"path", "voltages", "error"}`` → Figure; written as
+    path.FORMAT, voltages.FORMAT, error.FORMAT in ``folder`` when it is given."""
     if result.t.size == 0:
-        return
-    plot_path(result, folder / "path.png", title)
-    plot_voltages(result, folder / "voltages.png", u_max, title)
-    plot_error(result, folder / "error.png", title)
+        return {}
+    folder = None if folder is None else Path(folder)
+
+    def where(name):
+        return None if folder is None else folder / f"{name}.{format}"
+
+    return {"path": plot_path(result, where("path"), title, format),
+            "voltages": plot_voltages(result, where("voltages"), u_max, title, format),
+            "error": plot_error(result, where("error"), title, format)}

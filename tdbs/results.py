@@ -79,6 +79,45 @@ class Result:
     def status(self) -> str:
         return self.summary.get("status", "ok")
 
+    def __repr__(self) -> str:
+        """One line: robot, status, samples, time span and the error figures (the arrays are
+        in ``result.arrays``)."""
+        t = self.arrays.get("t", np.empty(0))
+        span = f"t = {t[0]:g}…{t[-1]:g} s" if t.size else "no samples"
+        parts = [f"{self.summary['robot']!r}"] if self.summary.get("robot") else []
+        parts += [f"status {self.status!r}", f"{t.size} samples, {span}"]
+        for key, label in (("max_error_m", "max error"),
+                           ("max_error_after_transient_m", "after the transient")):
+            if self.summary.get(key) is not None:
+                parts.append(f"{label} {1e3 * self.summary[key]:.4g} mm")
+        return f"Result({', '.join(parts)}; arrays {', '.join(self.arrays)})"
+
+    def _repr_html_(self) -> str:
+        """A table of the summary's figures, for Jupyter."""
+        import html
+
+        rows = [("status", self.status), ("robot", self.summary.get("robot", "")),
+                ("samples", len(self.arrays.get("t", ())))]
+        for key, label, scale, unit in (
+                ("duration_s", "duration", 1, "s"), ("max_error_m", "max error", 1e3, "mm"),
+                ("max_error_after_transient_m", "max error after the transient", 1e3, "mm"),
+                ("rms_error_m", "rms error", 1e3, "mm"),
+                ("saturation_fraction", "periods at the voltage limit", 100, "%")):
+            value = self.summary.get(key)
+            if value is not None:
+                rows.append((label, f"{scale * value:.4g} {unit}"))
+        if self.summary.get("max_abs_u_V") is not None:
+            rows.append(("max |u|", ", ".join(f"{v:.1f}" for v in self.summary["max_abs_u_V"])
+                         + " V"))
+        if self.summary.get("message"):
+            rows.append(("message", self.summary["message"]))
+        body = "".join(f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
+                       f"<td style='text-align:left'>{html.escape(str(v))}</td></tr>"
+                       for k, v in rows)
+        arrays = ", ".join(f"{k} {tuple(v.shape)}" for k, v in self.arrays.items())
+        return (f"<table><caption>tdbs Result</caption>{body}</table>"
+                f"<p><small>arrays: {html.escape(arrays)}</small></p>")
+
     def save(self, folder) -> Path:
         """Write ``result.npz``, ``summary.json`` and, for a run that can go on,
         ``checkpoint.json`` into ``folder`` (created).

@@ -24,7 +24,6 @@ from tdbs.plots import (
     figure,
     plot_error_overlay,
     plot_run,
-    pyplot,
     save_png,
 )
 from tdbs.results import Result
@@ -238,10 +237,11 @@ def test_a_long_run_draws_its_peak(tmp_path):
     save_png(fig, tmp_path / "e.png")
 
 
-def test_save_png_still_closes_pyplot_figures(tmp_path):
-    plt = pyplot()
-    fig, ax = plt.subplots()
-    ax.plot([0, 1])
-    save_png(fig, tmp_path / "p.png")
-    assert fig.number not in plt.get_fignums()
-    assert (tmp_path / "p.png").stat().st_size > 0
+def test_plots_return_their_figures_and_write_only_when_asked(tmp_path):
+    result = synthetic(2_001)
+    figures = plot_run(result, u_max=[100.0, 100.0])
+    assert set(figures) == {"path", "voltages", "error"} and list(tmp_path.iterdir()) == []
+    assert len(figures["error"].axes) == 2                  # linear and log views
+    assert figures["error"].axes[1].get_yscale() == "log"
+    plot_run(result, tmp_path, format="svg")
+    assert (tmp_path / "error.svg").read_text().lstrip().startswith("<?xml")
