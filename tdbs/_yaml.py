@@ -251,8 +251,12 @@ def _translate(schema, exc: ValidationError, *, file, lines, error, prefix, over
                 f"valid keys here: {', '.join(sorted(valid))}" if valid else None)
         return error(f"{where}unknown key", file=file, key=key, hint=hint)
     if kind == "missing":
+        from .errors import RobotModelError
+
+        page = "docs/models.md" if issubclass(error, RobotModelError) else \
+            "docs/configuration.md"  # a robot's files, or a run's config
         return error(f"{where}required key is missing", file=file, key=key,
-                     hint="add it; docs/configuration.md lists every key")
+                     hint=f"add it; {page} lists every key")
     value = err.get("input")
     msg = err["msg"]
     if msg.startswith("Value error, "):

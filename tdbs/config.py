@@ -305,11 +305,28 @@ class OutputConfig(Strict):
     plot_format: Literal["png", "svg", "pdf"] = "png"   # the run's plots' file format
 
 
+class TaskConfig(Strict):
+    """The run's task, in place of robot.yaml's (each key given replaces that one): one robot
+    folder serves position and pose tasks, and other frames."""
+
+    frame: str | None = None            # a link or joint of the URDF
+    kind: Literal["position", "pose"] | None = None
+    axes: list[Literal["x", "y", "z"]] | None = None   # position tasks: the world axes of X
+
+    @field_validator("axes")
+    @classmethod
+    def _distinct(cls, v):
+        if v is not None and (not v or len(set(v)) != len(v)):
+            raise ValueError("axes must be a non-empty list of distinct names among x, y, z")
+        return v
+
+
 class RunConfig(Strict):
     """A whole run: robot, uncertainty, controller, trajectory, simulation, outputs."""
 
     name: str | None = None
     robot: str
+    task: TaskConfig | None = None
     uncertainty: UncertaintyConfig = UncertaintyConfig()
     payload: PayloadConfig = PayloadConfig()
     plant: PlantConfig = PlantConfig()

@@ -16,7 +16,14 @@ from .control import Controller, TDCBackstepping
 from .control.computed_torque import ComputedTorque
 from .control.joint_pid import JointPID
 from .control.transpose_pd import JacobianTransposePD
-from .errors import ConfigError, ContinueError, OutputError, OutputExists, TaskError
+from .errors import (
+    ConfigError,
+    ContinueError,
+    OutputError,
+    OutputExists,
+    RobotModelError,
+    TaskError,
+)
 from .model import Disturbance, Robot, Uncertainty, estimate, load_robot
 from .model.ik import check_reachable, distance, inverse_kinematics, miss
 from .results import Result, summarize
@@ -208,7 +215,7 @@ def true_plant(config: RunConfig, robot: Robot) -> Robot:
 
 
 def _build(config: RunConfig, backend: str) -> Experiment:
-    robot = load_robot(config.robot_path)
+    robot = with_task(load_robot(config.robot_path), config.task)
     # the estimate is made before the payload is added: the payload is unmodelled
     estimated = estimate(robot, Uncertainty(**config.uncertainty.model_dump()))
     plant = true_plant(config, robot)
@@ -222,6 +229,22 @@ def _build(config: RunConfig, backend: str) -> Experiment:
     return Experiment(config, plant, estimated, controller, trajectory, q0,
                       None if dq0 is None else np.array(dq0, dtype=float),
                       build_sensors(config, plant), backend)
+
+
+def with_task(robot: Robot, task) -> Robot:
+    """``robot`` with the config's ``task`` section in place of robot.yaml's (keys not given
+    keep robot.yaml's values; a pose task has no axes)."""
+    if task is None:
+        return robot
+    from .model.robot import TaskSpace
+
+    kind = task.kind or robot.task.kind
+    axes = task.axes or (robot.task.axes if robot.task.kind == "position" else ("x", "y", "z"))
+    try:
+        return robot.with_task(TaskSpace(task.frame or robot.task.frame, tuple(axes), kind))
+    except RobotModelError as exc:  # a frame not in the model, a pose on too few joints
+        raise ConfigError(exc.message, key=f"task.{'frame' if task.frame else 'kind'}",
+                          hint=exc.hint) from None
 
 
 def start_guess(config: RunConfig, plant: Robot) -> np.ndarray:

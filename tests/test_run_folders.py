@@ -124,3 +124,19 @@ def test_each_command_help_has_an_example_and_a_docs_page_that_exists(command, c
     assert f"example:\n  tdbs {command}" in out
     page = out.rsplit("docs: ", 1)[1].split()[0]
     assert (CONFIGS.parent / page).is_file(), page
+
+
+def test_the_run_config_chooses_the_task_of_a_robot_folder(tmp_path):
+    # the UR5 folder has a pose task; a run config makes it a 3-D position task instead
+    from tdbs import build, load_config
+
+    config = load_config(CONFIGS / "ur5.yaml", [("task.kind", "position"),
+                                                 ("trajectory.orientation", None)])
+    experiment = build(config)
+    assert experiment.plant.task.kind == "position" and experiment.plant.m == 3
+    assert experiment.estimated.task == experiment.plant.task
+    assert experiment.plant.task.frame == "tool0"
+    swapped = build(load_config(CONFIGS / "planar3.yaml", [("task.axes", ["y", "x"]),
+                                                           ("simulation.check_workspace",
+                                                            False)]))
+    assert swapped.plant.task.axes == ("y", "x")

@@ -340,6 +340,11 @@ class Robot:
         return Robot(model, drives or self.drives, self.task, name=name or self.name,
                      urdf=self.urdf, package_dirs=self.package_dirs, origin=self.origin)
 
+    def with_task(self, task: TaskSpace) -> Robot:
+        """A new Robot on the same model and drives with another task (frame, kind, axes)."""
+        return Robot(self.model, self.drives, task, name=self.name, urdf=self.urdf,
+                     package_dirs=self.package_dirs, origin=self.origin)
+
     def with_payload(self, mass: float, offset=(0.0, 0.0, 0.0)) -> Robot:
         """A new Robot carrying a point mass [kg] at ``offset`` [m] in the task frame."""
         if mass < 0:
