@@ -404,7 +404,7 @@ def robot_info(robot) -> str:
             else f"position, axes {''.join(robot.task.axes)}")
     lines = [f"robot: {robot.name}  ({robot.n} driven joints, task frame '{robot.task.frame}',"
              f" {task}, m = {robot.m})",
-             f"urdf: {robot.urdf}",
+             f"{'mjcf' if str(robot.urdf).endswith('.xml') else 'urdf'}: {robot.urdf}",
              "gravity [m/s²]: " + ", ".join(f"{g:g}" for g in robot.gravity), "",
              f"{'joint':<16}{'lower [rad]':>12}{'upper [rad]':>12}{'body mass [kg]':>16}"]
     for j in range(1, m.njoints):
@@ -472,7 +472,7 @@ def _bring_in(robot: Path, copy: Path) -> None:
 
     spec, _ = read_yaml(robot / ROBOT_FILE)
     text = (copy / ROBOT_FILE).read_text(encoding="utf-8")
-    for key in ("urdf", "actuators"):
+    for key in ("urdf", "mjcf", "actuators"):
         value = spec.get(key)
         if isinstance(value, str) and not (robot / value).resolve().is_relative_to(robot):
             shutil.copy2(robot / value, copy / Path(value).name)

@@ -53,6 +53,7 @@ class TaskFile(Strict):
 class RobotFile(Strict):
     name: str | None = None
     urdf: str | None = None
+    mjcf: str | None = None             # a MuJoCo MJCF file, read by Pinocchio's MJCF parser
     example_robot_data: str | None = None
     package_dirs: list[str] = []
     actuators: str = "actuators.yaml"
@@ -248,13 +249,15 @@ def load_robot(source, *, check_meshes: bool = True) -> Robot:
     spec = validate(RobotFile, data, file=path, lines=lines, error=RobotModelError)
     folder = path.parent
     package_dirs = [(folder / p).resolve() for p in spec.package_dirs]
-    if (spec.urdf is None) == (spec.example_robot_data is None):
-        raise RobotModelError("give exactly one of 'urdf' and 'example_robot_data'", file=path,
-                              key="urdf")
-    if spec.urdf is not None:
-        urdf = (folder / spec.urdf).resolve()
+    sources = [k for k in ("urdf", "mjcf", "example_robot_data") if getattr(spec, k)]
+    if len(sources) != 1:
+        raise RobotModelError("give exactly one of 'urdf', 'mjcf' and 'example_robot_data'",
+                              file=path, key=sources[1] if len(sources) > 1 else "urdf")
+    if spec.urdf is not None or spec.mjcf is not None:
+        key = "urdf" if spec.urdf is not None else "mjcf"
+        urdf = (folder / getattr(spec, key)).resolve()
         if not urdf.is_file():
-            raise RobotModelError("URDF file not found", file=urdf, key="urdf",
+            raise RobotModelError(f"{key.upper()} file not found", file=urdf, key=key,
                                   hint=f"the path is relative to {path.name}'s folder")
         package_dirs = package_dirs or [urdf.parent]
     else:
@@ -274,7 +277,10 @@ def robot_from_spec(spec: RobotFile, urdf: Path, actuators: Path, package_dirs, 
     ``source`` is the file that errors about the description name; ``origin`` how to load
     the robot again (see :class:`~tdbs.model.robot.Robot`).
     """
-    facts = check_urdf(urdf, package_dirs, check_meshes)
+    if spec.mjcf is not None:
+        facts = check_mjcf(urdf)
+    else:
+        facts = check_urdf(urdf, package_dirs, check_meshes)
     model = _build_model(urdf, spec, source, facts)
     joint_names = [model.names[j] for j in range(1, model.njoints)]
     drives = load_actuators(actuators, joint_names, tuple(spec.locked_joints))
@@ -298,12 +304,14 @@ def _build_model(urdf: Path, spec: RobotFile, path: Path, facts: UrdfFacts) -> p
     URDF alone cannot tell: a driven joint that mimics another or has an empty range, no
     driven joint left, a joint type tdbs cannot drive, a driven joint that moves no mass.
     """
+    build = pin.buildModelFromMJCF if spec.mjcf is not None else pin.buildModelFromUrdf
     with _stderr_kept() as said:  # urdfdom prints its reasons on stderr, not in the error
         try:
-            model = pin.buildModelFromUrdf(str(urdf))
+            model = build(str(urdf))
         except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
-            reason = next((line.strip()[len("Error:"):].strip() for line in said()
-                           if line.strip().startswith("Error:")), None)
+            reason = None if spec.mjcf is not None else next(
+                (line.strip()[len("Error:"):].strip() for line in said()
+                 if line.strip().startswith("Error:")), None)
             raise RobotModelError("Pinocchio cannot build the model: " + (
                 f"urdfdom says '{reason}'" if reason else str(exc)), file=urdf) from None
     locked = spec.locked_joints
@@ -342,7 +350,8 @@ def _build_model(urdf: Path, spec: RobotFile, path: Path, facts: UrdfFacts) -> p
             raise RobotModelError(
                 f"joint type {joint.shortname()} cannot be driven by tdbs", file=urdf,
                 joint=model.names[j], hint="tdbs drives 1-DOF revolute and prismatic joints; "
-                "give a continuous joint limits (type 'revolute') or lock it in robot.yaml")
+                "give a continuous joint limits (type 'revolute') or lock it in robot.yaml; "
+                "an MJCF arm is fixed to the world: no <freejoint>")
     _check_moves_mass(model, urdf)
     model.gravity = pin.Motion(np.asarray(spec.gravity, dtype=float), np.zeros(3))
     return model
@@ -368,6 +377,23 @@ def _stderr_kept():
         finally:
             os.dup2(saved, 2)
             os.close(saved)
+
+
+def check_mjcf(path: Path) -> UrdfFacts:
+    """An MJCF file is XML with a <mujoco> root; the rest is Pinocchio's MJCF parser's to
+    check (its errors are quoted). Mesh files are not checked here (the viewer reports
+    them)."""
+    from lxml import etree
+
+    try:
+        root = etree.parse(str(path)).getroot()
+    except etree.XMLSyntaxError as exc:
+        line = f"line {exc.lineno}: " if exc.lineno else ""
+        raise RobotModelError(f"MJCF does not parse: {line}{exc.msg}", file=path,
+                              hint="fix the XML at that line") from None
+    if root.tag != "mujoco":
+        raise RobotModelError(f"MJCF root element is <{root.tag}>, not <mujoco>", file=path)
+    return UrdfFacts()
 
 
 def _check_moves_mass(model: pin.Model, urdf: Path) -> None:

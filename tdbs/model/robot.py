@@ -128,7 +128,8 @@ class Robot:
         drives: one drive per velocity coordinate, in model order.
         task: the task frame and axes.
         name: a label for reports.
-        urdf: path of the URDF the model came from (for the viewer), if any.
+        urdf: path of the URDF (or MJCF, ``.xml``) the model came from (for the viewer), if
+            any.
         package_dirs: folders that ``package://`` URIs of that URDF resolve in.
         origin: how to load this robot again, recorded in each run's summary (so that
             ``tdbs replay`` finds it): ``{"robot_path": folder}`` for

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -278,6 +279,8 @@ def _visual_model(robot):
         raise ReplayError(f"robot '{robot.name}' has no URDF path: nothing to draw",
                           hint="build the Robot with urdf=... (and package_dirs=... for meshes)")
     try:
+        if Path(robot.urdf).suffix.lower() in (".xml", ".mjcf"):  # a robot.yaml 'mjcf:'
+            return pin.buildGeomFromMJCF(robot.model, str(robot.urdf), pin.GeometryType.VISUAL)
         return pin.buildGeomFromUrdf(robot.model, str(robot.urdf), pin.GeometryType.VISUAL,
                                      package_dirs=[str(p) for p in robot.package_dirs])
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
