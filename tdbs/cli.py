@@ -129,6 +129,12 @@ def _parser() -> argparse.ArgumentParser:
     replay.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
     replay.add_argument("--force", action="store_true",
                         help="let --html replace a file of a run folder")
+    replay.add_argument("--geometry", choices=("visual", "collision"), default="visual",
+                        help="draw the visual meshes (default) or the collision geometry "
+                             "(primitives and coarse meshes: a far smaller --html file)")
+    replay.add_argument("--max-faces", type=_count, metavar="N",
+                        help="simplify each mesh to at most N triangles (e.g. 5000): a far "
+                             "smaller --html file, the shape kept")
     replay.add_argument("--port", type=_port, default=None,
                         help="port of the live viewer (default: the first free one from 7000)")
     return p
@@ -547,13 +553,15 @@ def cmd_replay(args) -> int:
     robot = robot_of(result)
     if args.html:
         path = export_html(result, args.html, robot, args.fps, speed=args.speed,
-                           force=args.force)
+                           force=args.force, geometry=args.geometry,
+                           max_faces=args.max_faces)
         print(f"{path}: {_size_text(path.stat().st_size)}; open it in a web browser "
               "(no network needed)")
         return 0
     _require_viewer()
     with LiveViewer(port=args.port) as viewer:
-        info = viewer.load(result, robot, fps=args.fps, speed=args.speed)
+        info = viewer.load(result, robot, fps=args.fps, speed=args.speed,
+                           geometry=args.geometry)
         print(f"replay of {args.run_dir} ({info['frames']} frames, {info['duration_s']:g} s at "
               f"speed {info['speed']:g}): open {viewer.url}")
         print("  meshcat's Open Controls > Animations: play, pause, time; Ctrl-C stops",

@@ -12,8 +12,8 @@ from conftest import REPO
 
 def test_the_docs_site_builds_strict(tmp_path):
     try:
-        import mkdocstrings  # noqa: F401
         import material  # noqa: F401
+        import mkdocstrings  # noqa: F401
     except ImportError:
         if os.environ.get("TDBS_REQUIRE_DOCS"):
             raise

@@ -354,3 +354,60 @@ def test_summary_names_the_robot_folder(elbow_run):
     # The replay finds the robot through summary.json; keep that contract visible.
     summary = json.loads((elbow_run / "summary.json").read_text())
     assert load_robot(summary["robot_path"]).name == "elbow"
+
+
+# --- replay size: the Unitree Z1's 21 MB of Collada meshes (issue #14) ----------------------
+@pytest.fixture(scope="module")
+def z1_run(tmp_path_factory):
+    """A short Z1 run (example-robot-data's URDF, drives of a small servo): only its q matter."""
+    from tdbs import TDCBackstepping, estimate, load_robot, simulate
+    from tdbs.model import Uncertainty
+    from tdbs.trajectories import Circle
+
+    folder = tmp_path_factory.mktemp("z1")
+    (folder / "robot").mkdir()
+    (folder / "robot" / "robot.yaml").write_text(
+        "example_robot_data: z1\ntask: {frame: gripperStator}\n"
+        "locked_joints: {jointGripper: 0.0}\n")
+    (folder / "robot" / "actuators.yaml").write_text(
+        "defaults: {r: 100, Jm: 1.0e-5, R: 1.0, Km: 0.05, Kb: 0.05, Bm: 1.0e-4, u_max: 48}\n"
+        "joints: {joint1: {}, joint2: {}, joint3: {}, joint4: {}, joint5: {}, joint6: {}}\n")
+    robot = load_robot(folder / "robot")
+    q0 = np.array([0.0, 1.2, -1.2, 0.0, 0.0, 0.0])
+    x0 = robot.task_position(q0)
+    controller = TDCBackstepping(estimate(robot, Uncertainty.links(1.0)), jacobian="pinv",
+                                 velocity="estimated", period=1e-3)
+    result = simulate(robot, controller, Circle(x0 - [0.01, 0, 0], 0.01, 1.0), duration=0.1,
+                      q0=q0)
+    return result.save(folder / "run"), robot
+
+
+def test_simplified_meshes_make_the_z1_replay_small_and_keep_its_shape(z1_run, tmp_path):
+    from tdbs.replay.scene import _simplify_meshes, _visual_model
+
+    run, robot = z1_run
+    full = export_html(run, tmp_path / "full.html", robot)
+    small = export_html(run, tmp_path / "small.html", robot, max_faces=5000)
+    size_full, size_small = full.stat().st_size, small.stat().st_size
+    assert size_full > 20e6 and size_small < 5e6, (size_full, size_small)
+    # each simplified mesh keeps the surface it had (its triangles' area, within 10 %)
+    import trimesh
+
+    model = _visual_model(robot)
+    originals = [obj.meshPath for obj in model.geometryObjects]
+    _simplify_meshes(model, 5000, tmp_path)
+    changed = 0
+    for before, obj in zip(originals, model.geometryObjects, strict=True):
+        if obj.meshPath != before:
+            changed += 1
+            a, b = trimesh.load(before, force="mesh"), trimesh.load(obj.meshPath)
+            assert len(b.faces) <= 5000 * 2 and 0.9 * a.area <= b.area <= 1.1 * a.area
+    assert changed >= 8   # the nine links but the small last one
+
+
+def test_collision_geometry_is_the_other_small_replay(z1_run, tmp_path, capsys):
+    run, robot = z1_run
+    path = export_html(run, tmp_path / "collision.html", robot, geometry="collision")
+    assert path.stat().st_size < 6e6
+    with pytest.raises(ReplayError, match="geometry is 'visual' or 'collision'"):
+        export_html(run, tmp_path / "x.html", robot, geometry="both")

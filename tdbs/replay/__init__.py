@@ -97,7 +97,8 @@ def _caption(result, robot) -> tuple[str, str]:
 
 
 def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
-                speed: float = 1.0, force: bool = False) -> Path:
+                speed: float = 1.0, force: bool = False, geometry: str = "visual",
+                max_faces: int | None = None) -> Path:
     """Write a self-contained HTML replay of a run; returns its path.
 
     Args:
@@ -110,9 +111,13 @@ def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
             summary (``robot_path``).
         fps: animation frames per second of run time (fewer: a smaller file).
         speed: playback speed of the animation (1 = real time).
+        geometry: ``visual`` meshes, or the ``collision`` geometry (primitives and coarse
+            meshes in most URDFs: a file a tenth of the size, docs/replay.md).
+        max_faces: simplify meshes to at most this many triangles each (see
+            :func:`~tdbs.replay.scene.build_scene`): the other way to a small file.
 
     The file holds meshcat's viewer (about 0.85 MB) and every geometry: about 1 MB for the
-    elbow, 9 MB for the UR5, 15 MB for the Panda (docs/replay.md).
+    elbow, 9 MB for the UR5, 15 MB for the Panda with their visual meshes (docs/replay.md).
     """
     from ..results import atomic_write_text, output_file
     from .html import RecordingWindow
@@ -123,7 +128,8 @@ def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
 
     result, robot = _result_and_robot(run_dir_or_result, robot)
     window = RecordingWindow()
-    build_scene(meshcat.Visualizer(window=window), result, robot, fps=fps, speed=speed)
+    build_scene(meshcat.Visualizer(window=window), result, robot, fps=fps, speed=speed,
+                geometry=geometry, max_faces=max_faces)
     title, caption = _caption(result, robot)
     html_path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(html_path, window.page(title=title, caption=caption))
@@ -131,7 +137,7 @@ def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
 
 
 def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
-           open_browser: bool = False, *, port: int | None = None):
+           open_browser: bool = False, *, port: int | None = None, geometry: str = "visual"):
     """Replay a run in the browser.
 
     Args:
@@ -142,13 +148,14 @@ def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
         fps: animation frames per second of run time.
         open_browser: also open the page in the default web browser.
         port: the live viewer's port (default: the first free one from 7000).
+        geometry: ``visual`` or ``collision`` (see :func:`export_html`).
 
     Returns:
         The HTML file's path, or the running :class:`LiveViewer` (``.url``; ``.close()`` it,
         or use it in a ``with`` block).
     """
     if html is not None:
-        path = export_html(result, html, robot, fps, speed=speed)
+        path = export_html(result, html, robot, fps, speed=speed, geometry=geometry)
         if open_browser:
             webbrowser.open(path.resolve().as_uri(), new=2)
         return path
@@ -156,7 +163,7 @@ def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
     result, robot = _result_and_robot(result, robot)
     viewer = LiveViewer(port=port)
     try:
-        viewer.load(result, robot, fps=fps, speed=speed)
+        viewer.load(result, robot, fps=fps, speed=speed, geometry=geometry)
     except BaseException:
         viewer.close()
         raise

@@ -106,12 +106,14 @@ class LiveViewer:
         return found
 
     # --- use ------------------------------------------------------------------------------
-    def load(self, result, robot, *, fps: float = 30.0, speed: float = 1.0) -> dict:
+    def load(self, result, robot, *, fps: float = 30.0, speed: float = 1.0,
+             geometry: str = "visual") -> dict:
         """Draw a run (see :func:`tdbs.replay.scene.build_scene`); replaces an earlier one."""
         import zmq
 
         try:
-            return build_scene(self.visualizer, result, robot, fps=fps, speed=speed)
+            return build_scene(self.visualizer, result, robot, fps=fps, speed=speed,
+                               geometry=geometry)
         except zmq.Again:
             raise ReplayError("the meshcat server stopped answering") from None
 

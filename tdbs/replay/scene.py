@@ -28,6 +28,8 @@ meshcat's control panel.
 from __future__ import annotations
 
 import math
+import re
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -119,7 +121,8 @@ def view_rotation(task_axes, gravity) -> np.ndarray:
     return np.vstack([np.cross(up, z), up, z])
 
 
-def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0) -> dict:
+def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0,
+                geometry: str = "visual", max_faces: int | None = None) -> dict:
     """Draw ``result`` of ``robot`` into the meshcat visualizer ``vis`` and start its animation.
 
     Args:
@@ -128,6 +131,11 @@ def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0) ->
         robot: the :class:`tdbs.model.Robot` of the run (the true plant); not modified.
         fps: animation frames per second of run time.
         speed: playback speed (1 = real time).
+        geometry: ``visual`` (the URDF's visual meshes) or ``collision`` (its collision
+            geometry: often primitives and coarse meshes, a much smaller file).
+        max_faces: simplify each mesh of more triangles than this to this many (quadric
+            decimation, fast-simplification through trimesh): a far smaller HTML file, the
+            shape kept, the meshes' own colours replaced by their main one; None: as is.
 
     Returns:
         Facts for reports: ``frames``, ``duration_s`` (run time), ``fps``, ``speed``,
@@ -150,7 +158,7 @@ def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0) ->
                           f"{robot.model.nq} joints", hint="replay with the run's own robot")
     frames = frames_of(t_all, q_all, fps)
     data = robot.model.createData()
-    visual_model = _visual_model(robot)
+    visual_model = _visual_model(robot, geometry)
     visual_data = visual_model.createData()
 
     # The measured tip path and X_d (axes outside the task from the tip), at most
@@ -220,11 +228,15 @@ def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0) ->
         distance = half_d + H / math.tan(_FOV_Y / 2)
     camera.set_property("position", [0.0, 0.0, float(distance)])
 
-    # The arm, drawn by Pinocchio's meshcat viewer under ROOT/robot.
-    viz = MeshcatVisualizer(robot.model, None, visual_model, data=data,
-                            visual_data=visual_data)
-    viz.initViewer(viewer=root)
-    viz.loadViewerModel(rootNodeName="robot")
+    # The arm, drawn by Pinocchio's meshcat viewer under ROOT/robot (which reads each mesh
+    # file as it loads it: simplified meshes live only that long).
+    with tempfile.TemporaryDirectory(prefix="tdbs-meshes-") as folder:
+        if max_faces is not None:
+            _simplify_meshes(visual_model, int(max_faces), Path(folder))
+        viz = MeshcatVisualizer(robot.model, None, visual_model, data=data,
+                                visual_data=visual_data)
+        viz.initViewer(viewer=root)
+        viz.loadViewerModel(rootNodeName="robot")
     viz.display(frames.q[0])  # static transforms carry mesh scales; the animation keeps them
 
     size = float(np.linalg.norm(hi - lo))
@@ -272,20 +284,86 @@ def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0) ->
 
 
 # --- helpers --------------------------------------------------------------------------------
-def _visual_model(robot):
+#: the geometries a replay can draw, as Pinocchio names them
+GEOMETRIES = ("visual", "collision")
+
+
+def _visual_model(robot, geometry: str = "visual"):
     import pinocchio as pin
 
+    if geometry not in GEOMETRIES:
+        raise ReplayError(f"geometry is 'visual' or 'collision', not '{geometry}'",
+                          key="geometry")
+    kind = pin.GeometryType.VISUAL if geometry == "visual" else pin.GeometryType.COLLISION
     if robot.urdf is None:
         raise ReplayError(f"robot '{robot.name}' has no URDF path: nothing to draw",
                           hint="build the Robot with urdf=... (and package_dirs=... for meshes)")
     try:
         if Path(robot.urdf).suffix.lower() in (".xml", ".mjcf"):  # a robot.yaml 'mjcf:'
-            return pin.buildGeomFromMJCF(robot.model, str(robot.urdf), pin.GeometryType.VISUAL)
-        return pin.buildGeomFromUrdf(robot.model, str(robot.urdf), pin.GeometryType.VISUAL,
-                                     package_dirs=[str(p) for p in robot.package_dirs])
+            model = pin.buildGeomFromMJCF(robot.model, str(robot.urdf), kind)
+        else:
+            model = pin.buildGeomFromUrdf(robot.model, str(robot.urdf), kind,
+                                          package_dirs=[str(p) for p in robot.package_dirs])
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
-        raise ReplayError(f"cannot read the visual geometry: {exc}", file=robot.urdf,
+        raise ReplayError(f"cannot read the {geometry} geometry: {exc}", file=robot.urdf,
                           hint="check the mesh paths and the robot's package_dirs") from None
+    if model.ngeoms == 0:
+        raise ReplayError(f"the robot has no {geometry} geometry to draw", file=robot.urdf,
+                          hint="replay its " + ("collision" if geometry == "visual" else
+                                                "visual") + " geometry instead")
+    return model
+
+
+def _simplify_meshes(geometry_model, max_faces: int, folder: Path) -> None:
+    """Point each mesh of more than ``max_faces`` triangles at a simplified copy (STL) in
+    ``folder``, drawn in the mesh's main colour. A copy must keep 90 % of the surface area
+    (else it keeps twice as many triangles, and so on); a Collada file in other units than
+    metres is left as it is (its scale is the viewer's to apply)."""
+    if max_faces < 4:
+        raise ReplayError(f"max_faces must be at least 4, got {max_faces}", key="max_faces")
+    try:
+        import fast_simplification  # noqa: F401  (trimesh's decimation backend)
+        import trimesh
+    except ImportError as exc:
+        raise ReplayError(f"simplifying meshes needs {exc.name}",
+                          hint="pip install fast-simplification trimesh") from None
+    for i, obj in enumerate(geometry_model.geometryObjects):
+        path = Path(obj.meshPath) if obj.meshPath else None
+        if path is None or path.suffix.lower() not in (".dae", ".stl", ".obj") \
+                or not path.is_file() or not _in_metres(path):
+            continue
+        loaded = trimesh.load(path, force="mesh")
+        if len(loaded.faces) <= max_faces:
+            continue
+        color = getattr(loaded.visual, "main_color", None)  # a coloured mesh's, else its
+        if color is None:                                   # material's (Collada, glTF)
+            color = getattr(getattr(loaded.visual, "material", None), "main_color", None)
+        # Collada and textured meshes repeat each vertex per triangle: merged first, or the
+        # decimation, finding no shared edges, drops whole triangles (a tenth of the area)
+        mesh = trimesh.Trimesh(loaded.vertices, loaded.faces, process=True)
+        mesh.merge_vertices()
+        faces = max_faces
+        small = mesh.simplify_quadric_decimation(face_count=faces)
+        while small.area < 0.9 * mesh.area and 2 * faces < len(mesh.faces):
+            faces *= 2  # the shape was not kept (thin parts lost): fewer triangles removed
+            small = mesh.simplify_quadric_decimation(face_count=faces)
+        if small.area < 0.9 * mesh.area:
+            continue
+        target = folder / f"{i}-{path.stem}.stl"
+        small.export(target)
+        obj.meshPath = str(target)
+        if color is not None and path.suffix.lower() == ".dae":
+            obj.meshColor = np.asarray(color, dtype=float) / 255.0
+        geometry_model.geometryObjects[i] = obj
+
+
+def _in_metres(path: Path) -> bool:
+    """A mesh file whose lengths are metres (STL, OBJ; Collada with unit meter="1")."""
+    if path.suffix.lower() != ".dae":
+        return True
+    head = path.read_bytes()[:4096].decode("utf-8", "replace")
+    found = re.search(r'<unit[^>]*meter="([^"]+)"', head)
+    return found is None or float(found.group(1)) == 1.0
 
 
 def _is_planar(task) -> bool:
