@@ -35,11 +35,33 @@ def figure(figsize, **subplots):
         ``(fig, ax)`` like ``pyplot.subplots``.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize, layout="constrained")
+    fig = _figure_class()(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)
     return fig, fig.subplots(**subplots)
+
+
+_FIGURE = None
+
+
+def _figure_class():
+    """matplotlib's Figure, with a PNG for Jupyter: a figure made without pyplot has no
+    display hook (matplotlib-inline registers one only when pyplot is imported), so it shows
+    itself, as IPython's ``_repr_png_`` protocol asks."""
+    global _FIGURE
+    if _FIGURE is None:
+        import io
+
+        from matplotlib.figure import Figure
+
+        class TdbsFigure(Figure):
+            def _repr_png_(self):
+                buffer = io.BytesIO()
+                self.savefig(buffer, format="png", dpi=90)
+                return buffer.getvalue()
+
+        _FIGURE = TdbsFigure
+    return _FIGURE
 
 
 def save(fig, path, format: str | None = None) -> Path:

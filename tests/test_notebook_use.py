@@ -3,6 +3,7 @@ figures in pyplot's registry; plot functions return their Figures; a Result show
 one line (and as an HTML table in Jupyter)."""
 
 import matplotlib
+import matplotlib.figure
 import pytest
 from conftest import CONFIGS
 
@@ -39,7 +40,8 @@ def test_no_plot_or_study_changes_the_backend(users_backend, tmp_path):
     assert (tmp_path / "compare" / "errors.png").exists()
     assert matplotlib.get_backend() == "pdf"
     assert plt.get_fignums() == []           # nothing registered with pyplot
-    assert type(figures["error"]).__name__ == "Figure"
+    assert isinstance(figures["error"], matplotlib.figure.Figure)
+    assert figures["error"]._repr_png_()[:8] == b"\x89PNG\r\n\x1a\n"  # shown by Jupyter
 
 
 def test_a_result_is_one_line_and_an_html_table(tmp_path):

@@ -20,8 +20,9 @@ from pathlib import Path
 from .live import DEFAULT_HOST, LiveViewer
 from .scene import Frames, ReplayError, build_scene, frames_of
 
-__all__ = ["export_html", "replay", "load_run", "robot_of", "LiveViewer",
-           "ReplayError", "Frames", "frames_of", "build_scene", "DEFAULT_HOST"]
+__all__ = ["export_html", "replay_page", "inline", "InlineReplay", "replay", "load_run",
+           "robot_of", "LiveViewer", "ReplayError", "Frames", "frames_of", "build_scene",
+           "DEFAULT_HOST"]
 
 
 def load_run(run_dir):
@@ -120,9 +121,20 @@ def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
     elbow, 9 MB for the UR5, 15 MB for the Panda with their visual meshes (docs/replay.md).
     """
     from ..results import atomic_write_text, output_file
-    from .html import RecordingWindow
 
     html_path = output_file(html_path, force)
+    page = replay_page(run_dir_or_result, robot, fps, speed=speed, geometry=geometry,
+                       max_faces=max_faces)
+    html_path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(html_path, page)
+    return html_path
+
+
+def replay_page(run_dir_or_result, robot=None, fps: float = 30.0, *, speed: float = 1.0,
+                geometry: str = "visual", max_faces: int | None = None) -> str:
+    """The self-contained HTML page of :func:`export_html`, as text."""
+    from .html import RecordingWindow
+
     _require_viewer()
     import meshcat
 
@@ -131,9 +143,35 @@ def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
     build_scene(meshcat.Visualizer(window=window), result, robot, fps=fps, speed=speed,
                 geometry=geometry, max_faces=max_faces)
     title, caption = _caption(result, robot)
-    html_path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(html_path, window.page(title=title, caption=caption))
-    return html_path
+    return window.page(title=title, caption=caption)
+
+
+class InlineReplay:
+    """A replay shown in a Jupyter notebook's output: the page of :func:`replay_page` in an
+    iframe (``srcdoc``: nothing served, nothing fetched). ``.html`` is the page itself."""
+
+    def __init__(self, html: str, height: int = 480):
+        self.html = html
+        self.height = int(height)
+
+    def _repr_html_(self) -> str:
+        import html
+
+        return (f'<iframe srcdoc="{html.escape(self.html, quote=True)}" '
+                f'style="width: 100%; height: {self.height}px; border: 0" '
+                'sandbox="allow-scripts"></iframe>')
+
+    def __repr__(self) -> str:
+        return f"InlineReplay({len(self.html) / 1e6:.1f} MB page; shown in Jupyter)"
+
+
+def inline(run_dir_or_result, robot=None, *, height: int = 480, fps: float = 30.0,
+           speed: float = 1.0, geometry: str = "visual", max_faces: int | None = 5000):
+    """The replay of a run for a notebook cell: the last expression ``tdbs.replay.inline(
+    result)`` shows it in the output. Meshes are simplified to ``max_faces`` triangles by
+    default (a notebook holds its outputs; None keeps them whole)."""
+    return InlineReplay(replay_page(run_dir_or_result, robot, fps, speed=speed,
+                                    geometry=geometry, max_faces=max_faces), height)
 
 
 def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
