@@ -37,6 +37,7 @@ plugins:
 nav:
   - Home: index.md
   - Reproducing the paper: reproduction.md
+  - 'Theory: tdbs check': theory.md
   - Guides:
       - A new arm: new-arm.md
       - Arms and redundancy: arms.md

@@ -111,6 +111,19 @@ def _parser() -> argparse.ArgumentParser:
                         help="the compilers' memory budget [MiB] (default 2000; 0: none)")
     kernel.add_argument("--force", action="store_true", help="rebuild even if cached")
 
+    chk = _command(sub, "check", help="before running: the time-delay estimate's stability, "
+                                      "the voltage budget and singular margins along the path")
+    chk.add_argument("config", help="run configuration (YAML), or a shipped config's name")
+    chk.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a config key (repeatable)")
+    chk.add_argument("--samples", type=_count, default=400,
+                     help="points along the path (default 400)")
+    chk.add_argument("--plot", metavar="FILE", help="also write the margins along the path "
+                     "(PNG, SVG or PDF by the suffix)")
+    chk.add_argument("--monte-carlo", type=int, metavar="N", help="with a montecarlo section: "
+                     "also check N of its samples (default 20; 0: none)")
+    chk.add_argument("--seed", type=int, default=0, help="of the Monte Carlo samples")
+
     export = _command(sub, "export", help="write a run's time series as .mat (MATLAB, "
                                            "Octave) or CSV, columns named with units")
     export.add_argument("run_dir", help="a run folder")
@@ -157,6 +170,7 @@ _EXAMPLES = {
     "kernel": ("tdbs kernel build", "docs/performance.md"),
     "replay": ("tdbs replay runs/elbow --html elbow.html", "docs/replay.md"),
     "export": ("tdbs export runs/elbow --format csv", "docs/configuration.md"),
+    "check": ("tdbs check elbow --plot check.png", "docs/theory.md"),
 }
 
 
@@ -241,7 +255,7 @@ def cmd_run(args) -> int:
     try:
         result = run_experiment(config, out, force=args.force, overrides=overrides,
                                 progress=update, stop=stop,
-                                plots=False if args.no_plots else None)
+                                plots=False if args.no_plots else None, on_built=_verdict)
     finally:
         close()
     _print_summary(config, result.summary)
@@ -525,6 +539,34 @@ def cmd_init(args) -> int:
     return 0
 
 
+def _verdict(experiment) -> None:
+    """The one-line verdict of ``tdbs check``, printed before a run (docs/theory.md)."""
+    from .check import check
+
+    print(f"{experiment.config.name}: {check(experiment, samples=200).verdict()}", flush=True)
+
+
+def cmd_check(args) -> int:
+    """``tdbs check``: the table of tdbs/check.py; exit 16 when a margin is negative."""
+    from .check import check_config
+    from .config import load_config, parse_overrides
+    from .results import output_file
+
+    fixed = parse_overrides(args.sets)
+    config = load_config(args.config, fixed)
+    report = check_config(config.source, fixed, samples=args.samples,
+                          monte_carlo=args.monte_carlo, seed=args.seed)
+    print(f"{report.name}: along the path, {args.samples + 1} points over "
+          f"{config.simulation.duration:g} s (docs/theory.md)")
+    print(report.table())
+    print(report.verdict())
+    if args.plot:
+        path = output_file(args.plot)
+        report.plot(path)
+        print(f"written to {path}")
+    return 0 if report.ok else 16
+
+
 def cmd_export(args) -> int:
     """``tdbs export``: the run's arrays as .mat or CSV (tdbs/export.py)."""
     from .errors import OutputError, OutputExists
@@ -680,7 +722,7 @@ def cmd_kernel(args) -> int:
 COMMANDS = {"run": cmd_run, "continue": cmd_continue, "sweep": cmd_sweep, "info": cmd_info,
             "robots": cmd_robots, "replay": cmd_replay, "montecarlo": cmd_montecarlo,
             "compare": cmd_compare, "kernel": cmd_kernel, "init": cmd_init,
-            "export": cmd_export}
+            "export": cmd_export, "check": cmd_check}
 
 
 def _one_line_notices(message, category, filename, lineno, file=None, line=None):

@@ -158,5 +158,7 @@ EXIT_CODES = {
     14: "results cannot be written (OutputError): not a folder, read-only, disk full",
     15: "run off track (status 'off_track'): it ran to the end, but the error after the "
         "transient exceeds simulation.tolerance; results saved",
+    16: "tdbs check: a margin is negative (the table says which: the time-delay estimate, "
+        "the voltage budget, a singular point, ...); tdbs run is not stopped by it",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

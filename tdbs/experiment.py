@@ -312,10 +312,15 @@ def prepare_output(folder, force: bool = False) -> Path:
 
 
 def run_experiment(config: RunConfig, out, *, force=False, overrides=(), progress=None,
-                   stop=None, plots=None) -> Result:
-    """Build, simulate, save ``result.npz``/``summary.json`` and the plots into ``out``."""
+                   stop=None, plots=None, on_built=None) -> Result:
+    """Build, simulate, save ``result.npz``/``summary.json`` and the plots into ``out``.
+
+    ``on_built``: called with the :class:`Experiment` before it runs (``tdbs run`` prints
+    the verdict of :func:`tdbs.check.check` there)."""
     out = prepare_output(out, force)
     experiment = build(config)
+    if on_built is not None:
+        on_built(experiment)
     result = experiment.simulate(progress=progress, stop=stop)
     result.summary["overrides"] = [f"{k}={json.dumps(v)}" for k, v in overrides]
     result.summary["label"] = run_label(config.name, result.summary["overrides"])

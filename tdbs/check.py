@@ -1,0 +1,331 @@
+r"""Before the hardware: what a config's run will meet, without simulating the closed loop.
+
+Along the desired path (inverse kinematics on the configured branch, q̇_d and q̈_d by the
+minimum-norm inverse of J), with the true plant and the controller's estimated model:
+
+- **Time-delay estimate** (docs/theory.md). With Eq. (8) and (9), the plant D q̈ + h = K u and
+  h slow over one period λ, the joint acceleration obeys
+
+  .. math:: \ddot q_k = M \dot w_k + (I - M)\,\ddot q_{k-1},\qquad
+            M = D(q)^{-1}\, K \hat K^{-1}\, \hat D(q)
+
+  where w is the law's command 𝒥(Ĵ)ν: the estimate converges when the spectral radius
+  ρ(I − M) < 1 (Youcef-Toumi and Ito's condition, with the drives' K̂ ≠ K included; the
+  2-norm ‖I − M‖ < 1 is the sufficient form for a time-varying q). Margin: 1 − worst ρ.
+- **Task-space gain.** Once q̈ = w, Ẍ − J̇q̇ = J 𝒥(Ĵ) ν: the switching term γ decreases
+  ‖Z‖ only where the symmetric part of J 𝒥(Ĵ) is positive definite (J Ĵ⁻¹ for law 34, J Ĵᵀ
+  for law 36). Margin: its smallest eigenvalue along the path (relative to the largest).
+- **Voltage budget.** u = (D q̈_d + h(q_d, q̇_d, t)) / K, Eq. (9) with the true model, split
+  into its terms (inertial, Coriolis, gravity, back-EMF and motor damping, viscous and static
+  friction, disturbance) against u_max: the peak, when, and the dominant term.
+- **Geometry and sizing.** σ_min(J)/σ_max(J) along the path against the singular threshold,
+  the joints' distance to their limits, the drives' no-load speed K u_max / B against the
+  path's joint speeds, and the stall torque K u_max against the URDF's effort limit and the
+  largest gravity torque.
+
+:func:`check` returns a :class:`CheckReport`; ``tdbs check CONFIG`` prints its table and
+writes its plot, exit 0 when no margin is negative, 16 otherwise (docs/troubleshooting.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import SingularJacobian
+
+__all__ = ["check", "check_config", "CheckReport", "Finding", "path_states"]
+
+#: σ_min/σ_max of J below this is called singular by the geometry check (the inverse
+#: strategy's own default threshold, controller.singular_rcond)
+SINGULAR_RCOND = 1e-3
+#: samples along the path
+SAMPLES = 400
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One check: its value against its limit, and where along the path.
+
+    ``margin`` > 0 is passed; ``status`` is ``ok``, ``warn`` (worth knowing, not a failure:
+    e.g. a drive stronger than the URDF's effort limit) or ``fail``.
+    """
+
+    name: str
+    value: float
+    limit: float
+    margin: float
+    time: float | None
+    status: str
+    text: str
+
+
+@dataclass
+class CheckReport:
+    """The findings of :func:`check` and the samples they come from (arrays along the path:
+    ``t`` [s], ``tde_radius``, ``tde_norm``, ``task_gain``, ``rcond``, ``u_need`` [V] (N, n),
+    ``terms`` {name: (N, n) [V]}, ``limit_margin`` [rad or m])."""
+
+    findings: list[Finding]
+    samples: dict = field(default_factory=dict)
+    name: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return all(f.status != "fail" for f in self.findings)
+
+    def verdict(self) -> str:
+        """One line: ok, or the failed checks."""
+        failed = [f for f in self.findings if f.status == "fail"]
+        if not failed:
+            # the stall-against-effort note is sizing, not a margin of this run
+            worst = min((f for f in self.findings if f.status == "ok"
+                         and f.name != "stall against effort"), key=lambda f: f.margin)
+            return f"check: ok (smallest margin: {worst.name}, {worst.margin:.3g})"
+        return "check: " + "; ".join(
+            f"{f.name} fails" + ("" if f.time is None else f" at t = {f.time:.3f} s")
+            + f" ({f.text})" for f in failed)
+
+    def table(self) -> str:
+        rows = [f"{'check':<22}{'value':>12}{'limit':>12}{'margin':>10}{'at t [s]':>10}  "
+                "status  what"]
+        for f in self.findings:
+            at = "" if f.time is None else f"{f.time:.3f}"
+            rows.append(f"{f.name:<22}{f.value:>12.4g}{f.limit:>12.4g}{f.margin:>10.3g}"
+                        f"{at:>10}  {f.status:<6}  {f.text}")
+        return "\n".join(rows)
+
+    def plot(self, path=None, format=None):
+        """The margins along the path (Figure; written when ``path`` is given)."""
+        from .plots import _done, figure
+
+        s = self.samples
+        fig, axes = figure((7, 7.5), nrows=3, sharex=True)
+        t = s["t"]
+        axes[0].plot(t, s["tde_radius"], label="ρ(I − M)")
+        axes[0].plot(t, s["tde_norm"], "--", label="‖I − M‖₂")
+        axes[0].axhline(1.0, color="k", ls=":", lw=1)
+        axes[0].set_ylabel("time-delay estimate")
+        axes[0].legend(loc="best", fontsize=8)
+        for i, name in enumerate(s["joints"]):
+            line, = axes[1].plot(t, s["u_need"][:, i], lw=1, label=name)
+            axes[1].axhline(s["u_max"][i], color=line.get_color(), ls=":", lw=1)
+            axes[1].axhline(-s["u_max"][i], color=line.get_color(), ls=":", lw=1)
+        axes[1].set_ylabel("voltage needed [V]")
+        axes[1].legend(loc="best", fontsize=7)
+        axes[2].semilogy(t, np.maximum(s["rcond"], 1e-12), label="σ_min/σ_max of J")
+        axes[2].axhline(SINGULAR_RCOND, color="k", ls=":", lw=1)
+        if np.isfinite(s["task_gain"]).any():
+            axes[2].semilogy(t, np.clip(s["task_gain"], 1e-12, None), label="λ_min sym(J𝒥(Ĵ))")
+        axes[2].set_ylabel("geometry")
+        axes[2].set_xlabel("time along the path [s]")
+        axes[2].legend(loc="best", fontsize=8)
+        for ax in axes:
+            ax.grid(alpha=0.3, which="both")
+        axes[0].set_title(f"{self.name}: tdbs check" if self.name else "tdbs check")
+        return _done(fig, path, format)
+
+
+def path_states(robot, trajectory, duration: float, q_start, samples: int = SAMPLES):
+    """(t, q_d, q̇_d, q̈_d) along the path: q_d by inverse kinematics from ``q_start`` (the
+    branch the run starts on), q̇_d = J⁺ Ẋ_d, q̈_d = J⁺ (Ẍ_d − J̇ q̇_d) (minimum norm: for a
+    redundant arm the run's null-space motion is not predicted)."""
+    from .model.ik import inverse_kinematics
+
+    times = np.linspace(0.0, duration, samples + 1)
+    q = np.array(q_start, dtype=float)
+    out_q, out_dq, out_ddq = [], [], []
+    for t in times:
+        x, dx, ddx = trajectory(float(t))
+        q, _ = inverse_kinematics(robot, x, q, tol=1e-12)
+        J = robot.jacobian(q)
+        dq = np.linalg.lstsq(J, dx, rcond=1e-9)[0]
+        ddq = np.linalg.lstsq(J, ddx - robot.jacobian_drift(q, dq), rcond=1e-9)[0]
+        out_q.append(q.copy())
+        out_dq.append(dq)
+        out_ddq.append(ddq)
+    return times, np.array(out_q), np.array(out_dq), np.array(out_ddq)
+
+
+def check(experiment, samples: int = SAMPLES) -> CheckReport:
+    """The checks of the module's docstring for a built :class:`~tdbs.experiment.Experiment`
+    (``tdbs.build(config)``), along ``samples`` + 1 points of its path."""
+    plant, controller = experiment.plant, experiment.controller
+    duration = experiment.config.simulation.duration
+    t, Q, dQ, ddQ = path_states(plant, experiment.trajectory, duration, experiment.q0, samples)
+    n = plant.n
+    drives = plant.drives
+    tdc = _tdc_parts(controller, experiment.q0)
+    tde_radius, tde_norm, task_gain, rcond = (np.full(len(t), np.nan) for _ in range(4))
+    terms = {k: np.zeros((len(t), n)) for k in ("inertial", "Coriolis", "gravity",
+                                                "back-EMF and damping", "viscous friction",
+                                                "static friction", "disturbance")}
+    gravity_torque = np.zeros((len(t), n))
+    for k, (tk, q, dq, ddq) in enumerate(zip(t, Q, dQ, ddQ, strict=True)):
+        D = plant.inertia(q)
+        G = plant.gravity_torque(q)
+        gravity_torque[k] = G
+        K = drives.K
+        for name, torque in (("inertial", D @ ddq),
+                             ("Coriolis", plant.coriolis_gravity(q, dq) - G),
+                             ("gravity", G), ("back-EMF and damping", drives.B * dq),
+                             ("viscous friction", drives.Fd * dq),
+                             ("static friction", drives.static_friction_torque(dq)),
+                             ("disturbance", drives.disturbance_torque(float(tk)))):
+            terms[name][k] = torque / K
+        J = plant.jacobian(q)
+        sv = np.linalg.svd(J, compute_uv=False)
+        rcond[k] = sv[-1] / sv[0] if sv[0] > 0 else 0.0
+        if tdc is not None:
+            D_hat_of, K_hat, strategy, model = tdc
+            A = np.eye(n) - np.linalg.solve(D, (drives.K / K_hat)[:, None] * D_hat_of(q))
+            tde_radius[k] = max(abs(np.linalg.eigvals(A)))
+            tde_norm[k] = np.linalg.norm(A, 2)
+            task_gain[k] = _task_gain(J, model.jacobian(q), strategy)
+    u_need = sum(terms.values())
+    findings = []
+    if tdc is not None:
+        findings.append(_worst(
+            "time-delay estimate", tde_radius, 1.0, t, larger_is_worse=True,
+            say=lambda v: f"ρ(I − D⁻¹ K K̂⁻¹ D̂) = {v:.3g}" + (
+                "" if v < 1 else ": the estimate diverges (D̂ or K̂ too far from D, K)")))
+        findings.append(_task_gain_finding(task_gain, t))
+    findings.append(_voltage_finding(u_need, terms, drives.u_max, t, plant.joint_names))
+    findings.append(_worst(
+        "singularity", rcond, SINGULAR_RCOND, t, larger_is_worse=False,
+        say=lambda v: f"σ_min/σ_max of J = {v:.3g}" + (
+            "" if v > SINGULAR_RCOND else ": the path passes a singular configuration")))
+    findings += _sizing(plant, Q, dQ, gravity_torque, t)
+    report = CheckReport(findings, {
+        "t": t, "q": Q, "dq": dQ, "ddq": ddQ, "tde_radius": tde_radius, "tde_norm": tde_norm,
+        "task_gain": task_gain, "rcond": rcond, "u_need": u_need, "terms": terms,
+        "u_max": drives.u_max, "joints": plant.joint_names},
+        name=experiment.config.name or "")
+    return report
+
+
+def check_config(path, fixed=(), *, samples: int = SAMPLES, monte_carlo: int | None = None,
+                 seed: int = 0) -> CheckReport:
+    """:func:`check` of a config file (``fixed``: ``--set`` overrides) and, when it has a
+    ``montecarlo`` section, over ``monte_carlo`` of its samples (default 20; 0: none): each
+    margin is then the worst over the nominal config and the samples, and says which."""
+    from dataclasses import replace
+
+    from .config import load_config
+    from .experiment import build
+
+    config = load_config(path, list(fixed))
+    report = check(build(config), samples=samples)
+    count = (20 if monte_carlo is None else monte_carlo) if config.montecarlo else 0
+    if count:
+        from .montecarlo import make_samples
+
+        _, cases, _ = make_samples(path, count, seed, list(fixed))
+        worst = {f.name: (f, "the nominal config") for f in report.findings}
+        for case in cases:
+            other = check(build(load_config(path, list(case.overrides))),
+                          samples=max(50, samples // 4))
+            for f in other.findings:
+                if f.name in worst and f.margin < worst[f.name][0].margin:
+                    worst[f.name] = (f, case.name)
+        report.findings = [replace(f, text=f"{f.text} [worst of the nominal config and {count} "
+                                   f"Monte Carlo samples: {where}]")
+                           for f, where in worst.values()]
+        report.name += f" (+{count} Monte Carlo samples, seed {seed})"
+    return report
+
+
+def _tdc_parts(controller, q0):
+    """(D̂(q) as a function, K̂, the strategy, the estimated model) of a TDC-backstepping
+    controller; None for the baselines (no time-delay estimate to check)."""
+    from .control.tdc_backstepping import TDCBackstepping
+
+    if not isinstance(controller, TDCBackstepping):
+        return None
+    model, params = controller.model, controller.params
+    if params.inertia == "diagonal":
+        diag = np.diag(params.inertia_diagonal if params.inertia_diagonal is not None
+                       else np.diag(model.inertia(q0)))
+        return (lambda q: diag), np.asarray(controller.K, dtype=float), \
+            controller.strategy, model
+    return model.inertia, np.asarray(controller.K, dtype=float), controller.strategy, model
+
+
+def _task_gain(J, J_hat, strategy) -> float:
+    """λ_min of sym(J 𝒥(Ĵ)) over λ_max (the task-space loop gain's worst direction)."""
+    m = J.shape[0]
+    try:
+        G = np.column_stack([strategy(J_hat, e) for e in np.eye(m)])
+    except SingularJacobian:
+        return -np.inf  # the law stops there: no gain at all
+    S = J @ G
+    eig = np.linalg.eigvalsh(0.5 * (S + S.T))
+    return eig[0] / eig[-1] if eig[-1] > 0 else -np.inf
+
+
+def _worst(name, values, limit, t, *, larger_is_worse, say) -> Finding:
+    finite = np.where(np.isfinite(values), values, np.inf if larger_is_worse else -np.inf)
+    k = int(np.argmax(finite) if larger_is_worse else np.argmin(finite))
+    value = float(finite[k])
+    margin = (limit - value) / limit if larger_is_worse else (value - limit) / limit
+    return Finding(name, value, limit, margin, float(t[k]), "ok" if margin > 0 else "fail",
+                   say(value))
+
+
+def _task_gain_finding(gain, t) -> Finding:
+    k = int(np.argmin(gain))
+    value = float(gain[k])
+    status = "ok" if value > 0 else "fail"
+    text = (f"λ_min/λ_max of sym(J 𝒥(Ĵ)) = {value:.3g}" + (
+        "" if value > 0 else ": the switching term cannot reduce ‖Z‖ in every direction")
+        if math.isfinite(value) else "the strategy cannot be applied there (singular Ĵ)")
+    return Finding("task-space gain", value, 0.0, value, float(t[k]), status, text)
+
+
+def _voltage_finding(u_need, terms, u_max, t, joints) -> Finding:
+    ratio = np.abs(u_need) / u_max
+    k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    dominant = max(terms, key=lambda name: abs(terms[name][k, j]))
+    value = float(abs(u_need[k, j]))
+    margin = 1.0 - float(ratio[k, j])
+    return Finding("voltage budget", value, float(u_max[j]), margin, float(t[k]),
+                   "ok" if margin > 0 else "fail",
+                   f"{joints[j]} needs {value:.1f} V of {u_max[j]:g} V; largest term: "
+                   f"{dominant} {terms[dominant][k, j]:.1f} V")
+
+
+def _sizing(plant, Q, dQ, gravity_torque, t) -> list[Finding]:
+    drives, names = plant.drives, plant.joint_names
+    out = []
+    lo, hi = plant.lower_limits, plant.upper_limits
+    room = np.minimum(Q - lo, hi - Q)
+    k, j = np.unravel_index(int(np.argmin(room)), room.shape)
+    out.append(Finding("joint limits", float(room[k, j]), 0.0, float(room[k, j]), float(t[k]),
+                       "ok" if room[k, j] > 0 else "fail",
+                       f"{names[j]} comes closest to a limit [rad or m]"))
+    no_load = drives.K * drives.u_max / np.maximum(drives.damping, 1e-300)  # link side
+    speed = np.abs(dQ).max(axis=0)
+    j = int(np.argmax(speed / no_load))
+    margin = 1.0 - float(speed[j] / no_load[j])
+    out.append(Finding("drive speed", float(speed[j]), float(no_load[j]), margin,
+                       float(t[int(np.argmax(np.abs(dQ[:, j])))]),
+                       "ok" if margin > 0 else "fail",
+                       f"{names[j]}: path speed against the no-load speed K u_max / B"))
+    stall = drives.K * drives.u_max
+    gravity = np.abs(gravity_torque).max(axis=0)
+    j = int(np.argmax(gravity / stall))
+    margin = 1.0 - float(gravity[j] / stall[j])
+    out.append(Finding("gravity against stall", float(gravity[j]), float(stall[j]), margin,
+                       float(t[int(np.argmax(np.abs(gravity_torque[:, j])))]),
+                       "ok" if margin > 0 else "fail",
+                       f"{names[j]}: largest gravity torque against K u_max [N·m]"))
+    effort = np.asarray(plant.model.effortLimit, dtype=float)
+    if effort.size == len(stall) and np.all(effort > 0) and np.all(np.isfinite(effort)):
+        j = int(np.argmax(stall / effort))
+        margin = 1.0 - float(stall[j] / effort[j])
+        out.append(Finding("stall against effort", float(stall[j]), float(effort[j]), margin,
+                           None, "ok" if margin > -1e-6 else "warn",
+                           f"{names[j]}: K u_max against the URDF's effort limit [N·m]"))
+    return out

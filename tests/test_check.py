@@ -1,0 +1,118 @@
+"""`tdbs check` (tdbs/check.py, docs/theory.md) is validated against closed loops, not only
+computed (issue #15):
+
+- the time-delay estimate's condition ρ(I − D⁻¹ K K̂⁻¹ D̂) < 1 predicts where the closed loop
+  diverges, for three ways of mis-estimating: the whole inertia (D̂ = cD: c* = 2), the torque
+  constant (K̂ = cK: c* = 1/2), and the rotor inertia alone (c* found by the check itself);
+- the voltage budget reproduces docs/reproduction.md's Fig. 3 table (joint 1: 156.1 V on the
+  q2 > 0 branch, 53.0 V on q2 < 0);
+- the geometry check flags the singular circle of Fig. 8 at t = 5 s.
+"""
+
+import numpy as np
+import pytest
+from conftest import CONFIGS
+
+from tdbs import build, load_config
+from tdbs.check import check
+from tdbs.cli import main
+
+KNOWN = [("uncertainty.kinematics", 1.0), ("uncertainty.com", 1.0), ("uncertainty.mass", 1.0),
+         ("uncertainty.inertia", 1.0), ("simulation.duration", 3.0),
+         ("simulation.voltage_limit", False)]
+
+
+def _experiment(extra):
+    return build(load_config(CONFIGS / "elbow.yaml", [*KNOWN, *extra]))
+
+
+def _radius(extra, samples=100) -> float:
+    return check(_experiment(extra), samples=samples).findings[0].value
+
+
+def _boundary(keys) -> float:
+    """The factor where the predicted radius crosses 1 (bisection on the check)."""
+    lo, hi = 1.0, 100.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if _radius([(k, mid) for k in keys]) < 1.0:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@pytest.mark.parametrize("keys, predicted", [
+    (("uncertainty.mass", "uncertainty.inertia", "uncertainty.Jm"), 2.0),   # D̂ = c D
+    (("uncertainty.Km",), 0.5),                                             # K̂ = c K
+    (("uncertainty.Jm",), None),                                            # rotor only
+], ids=["inertia", "torque constant", "rotor inertia"])
+def test_the_condition_predicts_where_the_closed_loop_diverges(keys, predicted):
+    if predicted is None:
+        predicted = _boundary(keys)
+        assert 3.0 < predicted < 10.0              # far from the whole-inertia case
+    below, above = (predicted * 0.9, predicted * 1.1) if predicted > 1 else \
+        (predicted * 1.1, predicted * 0.9)            # K̂: too small diverges
+    inside, outside = ([(k, below) for k in keys], [(k, above) for k in keys])
+    assert _radius(inside) < 1.0 < _radius(outside)
+    assert _experiment(inside).simulate().summary["status"] == "ok"
+    assert _experiment(outside).simulate().summary["status"] == "diverged"
+
+
+def test_the_radius_is_the_closed_form_for_a_scaled_estimate():
+    # D̂ = c D and K̂ = K: M = c I, ρ(I − M) = |1 − c| at every point of the path
+    for c in (0.5, 1.5):
+        scaled = [(k, c) for k in ("uncertainty.mass", "uncertainty.inertia", "uncertainty.Jm")]
+        assert _radius(scaled) == pytest.approx(abs(1 - c), abs=1e-9)
+
+
+@pytest.mark.parametrize("q_guess, peak, when", [([1.6, -1.6], 53.0, 0.885),
+                                                 ([0.0, 1.6], 156.1, 7.663)],
+                         ids=["q2 < 0", "q2 > 0"])
+def test_the_voltage_budget_is_the_fig3_table(q_guess, peak, when):
+    experiment = build(load_config(CONFIGS / "elbow.yaml", [
+        ("simulation.initial.q_guess", q_guess)]))
+    report = check(experiment, samples=10_000)      # every millisecond, as the table
+    joint1 = report.samples["u_need"][:, 0]
+    k = int(np.argmax(np.abs(joint1)))
+    assert round(float(abs(joint1[k])), 1) == peak
+    if peak > 150:   # the q2 > 0 start: two equal peaks, 2π/3 s apart (the circle's period)
+        assert min(abs(report.samples["t"][k] - when), abs(report.samples["t"][k] - 1.379)) \
+            < 2e-3
+        (budget,) = [f for f in report.findings if f.name == "voltage budget"]
+        assert budget.status == "fail" and "gravity" in budget.text
+    else:
+        assert abs(report.samples["t"][k] - when) < 2e-3
+
+
+def test_the_singular_circle_is_flagged_at_five_seconds(capsys):
+    assert main(["check", str(CONFIGS / "elbow_singular.yaml")]) == 16
+    out = capsys.readouterr().out
+    assert "singularity fails at t = 5.000 s" in out.splitlines()[-1]
+
+
+def test_every_shipped_config_is_checked_with_the_verdict_docs_state(capsys):
+    verdicts = {}
+    for path in sorted(CONFIGS.glob("*.yaml")):
+        report = check(build(load_config(path)))
+        verdicts[path.stem] = report.ok
+    assert verdicts.pop("elbow_singular") is False
+    assert all(verdicts.values()), verdicts
+
+
+def test_run_prints_the_verdict_first(tmp_path, capsys):
+    assert main(["run", "elbow", "--out", str(tmp_path / "r"), "--no-plots", "--set",
+                 "simulation.duration=0.1"]) == 0
+    assert capsys.readouterr().out.startswith("elbow: check: ok")
+
+
+def test_a_monte_carlo_config_is_checked_over_its_samples():
+    from tdbs.check import check_config
+
+    nominal = check(build(load_config(CONFIGS / "elbow_montecarlo.yaml")), samples=100)
+    over = check_config(CONFIGS / "elbow_montecarlo.yaml", samples=100, monte_carlo=5)
+    for before, after in zip(nominal.findings, over.findings, strict=True):
+        assert after.name == before.name and after.margin <= before.margin + 1e-12
+        assert "5 Monte Carlo samples" in after.text
+    tde = over.findings[0]
+    assert tde.margin < nominal.findings[0].margin and "sample_0000" in tde.text
