@@ -124,6 +124,29 @@ def _parser() -> argparse.ArgumentParser:
                      "also check N of its samples (default 20; 0: none)")
     chk.add_argument("--seed", type=int, default=0, help="of the Monte Carlo samples")
 
+    tn = _command(sub, "tune", help="choose the law's gains mu, sigma, rho: least error "
+                                    "after the transient, no period at the voltage limit")
+    tn.add_argument("config", help="run configuration (YAML), or a shipped config's name")
+    tn.add_argument("--trials", type=_count, default=60,
+                    help="closed-loop trials (whole generations of 15; default 60)")
+    tn.add_argument("--seed", type=int, default=0, help="the search's seed (default 0)")
+    tn.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a config key of every trial (repeatable)")
+    for gain, (lo, hi) in (("mu", (1.0, 50.0)), ("sigma", (0.005, 1.0)), ("rho", (0.5, 200.0))):
+        tn.add_argument(f"--{gain}", metavar="LOW,HIGH",
+                        help=f"search range of {gain} (default {lo:g},{hi:g}; log-uniform)")
+    tn.add_argument("--robust", type=int, default=0, metavar="N",
+                    help="score each trial over N Monte Carlo samples too (the config's "
+                         "montecarlo section)")
+    tn.add_argument("--objective", choices=("late", "max"), default="late",
+                    help="minimise the error after the transient (late, default) or over the "
+                         "whole run (max)")
+    tn.add_argument("--out", help="output folder (default runs/tune-<config name>/)")
+    tn.add_argument("--jobs", type=_count, help="worker processes (default: all cores)")
+    tn.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
+                                        "else local processes)")
+    tn.add_argument("--force", action="store_true", help="re-run trials already done")
+
     export = _command(sub, "export", help="write a run's time series as .mat (MATLAB, "
                                            "Octave) or CSV, columns named with units")
     export.add_argument("run_dir", help="a run folder")
@@ -171,6 +194,7 @@ _EXAMPLES = {
     "replay": ("tdbs replay runs/elbow --html elbow.html", "docs/replay.md"),
     "export": ("tdbs export runs/elbow --format csv", "docs/configuration.md"),
     "check": ("tdbs check elbow --plot check.png", "docs/theory.md"),
+    "tune": ("tdbs tune elbow --trials 60 --seed 1 --jobs 2", "docs/theory.md"),
 }
 
 
@@ -567,6 +591,57 @@ def cmd_check(args) -> int:
     return 0 if report.ok else 16
 
 
+def cmd_tune(args) -> int:
+    """``tdbs tune``: differential evolution over mu, sigma, rho (tdbs/tune.py)."""
+    from .config import load_config, parse_overrides
+    from .errors import ConfigError
+    from .sweep import progress_bar
+    from .tune import GAINS, tune
+
+    fixed = parse_overrides(args.sets)
+    config = load_config(args.config, fixed)
+    ranges = {}
+    for gain in GAINS:
+        text = getattr(args, gain)
+        if text is not None:
+            try:
+                lo, hi = (float(v) for v in text.split(","))
+            except ValueError:
+                raise ConfigError(f"--{gain} '{text}' is not LOW,HIGH",
+                                  hint=f"e.g. --{gain} 1,50") from None
+            ranges[gain] = (lo, hi)
+    out = Path(args.out) if args.out else Path("runs") / f"tune-{config.name}"
+    generations = max(2, args.trials // 15)
+    update, close = progress_bar((generations * 15 + 1) * (1 + args.robust), "tune", "run")
+    _interrupt_on_sigterm()
+    try:
+        report = tune(config.source, out, trials=args.trials, seed=args.seed, fixed=fixed,
+                      ranges=ranges, robust=args.robust, objective=args.objective,
+                      jobs=args.jobs,
+                      scheduler=args.scheduler, force=args.force, progress=update)
+    except KeyboardInterrupt:
+        print(f"tdbs: interrupted: the trials that finished are in {out}/ (run the same "
+              "command to resume)", file=sys.stderr)
+        return 130
+    finally:
+        close()
+    best, base = report["best_row"], report["baseline"]
+
+    def line(label, row):
+        late = row["max_error_after_transient_m"]
+        return (f"  {label}: mu {row['mu']:.4g}, sigma {row['sigma']:.4g}, rho {row['rho']:.4g}"
+                f" -> after the transient {1e3 * late:.4g} mm, max {1e3 * row['max_error_m']:.4g}"
+                f" mm, peak |u| {row['max_abs_u_V']:.1f} V, {row['status']}"
+                + ("" if row["feasible"] else " (breaks a constraint)"))
+
+    print(f"{config.name}: {len(report['trials']) - 1} trials, seed {args.seed}")
+    print(line("the config's gains", base))
+    print(line("best", best))
+    print(f"  written to {out}/ (tuned.yaml: " + " ".join(
+        f"--set controller.{g}={best[g]:.6g}" for g in GAINS) + ")")
+    return 0 if best["feasible"] else 17
+
+
 def cmd_export(args) -> int:
     """``tdbs export``: the run's arrays as .mat or CSV (tdbs/export.py)."""
     from .errors import OutputError, OutputExists
@@ -722,7 +797,7 @@ def cmd_kernel(args) -> int:
 COMMANDS = {"run": cmd_run, "continue": cmd_continue, "sweep": cmd_sweep, "info": cmd_info,
             "robots": cmd_robots, "replay": cmd_replay, "montecarlo": cmd_montecarlo,
             "compare": cmd_compare, "kernel": cmd_kernel, "init": cmd_init,
-            "export": cmd_export, "check": cmd_check}
+            "export": cmd_export, "check": cmd_check, "tune": cmd_tune}
 
 
 def _one_line_notices(message, category, filename, lineno, file=None, line=None):

@@ -160,5 +160,7 @@ EXIT_CODES = {
         "transient exceeds simulation.tolerance; results saved",
     16: "tdbs check: a margin is negative (the table says which: the time-delay estimate, "
         "the voltage budget, a singular point, ...); tdbs run is not stopped by it",
+    17: "tdbs tune: no trial kept the constraints (a period at the voltage limit, or a run "
+        "that did not end ok); the table of trials is written",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

@@ -117,7 +117,7 @@ def test_version_and_python_m(capsys):
 
 @pytest.mark.parametrize("command", ["run", "continue", "sweep", "info", "robots", "init",
                                      "montecarlo", "compare", "kernel", "replay", "export",
-                                     "check"])
+                                     "check", "tune"])
 def test_each_command_help_has_an_example_and_a_docs_page_that_exists(command, capsys):
     with pytest.raises(SystemExit):
         main([command, "--help"])

@@ -1,0 +1,269 @@
+"""Choosing the gains μ, σ, ρ of a config's TDC-backstepping law (``tdbs tune``).
+
+The objective (default): the run's largest tracking error after the start-up transient
+(``max_error_after_transient_m``), with the full-run maximum reported. The constraints: the run
+ends ``ok`` (or ``off_track``, judged by the objective itself) with no period at the voltage
+limit, and the time-delay estimate converges (``tdbs check``; it does not depend on the
+gains, so it is checked once). With ``robust=N`` a trial's error is the worst over the nominal
+config and N of its Monte Carlo samples.
+
+The search is scipy's differential evolution (``scipy.optimize.differential_evolution``,
+already a dependency) over log10 of each gain, seeded: the same seed gives the same trials and
+the same gains. Each generation's trials are run as the cases of a sweep
+(:func:`tdbs.sweep.run_cases`): in parallel on local processes or on Dask, each into its folder
+``trial_NNNNN/``, so a stopped tuning resumes where it stopped (the same seed asks for the same
+trials, and those done are read back). A trial that breaks a constraint scores
+1 m + its error + its fraction of periods at the limit, worse than any that keeps them.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["tune", "GAINS", "DEFAULT_RANGES"]
+
+GAINS = ("mu", "sigma", "rho")
+#: search ranges [low, high] of μ [1/s], σ [m/s] and ρ [m/s²] (log-uniform)
+DEFAULT_RANGES = {"mu": (1.0, 50.0), "sigma": (0.005, 1.0), "rho": (0.5, 200.0)}
+#: differential evolution's population per generation: POPSIZE × the 3 gains
+POPSIZE = 5
+_COLUMNS = ("trial", "mu", "sigma", "rho", "status", "max_error_m",
+            "max_error_after_transient_m", "max_abs_u_V", "saturation_fraction", "feasible",
+            "objective")
+
+
+@dataclass
+class _Trials:
+    """The trials asked so far, in order (what makes their folder names reproducible)."""
+
+    config: str
+    fixed: tuple
+    samples: list            # Monte Carlo overrides of the robust samples ([] : nominal only)
+    out: Path
+    jobs: int | None
+    scheduler: str | None
+    force: bool
+    progress: object
+    rows: list
+    objective: str = "late"
+
+    def evaluate(self, points) -> list[float]:
+        from .sweep import Case, run_cases
+
+        cases, owners = [], []
+        for x in points:
+            index = len(self.rows) + len(owners)
+            gains = {g: float(round(10 ** v, 12)) for g, v in zip(GAINS, x, strict=True)}
+            sets = tuple(self.fixed) + tuple((f"controller.{g}", v) for g, v in gains.items())
+            for j, extra in enumerate([()] + self.samples):
+                name = f"trial_{index:05d}" + (f"_s{j:03d}" if j else "")
+                cases.append(Case(self.config, sets + tuple(extra), name))
+            owners.append((index, gains))
+        table = run_cases(cases, self.out, jobs=self.jobs, force=self.force,
+                          progress=self.progress, scheduler=self.scheduler, plots=False)
+        if any(row.get("status") == "interrupted" for row in table):
+            raise KeyboardInterrupt  # stopped: the trials so far are written, then resumed
+        per = 1 + len(self.samples)
+        values = []
+        for k, (index, gains) in enumerate(owners):
+            row = _score(index, gains, table[k * per:(k + 1) * per], self.objective)
+            self.rows.append(row)
+            values.append(row["objective"])
+        return values
+
+
+#: what a trial minimises: the error after the transient (default), or over the whole run
+OBJECTIVES = {"late": "max_error_after_transient_m", "max": "max_error_m"}
+
+
+def _score(index: int, gains: dict, runs: list[dict], objective: str = "late") -> dict:
+    """A trial's row: its gains, its worst run over the samples, and its objective."""
+    key = OBJECTIVES[objective]
+
+    def late(r):
+        value = r.get(key)
+        return math.inf if value is None else value
+
+    worst = max(runs, key=late)
+    feasible = all(r.get("status") in ("ok", "off_track")
+                   and (r.get("saturation_fraction") or 0.0) == 0.0 for r in runs)
+    error = late(worst)
+    if feasible and math.isfinite(error):
+        objective = error
+    else:
+        saturation = max((r.get("saturation_fraction") or 0.0) for r in runs)
+        objective = 1.0 + min(error, 1.0) + saturation
+        feasible = False
+    peak = [max(abs(v) for v in (r.get("max_abs_u_V") or [math.nan])) for r in runs]
+    return {"trial": index, **gains, "status": worst.get("status"),
+            "max_error_m": max((r.get("max_error_m") or math.inf) for r in runs),
+            "max_error_after_transient_m": max(
+                (r.get("max_error_after_transient_m") or math.inf) for r in runs),
+            "max_abs_u_V": max(peak),
+            "saturation_fraction": max((r.get("saturation_fraction") or 0.0) for r in runs),
+            "feasible": feasible, "objective": objective}
+
+
+def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
+         robust: int = 0, objective: str = "late", jobs: int | None = None,
+         scheduler: str | None = None, force: bool = False, progress=None) -> dict:
+    """Tune μ, σ, ρ of the config ``path`` (see the module's docstring) into ``out``.
+
+    Args:
+        trials: the budget of closed-loop trials (rounded to whole generations of
+            3 × POPSIZE; at least two generations).
+        seed: the search's seed (the same seed, the same trials and gains).
+        fixed: ``(key.path, value)`` overrides of every trial (``--set``).
+        ranges: ``{gain: (low, high)}`` in place of :data:`DEFAULT_RANGES` (low > 0).
+        robust: score each trial over N Monte Carlo samples too (the config's section).
+        objective: ``late`` (the error after the transient) or ``max`` (over the whole run).
+
+    Returns:
+        ``{"best": {mu, sigma, rho}, "best_row": ..., "trials": rows, "baseline": row}``; in
+        ``out``: ``trials.csv``, ``tune.json``, ``tuned.yaml`` (a config fragment) and
+        ``pareto.png``, and the trials' run folders.
+    """
+    from scipy.optimize import differential_evolution
+
+    from .check import check
+    from .config import load_config
+    from .experiment import build
+
+    out = Path(out)
+    config = load_config(path, list(fixed))
+    if config.controller.type != "tdc_backstepping":
+        raise ConfigError("tdbs tune chooses μ, σ, ρ of the TDC-backstepping law",
+                          file=config.source, key="controller.type")
+    bounds = _bounds(ranges)
+    tde = check(build(config), samples=100).findings[0]
+    if tde.status == "fail":
+        raise ConfigError(f"no gains can help: {tde.text} at t = {tde.time:.3f} s (tdbs check)",
+                          file=config.source, key="uncertainty",
+                          hint="the estimated inertia or torque constant is too far off")
+    samples = []
+    if robust:
+        from .montecarlo import make_samples
+
+        _, cases, _ = make_samples(path, robust, seed, list(fixed))
+        samples = [tuple(c.overrides[len(fixed):]) for c in cases]
+    if objective not in OBJECTIVES:
+        raise ConfigError(f"the objective is 'late' or 'max', not '{objective}'",
+                          key="--objective")
+    search = _Trials(str(config.source), tuple(fixed), samples, out, jobs, scheduler, force,
+                     progress, [], objective)
+    generation = POPSIZE * len(GAINS)
+    generations = max(2, int(trials) // generation)
+    try:
+        search.evaluate([[math.log10(getattr(config.controller, g)) for g in GAINS]])  # 0
+        differential_evolution(lambda x: 0.0, bounds, seed=seed, popsize=POPSIZE,
+                               maxiter=generations - 1, polish=False, updating="deferred",
+                               workers=lambda _f, points: search.evaluate(list(points)),
+                               init="latinhypercube", tol=0.0)
+    except KeyboardInterrupt:
+        if len(search.rows) > 1:  # what finished is kept; the same command resumes
+            _write(_report(search.rows, seed, generations, config, robust), out, config)
+        raise
+    report = _report(search.rows, seed, generations, config, robust)
+    _write(report, out, config)
+    return report
+
+
+def _report(rows, seed, generations, config, robust) -> dict:
+    best = min(rows[1:], key=lambda r: r["objective"])
+    return {"best": {g: best[g] for g in GAINS}, "best_row": best, "trials": rows,
+            "baseline": rows[0], "seed": seed, "generations": generations,
+            "config": str(config.source), "robust_samples": robust}
+
+
+def _bounds(ranges) -> list[tuple[float, float]]:
+    ranges = {**DEFAULT_RANGES, **(ranges or {})}
+    unknown = set(ranges) - set(GAINS)
+    if unknown:
+        raise ConfigError(f"gains to tune are {', '.join(GAINS)}, not {sorted(unknown)}")
+    out = []
+    for g in GAINS:
+        lo, hi = (float(v) for v in ranges[g])
+        if not (0 < lo < hi and math.isfinite(hi)):
+            raise ConfigError(f"the range of {g} needs 0 < low < high, got {lo}, {hi}",
+                              key=f"--{g}")
+        out.append((math.log10(lo), math.log10(hi)))
+    return out
+
+
+def _write(report: dict, out: Path, config) -> None:
+    from .results import atomic_write_text
+
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for row in report["trials"]:
+        writer.writerow({k: row.get(k) for k in _COLUMNS})
+    atomic_write_text(out / "trials.csv", buffer.getvalue())
+    atomic_write_text(out / "tune.json", json.dumps(_jsonable(report), indent=2) + "\n")
+    best, row = report["best"], report["best_row"]
+    atomic_write_text(out / "tuned.yaml", (
+        f"# tdbs tune {config.source}: trial {row['trial']} of {len(report['trials'])}, seed "
+        f"{report['seed']}\n# max error after the transient {_mm(row)}, peak |u| "
+        f"{row['max_abs_u_V']:.1f} V, feasible: {row['feasible']}\n"
+        f"# use: tdbs run CONFIG " + " ".join(f"--set controller.{g}={best[g]:.6g}"
+                                               for g in GAINS) + "\n"
+        "controller:\n" + "".join(f"  {g}: {best[g]:.6g}\n" for g in GAINS)))
+    plot_pareto(report, out / "pareto.png", u_max=float(np.max(_u_max(config))))
+
+
+def _u_max(config):
+    from .model import load_robot
+
+    return load_robot(config.robot_path, check_meshes=False).u_max
+
+
+def plot_pareto(report: dict, path=None, u_max=None):
+    """Error after the transient [mm] against the peak voltage [V] of every trial."""
+    from .plots import _done, figure
+
+    fig, ax = figure((7, 4.5))
+    rows = report["trials"]
+    for feasible, marker, label in ((True, "o", "feasible"), (False, "x", "infeasible")):
+        pts = [(r["max_abs_u_V"], 1e3 * r["max_error_after_transient_m"]) for r in rows[1:]
+               if r["feasible"] == feasible and math.isfinite(r["max_error_after_transient_m"])]
+        if pts:
+            x, y = np.array(pts).T
+            ax.plot(x, y, marker, ls="none", ms=4, alpha=0.7, label=label)
+    base, best = report["baseline"], report["best_row"]
+    ax.plot(base["max_abs_u_V"], 1e3 * base["max_error_after_transient_m"], "s", ms=8,
+            mfc="none", color="k", label="config's gains")
+    ax.plot(best["max_abs_u_V"], 1e3 * best["max_error_after_transient_m"], "*", ms=12,
+            color="C3", label="best")
+    if u_max is not None:
+        ax.axvline(u_max, color="k", ls=":", lw=1, label="u_max")
+    ax.set_yscale("log")
+    ax.set_xlabel("peak |u| [V]")
+    ax.set_ylabel("max error after the transient [mm]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title("tdbs tune: trials")
+    return _done(fig, path)
+
+
+def _mm(row) -> str:
+    value = row["max_error_after_transient_m"]
+    return f"{1e3 * value:.4g} mm" if math.isfinite(value) else "none (diverged)"
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

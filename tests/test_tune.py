@@ -1,0 +1,67 @@
+"""`tdbs tune` (tdbs/tune.py, issue #15): seeded, so the same seed gives the same trials and
+gains; resumable, a second run reading the trials back; the best trial keeps the constraints
+and beats the config's own gains on the objective; its outputs are ready to use."""
+
+import csv
+
+import pytest
+import yaml
+from conftest import CONFIGS
+
+from tdbs.cli import main
+from tdbs.tune import tune
+
+SHORT = [("simulation.duration", 2.0)]
+
+
+@pytest.fixture(scope="module")
+def tuned(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tune") / "a"
+    return out, tune(CONFIGS / "elbow.yaml", out, trials=30, seed=3, fixed=SHORT, jobs=2)
+
+
+def test_the_best_trial_keeps_the_constraints_and_beats_the_configs_gains(tuned):
+    _, report = tuned
+    best, base = report["best_row"], report["baseline"]
+    assert (base["mu"], base["sigma"], base["rho"]) == (10.0, 0.1, 5.0)
+    assert best["feasible"] and best["saturation_fraction"] == 0.0
+    assert best["max_error_after_transient_m"] < base["max_error_after_transient_m"]
+    assert len(report["trials"]) == 31           # the config's gains, then 2 × 15
+
+
+def test_the_same_seed_gives_the_same_trials_and_a_second_run_resumes(tuned, tmp_path):
+    out, report = tuned
+    again = tune(CONFIGS / "elbow.yaml", tmp_path / "b", trials=30, seed=3, fixed=SHORT,
+                 jobs=1)
+    assert again["best"] == report["best"]
+    assert [r["objective"] for r in again["trials"]] == [r["objective"] for r in
+                                                         report["trials"]]
+    ran = []
+    resumed = tune(CONFIGS / "elbow.yaml", out, trials=30, seed=3, fixed=SHORT, jobs=2,
+                   progress=ran.append)
+    assert ran == [] and resumed["best"] == report["best"]     # nothing run again
+
+
+def test_the_outputs_are_ready_to_use(tuned, tmp_path, capsys):
+    out, report = tuned
+    fragment = yaml.safe_load((out / "tuned.yaml").read_text())
+    assert fragment == {"controller": {g: pytest.approx(report["best"][g], rel=1e-5)
+                                       for g in ("mu", "sigma", "rho")}}
+    with open(out / "trials.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 31 and rows[0]["trial"] == "0"
+    assert (out / "pareto.png").read_bytes()[:4] == b"\x89PNG"
+    sets = [f"controller.{g}={report['best'][g]!r}" for g in ("mu", "sigma", "rho")]
+    argv = ["run", "elbow", "--out", str(tmp_path / "run"), "--no-plots",
+            "--set", "simulation.duration=2.0"]
+    for item in sets:
+        argv += ["--set", item]
+    assert main(argv) == 0
+    assert "status ok" in capsys.readouterr().out
+
+
+def test_a_divergent_estimate_cannot_be_tuned(tmp_path, capsys):
+    code = main(["tune", "elbow", "--out", str(tmp_path / "t"), "--trials", "15", "--set",
+                 "uncertainty.Km=0.4"])
+    assert code == 3
+    assert "no gains can help" in capsys.readouterr().err
