@@ -51,6 +51,7 @@ nav:
       - Troubleshooting: troubleshooting.md
       - Architecture: architecture.md
       - Performance: performance.md
+      - Physics engines: engines.md
       - Python API: api.md
 not_in_nav: |
   examples/*

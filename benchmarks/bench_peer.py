@@ -5,6 +5,8 @@ each with the same tdbs controller (Python backend) on the same estimated model:
 
 - ``tdbs python``: ``tdbs.simulate`` with the Python plant (Pinocchio ABA in tdbs's RK4);
 - ``tdbs compiled``: the same with the optional compiled backend, when built;
+- ``tdbs mujoco plant``: ``tdbs.simulate`` with ``plant.engine: mujoco``
+  (tdbs/sim/mujoco_plant.py), the controller in Python as in the first;
 - ``mujoco rk4``: the peer loop: MuJoCo's own RK4 (``mjINT_RK4``) on the elbow's URDF, with
   tdbs's drive model as MuJoCo armature (J_m/r²), damping (B + F_d), the voltage's torque K u
   as an applied force, and the static friction F_s tanh(q̇/v_s) and disturbance T_d(t) of
@@ -33,16 +35,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import REPO, machine, print_machine, write_results  # noqa: E402
 
 
-def _experiment(duration, backend):
+def _experiment(duration, backend, engine="pinocchio"):
     import tdbs
 
     config = tdbs.load_config(REPO / "configs" / "elbow.yaml",
-                              [("simulation.duration", duration)])
+                              [("simulation.duration", duration), ("plant.engine", engine)])
     return tdbs.build(config, backend=backend)
 
 
-def tdbs_loop(duration, backend):
-    experiment = _experiment(duration, backend)
+def tdbs_loop(duration, backend, engine="pinocchio"):
+    experiment = _experiment(duration, backend, engine)
     if experiment.controller.backend != backend:
         return None
     result = experiment.simulate()
@@ -104,17 +106,21 @@ def main(argv=None) -> int:
     print_machine(info)
     loops = {"tdbs python": lambda: tdbs_loop(duration, "python"),
              "tdbs compiled": lambda: tdbs_loop(duration, "compiled"),
+             "tdbs mujoco plant": lambda: tdbs_loop(duration, "python", "mujoco"),
              "mujoco rk4": lambda: mujoco_loop(duration),
              "mujoco rk4, held": lambda: mujoco_loop(duration, per_stage=False)}
     try:
         import mujoco  # noqa: F401
     except ImportError:
         print("mujoco is not installed (pip install mujoco): its loop is skipped")
-        loops.pop("mujoco rk4")
-        loops.pop("mujoco rk4, held")
+        for name in ("tdbs mujoco plant", "mujoco rk4", "mujoco rk4, held"):
+            loops.pop(name)
+    runs_of = {name: [] for name in loops}
+    for _ in range(repeats):  # side by side: each repeat runs every loop once, in turn
+        for name, loop in loops.items():
+            runs_of[name].append(loop())
     rows = []
-    for name, loop in loops.items():
-        runs = [loop() for _ in range(repeats)]
+    for name, runs in runs_of.items():
         if runs[0] is None:
             print(f"{name:17s}: not available (the compiled backend is not built)")
             continue

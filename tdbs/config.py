@@ -166,13 +166,36 @@ ControllerConfig = Annotated[
     Field(discriminator="type")]
 
 
+class ObstacleConfig(Strict):
+    """A box in the world that a sphere at the task frame touches (MuJoCo plant only)."""
+
+    center: Annotated[list[float], Field(min_length=3, max_length=3)]      # [m]
+    half_size: Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]  # [m]
+    tip_radius: PositiveFloat = 0.01    # [m], the sphere at the task frame
+
+
 class PlantConfig(Strict):
-    """Factors on the true plant itself (not on the estimate)."""
+    """The true plant itself (not the estimate): its engine and factors."""
 
     disturbance: NonNegative = 1.0      # scales T_d of the actuator file (constant, amplitude)
     # the amplifier clips what it applies to ±u_max of the true drives; None:
     # simulation.voltage_limit
     saturation: Flag | None = None
+    # pinocchio: tdbs's RK4 on Pinocchio's dynamics; mujoco: MuJoCo's (docs/engines.md)
+    engine: Literal["pinocchio", "mujoco"] = "pinocchio"
+    # MuJoCo plant: tdbs's reading of F_s per RK4 stage, or MuJoCo's frictionloss
+    static_friction: Literal["tdbs", "frictionloss"] = "tdbs"
+    joint_limits: Flag = True           # MuJoCo plant: the URDF's limits as constraints
+    obstacle: ObstacleConfig | None = None   # MuJoCo plant: contact with a box
+
+    @model_validator(mode="after")
+    def _mujoco_only(self):
+        if self.engine == "pinocchio":
+            for key, default in (("static_friction", "tdbs"), ("obstacle", None)):
+                if getattr(self, key) != default:
+                    raise KeyedValueError(f"plant.{key}", f"plant.{key} is a setting of the "
+                                          "MuJoCo plant: set plant.engine: mujoco")
+        return self
 
 
 class SampledParameter(Strict):

@@ -58,6 +58,8 @@ class Experiment:
         sim = self.config.simulation
         result = simulate(self.plant, self.controller, self.trajectory,
                           duration=sim.duration, substeps=self.config.substeps, q0=self.q0,
+                          engine=self.config.plant.engine, engine_options=engine_options(
+                              self.config.plant),
                           dq0=self.dq0, saturation=self.config.amplifier_saturation,
                           max_error=sim.max_error, backend=self.backend,
                           tolerance=sim.tolerance,
@@ -200,6 +202,17 @@ def build_sensors(config: RunConfig, plant: Robot) -> Sensors | None:
     return None if sensors.ideal else sensors
 
 
+def engine_options(plant) -> dict:
+    """The MuJoCo plant's settings of a config's ``plant`` section (docs/engines.md)."""
+    if plant.engine != "mujoco":
+        return {}
+    obstacle = None if plant.obstacle is None else {
+        "center": plant.obstacle.center, "half_size": plant.obstacle.half_size}
+    return {"static_friction": plant.static_friction, "joint_limits": plant.joint_limits,
+            "obstacle": obstacle,
+            "tip_radius": 0.01 if plant.obstacle is None else plant.obstacle.tip_radius}
+
+
 def true_plant(config: RunConfig, robot: Robot) -> Robot:
     """The simulated robot: the loaded one with the payload and the disturbance factor."""
     plant = robot
@@ -210,6 +223,11 @@ def true_plant(config: RunConfig, robot: Robot) -> Robot:
             d.disturbance.omega, d.disturbance.phase)) for d in robot.drives.drives]
         plant = robot.with_model(robot.model, robot.drives.replace(drives))
     if config.payload.mass > 0:
+        if config.plant.engine == "mujoco":
+            raise ConfigError("the MuJoCo plant is built from the robot's file: it carries no "
+                              "payload", key="payload.mass",
+                              hint="use plant.engine: pinocchio, or add the payload to the "
+                                   "robot's URDF or MJCF")
         plant = plant.with_payload(config.payload.mass, config.payload.offset)
     return plant
 

@@ -27,6 +27,8 @@ q_meas     (N, n)      what the controller read, with a sensor model (``sensors`
 dq_meas    (N, n)      config, tdbs.sim.sensors): encoder q [rad], q̇ [rad/s], vision X, Ẋ;
 x_meas     (N, s)      absent with exact sensors (then they equal q, dq, x, dx)
 dx_meas    (N, m)
+contact_force (N, 1)   the MuJoCo plant's contact normal force [N], with plant.obstacle
+                       only (docs/engines.md)
 ========== =========== ===============================================
 """
 
@@ -55,7 +57,7 @@ CONFIG = "config.yaml"
 #: unit of each array's values; joint arrays take each joint's unit (rad or m) instead
 UNITS = {"t": "s", "x": "m", "dx": "m/s", "x_des": "m", "dx_des": "m/s", "u": "V",
          "error_norm": "m", "orientation_error": "rad", "h_hat": "N·m", "x_meas": "m",
-         "dx_meas": "m/s"}
+         "dx_meas": "m/s", "contact_force": "N"}
 _JOINT_ARRAYS = {"q": "", "dq": "/s", "q_meas": "", "dq_meas": "/s"}
 _PER_JOINT = {"u": "V", "h_hat": None}  # h_hat: N·m on revolute joints, N on prismatic
 

@@ -39,3 +39,20 @@ def _private_cache(tmp_path_factory, monkeypatch):
     the compiled backend (a build artefact, keyed by its sources) is the user's, if built."""
     monkeypatch.setenv("TDBS_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "tdbs-cache"))
     monkeypatch.setenv("TDBS_KERNEL_DIR", KERNEL_DIR)
+
+
+#: the optional MuJoCo plant (pip install ".[mujoco]"); CI installs it and sets
+#: TDBS_REQUIRE_MUJOCO=1, so that its tests cannot be skipped there
+HAS_MUJOCO = __import__("importlib.util").util.find_spec("mujoco") is not None
+
+
+def needs_engine_of(path) -> None:
+    """Skip (with the reason) a test on a config whose plant engine is not installed."""
+    import os
+
+    import yaml
+
+    data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+    engine = (data.get("plant") or {}).get("engine", "pinocchio")
+    if engine == "mujoco" and not HAS_MUJOCO and not os.environ.get("TDBS_REQUIRE_MUJOCO"):
+        pytest.skip(f'{Path(path).name} runs on the MuJoCo plant: pip install ".[mujoco]"')

@@ -13,7 +13,7 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import CONFIGS, REPO
+from conftest import CONFIGS, REPO, needs_engine_of
 
 from tdbs import (
     ControllerInputError,
@@ -69,6 +69,7 @@ def test_both_backends_agree_on_every_shipped_config(name):
     move it a count and the two closed loops part (docs/sensors.md): there the compiled
     controller is given the Python run's logged measurements instead, and its commands must
     equal the Python run's to 1e-12."""
+    needs_engine_of(CONFIGS / f"{name}.yaml")
     config = load_config(CONFIGS / f"{name}.yaml", [("simulation.duration", 1.0)])
     if config.sensors.encoder is not None:
         experiment = build(config, backend="python")

@@ -94,7 +94,7 @@ def test_the_singular_circle_is_flagged_at_five_seconds(capsys):
 def test_every_shipped_config_is_checked_with_the_verdict_docs_state(capsys):
     verdicts = {}
     for path in sorted(CONFIGS.glob("*.yaml")):
-        report = check(build(load_config(path)))
+        report = check(build(load_config(path)))   # the check needs no engine: any config
         verdicts[path.stem] = report.ok
     assert verdicts.pop("elbow_singular") is False
     assert all(verdicts.values()), verdicts

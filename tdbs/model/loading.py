@@ -291,7 +291,7 @@ def robot_from_spec(spec: RobotFile, urdf: Path, actuators: Path, package_dirs, 
                               hint="use kind: position with the axes you need")
     try:
         return Robot(model, drives, task, name=name, urdf=urdf, package_dirs=package_dirs,
-                     origin=origin)
+                     origin=origin, locked_joints=spec.locked_joints)
     except RobotModelError as exc:
         exc.file = exc.file or str(source)
         raise

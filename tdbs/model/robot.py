@@ -135,10 +135,12 @@ class Robot:
             ``tdbs replay`` finds it): ``{"robot_path": folder}`` for
             :func:`~tdbs.model.load_robot`, ``{"arm": {...}}`` (the keyword arguments) for
             :func:`~tdbs.model.load_arm`; None for a robot built from a model in Python.
+        locked_joints: the URDF's joints the model holds fixed, name → value [rad or m]
+            (robot.yaml ``locked_joints``; what another engine must hold fixed too).
     """
 
     def __init__(self, model: pin.Model, drives: Drives, task: TaskSpace, *, name="robot",
-                 urdf=None, package_dirs=(), origin: dict | None = None):
+                 urdf=None, package_dirs=(), origin: dict | None = None, locked_joints=None):
         if len(drives) != model.nv:
             raise RobotModelError(f"{len(drives)} drives for a model with {model.nv} joints")
         names = tuple(model.names[j] for j in range(1, model.njoints))
@@ -158,6 +160,7 @@ class Robot:
         self.urdf = urdf
         self.package_dirs = tuple(package_dirs)
         self.origin = origin
+        self.locked_joints = dict(locked_joints or {})
         if not self.model.existFrame(task.frame):
             frames = sorted({f.name for f in self.model.frames} - {"universe"})
             raise FrameNotFound(f"task frame '{task.frame}' is not in the model",
@@ -339,12 +342,14 @@ class Robot:
     def with_model(self, model: pin.Model, drives: Drives | None = None, name=None) -> Robot:
         """A new Robot on another Pinocchio model (copied), same task and geometry source."""
         return Robot(model, drives or self.drives, self.task, name=name or self.name,
-                     urdf=self.urdf, package_dirs=self.package_dirs, origin=self.origin)
+                     urdf=self.urdf, package_dirs=self.package_dirs, origin=self.origin,
+                     locked_joints=self.locked_joints)
 
     def with_task(self, task: TaskSpace) -> Robot:
         """A new Robot on the same model and drives with another task (frame, kind, axes)."""
         return Robot(self.model, self.drives, task, name=self.name, urdf=self.urdf,
-                     package_dirs=self.package_dirs, origin=self.origin)
+                     package_dirs=self.package_dirs, origin=self.origin,
+                     locked_joints=self.locked_joints)
 
     def with_payload(self, mass: float, offset=(0.0, 0.0, 0.0)) -> Robot:
         """A new Robot carrying a point mass [kg] at ``offset`` [m] in the task frame."""

@@ -26,7 +26,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
              saturation: bool = True, max_error: float = 1.0, transient: float = 1.0,
              progress=None, stop=None, sensors: Sensors | None = None,
              start: dict | None = None, backend: str = "auto",
-             tolerance: float | None = None) -> Result:
+             tolerance: float | None = None, engine: str = "pinocchio",
+             engine_options: dict | None = None) -> Result:
     """Run the controller on the true plant ``robot`` along ``trajectory``.
 
     Each period λ (the controller's ``period`` [s]) the controller reads q, q̇ (encoders), X
@@ -58,6 +59,10 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         tolerance: the tracking error after the transient [m] a run may keep and still be
             ``ok``; beyond it the status is ``off_track``. None: :func:`default_tolerance`
             of the path (10 % of its extent, at least 5 mm).
+        engine: ``pinocchio`` (tdbs's RK4, :class:`~tdbs.sim.plant.Plant`) or ``mujoco``
+            (:class:`~tdbs.sim.mujoco_plant.MujocoPlant`, whose ``engine_options`` are
+            ``static_friction``, ``joint_limits``, ``obstacle``, ``tip_radius``; its contact
+            force [N] is logged as ``contact_force`` when there is an obstacle).
         max_error: ‖X − X_d‖ [m] beyond which the run stops with status ``diverged``.
         progress: a callable(k, N) told the step count now and then, or None.
         stop: a callable returning True to stop now with status ``interrupted``.
@@ -87,7 +92,14 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     if not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"substeps must be a whole number >= 1, got {substeps!r}")
     N = int(round(duration / period)) + 1       # samples of the whole run, from t = 0
-    plant = Plant(robot, period / substeps, saturation, backend)
+    if engine == "mujoco":   # the second engine (docs/engines.md)
+        from .mujoco_plant import MujocoPlant
+
+        plant = MujocoPlant(robot, period / substeps, saturation, **(engine_options or {}))
+    elif engine == "pinocchio":
+        plant = Plant(robot, period / substeps, saturation, backend)
+    else:
+        raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
     if sensors is not None and sensors.ideal:
         sensors = None
     if start is None:
@@ -113,6 +125,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     widths = [("x", size), ("dx", m), ("x_des", size), ("dx_des", m), ("u", n), ("h_hat", n)]
     if sensors is not None:
         widths += [("q_meas", n), ("dq_meas", n), ("x_meas", size), ("dx_meas", m)]
+    extra = getattr(plant, "log_widths", {})          # the MuJoCo plant's contact force
+    widths += list(extra.items())
     log = {name: np.empty((count, width)) for name, width in widths}
     log_x, log_dx, log_x_des, log_dx_des, log_u, log_h = (
         log[name] for name in ("x", "dx", "x_des", "dx_des", "u", "h_hat"))
@@ -164,6 +178,9 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
             log_x_des[i] = x_des
             log_dx_des[i] = dx_des
             log_u[i] = u
+            if extra:
+                for name, value in plant.log_values().items():
+                    log[name][i] = value
             h_hat = getattr(controller, "h_hat", None)
             log_h[i] = np.nan if h_hat is None else h_hat
             if stop is not None and stop():
