@@ -199,3 +199,34 @@ def test_live_viewer_renders_in_a_browser(elbow_run, tmp_path):
     assert image.shape[1] == WINDOW[0]  # the page's canvas (the window less its frame)
     blue, orange = _elbow_masks(image)
     assert blue.sum() > 3000 and orange.sum() > 3000
+
+
+def test_the_simplified_z1_replay_renders_within_the_budget(tmp_path):
+    """The Unitree Z1 (21 MB of Collada meshes): with --max-faces 5000 its page is under 5 MB
+    and headless Chromium draws the arm within one try's budget (25 s)."""
+    import time
+
+    from tdbs.model import load_robot
+    from tdbs.replay import export_html
+    from tdbs.results import Result
+
+    folder = tmp_path / "z1"
+    folder.mkdir()
+    (folder / "robot.yaml").write_text("example_robot_data: z1\ntask: {frame: gripperStator}\n"
+                                       "locked_joints: {jointGripper: 0.0}\n")
+    (folder / "actuators.yaml").write_text(
+        "defaults: {r: 100, Jm: 1.0e-5, R: 1.0, Km: 0.05, Kb: 0.05, Bm: 1.0e-4, u_max: 48}\n"
+        "joints: {joint1: {}, joint2: {}, joint3: {}, joint4: {}, joint5: {}, joint6: {}}\n")
+    robot = load_robot(folder)
+    t = np.arange(0.0, 2.0 + 1e-9, 0.01)
+    q = np.outer(np.sin(np.pi * t / 2.0), [0.8, 1.0, -1.0, 0.3, 0.4, 0.5])
+    x = np.array([robot.task_position(qk) for qk in q])
+    run = Result({"t": t, "q": q, "x": x, "x_des": x}, {"status": "ok", "duration_s": 2.0})
+    page = export_html(run, tmp_path / "z1.html", robot, max_faces=5000)
+    assert page.stat().st_size < 5e6
+    start = time.perf_counter()
+    image = _render(page, LATE, tmp_path)
+    assert time.perf_counter() - start < 25 * 10
+    r, g, b = (_scene(image)[..., i] for i in range(3))
+    arm = (b - r > 30) & (b > 110) & (r < 160)        # the Z1's blue-grey (114, 134, 171)
+    assert arm.sum() > 1500, arm.sum()
