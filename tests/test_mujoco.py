@@ -88,3 +88,26 @@ def test_engine_settings_are_refused_where_they_cannot_act():
     with pytest.raises(ConfigError, match="carries no payload"):
         build(load_config(CONFIGS / "elbow.yaml", [("plant.engine", "mujoco"),
                                                     ("payload.mass", 1.0)]))
+
+
+def test_joint_limits_are_constraints_of_the_mujoco_plant(tmp_path):
+    import shutil
+
+    from tdbs.sim.plant import Plant
+
+    folder = tmp_path / "elbow"
+    shutil.copytree(CONFIGS.parent / "robots" / "elbow", folder)
+    urdf = folder / "elbow.urdf"
+    urdf.write_text(urdf.read_text().replace(
+        'lower="-6.283185307179586" upper="6.283185307179586"', 'lower="-0.5" upper="0.5"', 1))
+    robot = load_robot(folder)
+    u = np.array([600.0, 0.0])   # [V]: joint 1 pushed up, through gravity, to its limit
+    ends = {}
+    for name, plant in (("free", Plant(robot, 1e-3, False, backend="python")),
+                        ("limited", MujocoPlant(robot, 1e-3, False, joint_limits=True)),
+                        ("unlimited", MujocoPlant(robot, 1e-3, False, joint_limits=False))):
+        plant.reset(0.0, [0.0, 0.0], [0.0, 0.0])
+        plant.step(u, 1000)
+        ends[name] = plant.q[0]
+    assert ends["free"] > 1.0 and abs(ends["unlimited"] - ends["free"]) < 1e-9
+    assert 0.45 < ends["limited"] < 0.5 + 0.02       # held at 0.5 rad (a soft constraint)
