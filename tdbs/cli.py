@@ -567,7 +567,11 @@ def _verdict(experiment) -> None:
     """The one-line verdict of ``tdbs check``, printed before a run (docs/theory.md)."""
     from .check import check
 
-    print(f"{experiment.config.name}: {check(experiment, samples=200).verdict()}", flush=True)
+    try:
+        verdict = check(experiment, samples=200).verdict()
+    except Exception as exc:  # advisory: a check that cannot be made never stops the run
+        verdict = f"check: not made ({type(exc).__name__}: {exc})"
+    print(f"{experiment.config.name}: {verdict}", flush=True)
 
 
 def cmd_check(args) -> int:
