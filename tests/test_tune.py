@@ -65,3 +65,15 @@ def test_a_divergent_estimate_cannot_be_tuned(tmp_path, capsys):
                  "uncertainty.Km=0.4"])
     assert code == 3
     assert "no gains can help" in capsys.readouterr().err
+
+
+def test_a_robust_tuning_scores_each_trial_by_its_worst_sample(tmp_path):
+    report = tune(CONFIGS / "elbow_montecarlo.yaml", tmp_path / "r", trials=15, seed=0,
+                  fixed=[("simulation.duration", 1.0)], robust=1, jobs=2)
+    from tdbs.results import Result
+
+    for row in report["trials"][:5]:
+        runs = [Result.load(tmp_path / "r" / f"trial_{row['trial']:05d}{suffix}")
+                for suffix in ("", "_s001")]
+        worst = max(r.summary["max_error_after_transient_m"] for r in runs)
+        assert row["max_error_after_transient_m"] == worst
