@@ -206,7 +206,9 @@ def _import():
         import mujoco
     except ImportError:
         raise ConfigError("plant.engine: mujoco needs the mujoco package",
-                          key="plant.engine", hint='pip install ".[mujoco]"') from None
+                          key="plant.engine",
+                          hint='pip install "tdbs[mujoco]" (".[mujoco]" in the source '
+                               'folder)') from None
     return mujoco
 
 
