@@ -85,7 +85,8 @@ def test_both_backends_agree_on_every_shipped_config(name):
         experiment = build(config, backend=backend)
         assert experiment.controller.backend == backend
         runs[backend] = experiment.simulate()
-        assert runs[backend].summary["backend"] == {"controller": backend, "plant": backend}
+        plant = "mujoco" if config.plant.engine == "mujoco" else backend   # no backend choice
+        assert runs[backend].summary["backend"] == {"controller": backend, "plant": plant}
     python, compiled = runs["python"], runs["compiled"]
     assert python.status == compiled.status and python.t.size == compiled.t.size > 100
     for key in ("q", "dq", "x", "u", "h_hat"):
