@@ -296,6 +296,16 @@ def _voltage_finding(u_need, terms, u_max, t, joints) -> Finding:
                    f"{dominant} {terms[dominant][k, j]:.1f} V")
 
 
+def _need_against(name, need, have, t, joints, what) -> Finding:
+    """The joint whose largest ``need`` (samples × joints) comes closest to its ``have``."""
+    peak = need.max(axis=0)
+    j = int(np.argmax(peak / have))
+    margin = 1.0 - float(peak[j] / have[j])
+    return Finding(name, float(peak[j]), float(have[j]), margin,
+                   float(t[int(np.argmax(need[:, j]))]), "ok" if margin > 0 else "fail",
+                   f"{joints[j]}: {what}")
+
+
 def _sizing(plant, Q, dQ, gravity_torque, t) -> list[Finding]:
     drives, names = plant.drives, plant.joint_names
     out = []
@@ -306,21 +316,12 @@ def _sizing(plant, Q, dQ, gravity_torque, t) -> list[Finding]:
                        "ok" if room[k, j] > 0 else "fail",
                        f"{names[j]} comes closest to a limit [rad or m]"))
     no_load = drives.K * drives.u_max / np.maximum(drives.damping, 1e-300)  # link side
-    speed = np.abs(dQ).max(axis=0)
-    j = int(np.argmax(speed / no_load))
-    margin = 1.0 - float(speed[j] / no_load[j])
-    out.append(Finding("drive speed", float(speed[j]), float(no_load[j]), margin,
-                       float(t[int(np.argmax(np.abs(dQ[:, j])))]),
-                       "ok" if margin > 0 else "fail",
-                       f"{names[j]}: path speed against the no-load speed K u_max / B"))
+    out.append(_need_against("drive speed", np.abs(dQ), no_load, t, names,
+                             "path speed against the no-load speed K u_max / B"))
+    out.append(_need_against("gravity against stall", np.abs(gravity_torque),
+                             drives.K * drives.u_max, t, names,
+                             "largest gravity torque against K u_max [N·m]"))
     stall = drives.K * drives.u_max
-    gravity = np.abs(gravity_torque).max(axis=0)
-    j = int(np.argmax(gravity / stall))
-    margin = 1.0 - float(gravity[j] / stall[j])
-    out.append(Finding("gravity against stall", float(gravity[j]), float(stall[j]), margin,
-                       float(t[int(np.argmax(np.abs(gravity_torque[:, j])))]),
-                       "ok" if margin > 0 else "fail",
-                       f"{names[j]}: largest gravity torque against K u_max [N·m]"))
     effort = np.asarray(plant.model.effortLimit, dtype=float)
     if effort.size == len(stall) and np.all(effort > 0) and np.all(np.isfinite(effort)):
         j = int(np.argmax(stall / effort))

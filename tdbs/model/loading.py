@@ -27,7 +27,7 @@ from .._yaml import Strict, read_yaml, validate
 from ..errors import RobotModelError
 from .drives import DCMotor, Disturbance, Drive, Drives, JointFriction
 from .robot import Robot, TaskSpace
-from .urdf import UrdfFacts, check_urdf
+from .urdf import UrdfFacts, check_urdf, read_xml
 
 __all__ = ["load_robot", "load_actuators", "robot_from_spec", "example_robot_data_names",
            "ROBOT_FILE"]
@@ -383,16 +383,7 @@ def check_mjcf(path: Path) -> UrdfFacts:
     """An MJCF file is XML with a <mujoco> root; the rest is Pinocchio's MJCF parser's to
     check (its errors are quoted). Mesh files are not checked here (the viewer reports
     them)."""
-    from lxml import etree
-
-    try:
-        root = etree.parse(str(path)).getroot()
-    except etree.XMLSyntaxError as exc:
-        line = f"line {exc.lineno}: " if exc.lineno else ""
-        raise RobotModelError(f"MJCF does not parse: {line}{exc.msg}", file=path,
-                              hint="fix the XML at that line") from None
-    if root.tag != "mujoco":
-        raise RobotModelError(f"MJCF root element is <{root.tag}>, not <mujoco>", file=path)
+    read_xml(path, Path(path).read_bytes(), "MJCF", "mujoco")
     return UrdfFacts()
 
 

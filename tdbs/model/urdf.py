@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import RobotModelError
 
-__all__ = ["check_urdf", "resolve_uri", "UrdfFacts", "MAX_DEPTH"]
+__all__ = ["check_urdf", "read_xml", "resolve_uri", "UrdfFacts", "MAX_DEPTH"]
 
 #: the deepest kinematic chain accepted, in links (Pinocchio's URDF reader recurses per link
 #: and overflows an 8 MiB stack between 3000 and 4000; arms have tens)
@@ -96,16 +96,9 @@ def check_urdf(path: Path, package_dirs=(), check_meshes: bool = True) -> UrdfFa
 def _check_urdf(path: Path, data: bytes, package_dirs, check_meshes: bool) -> UrdfFacts:
     """The check itself, in the three readings of the module's docstring."""
     import yourdfpy
-    from lxml import etree
 
-    try:  # strict XML first: yourdfpy and urdfdom recover from some errors, or print them
-        root = etree.parse(io.BytesIO(data), base_url=str(path)).getroot()
-    except etree.XMLSyntaxError as exc:
-        line = f"line {exc.lineno}: " if exc.lineno else ""
-        raise RobotModelError(f"URDF does not parse: {line}{exc.msg}", file=path,
-                              hint="fix the XML at that line") from None
-    if root.tag != "robot":
-        raise RobotModelError(f"URDF root element is <{root.tag}>, not <robot>", file=path)
+    # strict XML first: yourdfpy and urdfdom recover from some errors, or print them
+    root = read_xml(path, data, "URDF", "robot")
     mimic, empty_range = _check_structure(path, root)
     try:
         urdf = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False,
@@ -132,6 +125,23 @@ def _check_urdf(path: Path, data: bytes, package_dirs, check_meshes: bool) -> Ur
                 raise RobotModelError(f"mesh file not found: {mesh.filename}", file=path,
                                       key=f"link '{link.name}'", hint=hint)
     return UrdfFacts(mimic, tuple(empty_range), tuple(meshes))
+
+
+def read_xml(path: Path, data: bytes, kind: str, root_tag: str):
+    """The root element of a robot file (URDF, MJCF), strictly parsed; a RobotModelError
+    naming the file and line if it is not well-formed XML or its root is not ``root_tag``."""
+    from lxml import etree
+
+    try:
+        root = etree.parse(io.BytesIO(data), base_url=str(path)).getroot()
+    except etree.XMLSyntaxError as exc:
+        line = f"line {exc.lineno}: " if exc.lineno else ""
+        raise RobotModelError(f"{kind} does not parse: {line}{exc.msg}", file=path,
+                              hint="fix the XML at that line") from None
+    if root.tag != root_tag:
+        raise RobotModelError(f"{kind} root element is <{root.tag}>, not <{root_tag}>",
+                              file=path)
+    return root
 
 
 def _check_inertial(path: Path, link) -> None:

@@ -29,6 +29,7 @@ import threading
 import numpy as np
 
 from ..errors import ConfigError
+from .plant import Amplifier
 
 __all__ = ["MujocoPlant", "STATIC_FRICTION"]
 
@@ -37,7 +38,7 @@ STATIC_FRICTION = ("tdbs", "frictionloss")
 _LOCK = threading.Lock()
 
 
-class MujocoPlant:
+class MujocoPlant(Amplifier):
     """State (q, q̇) of the true robot integrated by MuJoCo; the interface of
     :class:`~tdbs.sim.plant.Plant`.
 
@@ -116,14 +117,6 @@ class MujocoPlant:
     def t(self, value):
         self.data.time = float(value)
 
-    @property
-    def u_max(self) -> np.ndarray:
-        return self._u_max
-
-    @u_max.setter
-    def u_max(self, value):
-        self._u_max = np.asarray(value, dtype=float)
-        self._u_min = -self._u_max
 
     @property
     def q(self) -> np.ndarray:
@@ -156,8 +149,6 @@ class MujocoPlant:
         self._mujoco.mj_forward(self.model, self.data)
         self._sync()
 
-    def apply(self, u) -> np.ndarray:
-        return np.clip(u, self._u_min, self._u_max)
 
     def step(self, u, steps: int = 1) -> None:
         """``steps`` MuJoCo RK4 steps with the voltage ``u`` [V] held."""

@@ -33,10 +33,29 @@ try:  # the ufunc behind numpy.clip, without numpy.clip's Python-level argument 
 except ImportError:  # numpy < 2
     from numpy.core.umath import clip as _clip
 
-__all__ = ["Plant"]
+__all__ = ["Plant", "Amplifier"]
 
 
-class Plant:
+class Amplifier:
+    """The voltage amplifier every plant has: its limits ``u_max`` [V] (inf: none) and what it
+    really applies for a command (:meth:`apply`, clipping to ±u_max)."""
+
+    @property
+    def u_max(self) -> np.ndarray:
+        """The amplifier's limits [V] (inf: none)."""
+        return self._u_max
+
+    @u_max.setter
+    def u_max(self, value):
+        self._u_max = np.asarray(value, dtype=float)
+        self._u_min = -self._u_max
+
+    def apply(self, u) -> np.ndarray:
+        """The voltages the amplifier really gives for the command ``u`` [V] (a new array)."""
+        return _clip(u, self._u_min, self._u_max)
+
+
+class Plant(Amplifier):
     """State (q, q̇) of the true robot and a fixed-step RK4 integrator.
 
     Args:
@@ -130,15 +149,6 @@ class Plant:
             t = t + self._h
         return t
 
-    @property
-    def u_max(self) -> np.ndarray:
-        """The amplifier's limits [V] (inf: none)."""
-        return self._u_max
-
-    @u_max.setter
-    def u_max(self, value):
-        self._u_max = np.asarray(value, dtype=float)
-        self._u_min = -self._u_max
 
     @property
     def q(self) -> np.ndarray:
@@ -169,9 +179,6 @@ class Plant:
         self._q[0][:] = np.asarray(q, dtype=float)
         self._dq[0][:] = np.asarray(dq, dtype=float)
 
-    def apply(self, u) -> np.ndarray:
-        """The voltages the amplifier really gives for the command ``u`` [V] (a new array)."""
-        return _clip(u, self._u_min, self._u_max)
 
     def step(self, u, steps: int = 1) -> None:
         """Advance ``steps`` RK4 steps with the applied voltage ``u`` [V] held constant."""
