@@ -487,6 +487,8 @@ def cmd_robots(args) -> int:
 
     print(textwrap.fill(", ".join(example_robot_data_names()), width=96, initial_indent="  ",
                         subsequent_indent="  "))
+    print("  (a gripper's <mimic> fingers go in locked_joints; tdbs info on a robot folder "
+          "names any URDF data tdbs refuses, e.g. a non-physical inertia)")
     return 0
 
 

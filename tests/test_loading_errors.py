@@ -427,3 +427,21 @@ def test_what_urdfdom_prints_is_the_message_not_noise_on_stderr(tmp_path, capfd,
     err = capfd.readouterr().err
     assert len(err.strip().splitlines()) == 1, err
     assert "Pinocchio cannot build the model: urdfdom says" in err and "axis" in err, err
+
+
+def test_a_point_mass_and_a_material_defined_in_a_visual_are_accepted(tmp_path):
+    # Baxter's and Talos's force-sensor links are point masses, a thin rod has one zero moment
+    # (finger_edu); the Allegro hand defines 'black' in its palm's visual and names it after
+    folder = elbow_copy(tmp_path)
+    edit(folder, "elbow.urdf", '<inertia ixx="0.2" ixy="0" ixz="0" iyy="2" iyz="0" izz="2"/>',
+         '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>')
+    edit(folder, "elbow.urdf", '<inertia ixx="0.5" ixy="0" ixz="0" iyy="5" iyz="0" izz="5"/>',
+         '<inertia ixx="0" ixy="0" ixz="0" iyy="5" iyz="0" izz="5"/>')
+    edit(folder, "elbow.urdf", '<material name="orange"/>',
+         '<material name="lit"><color rgba="1 1 0 1"/></material>')
+    edit(folder, "elbow.urdf", '<material name="grey"/>\n    </visual>\n  </link>\n</robot>',
+         '<material name="lit"/>\n    </visual>\n  </link>\n</robot>')
+    robot = load_robot(folder)
+    q = np.array([0.3, -0.7])
+    # link 2 a point mass at lc2 = 0.5 m: D22 = m2 lc2² + Jr = 6 · 0.25 + 1 [kg·m²]
+    assert robot.inertia(q)[1, 1] == pytest.approx(6 * 0.25 + 1.0, abs=1e-12)

@@ -157,11 +157,15 @@ def _check_inertial(path: Path, link) -> None:
         raise RobotModelError(f"link mass must be > 0 kg, got {mass}", **where,
                               hint="a moving link needs a positive mass")
     if mass > 0:
+        # a point mass (zero tensor) or a thin rod (one zero moment) is a body's limit case,
+        # common in URDFs, and fine for the dynamics; negative moments and a broken triangle
+        # inequality (each moment <= the sum of the others) are not, beyond rounding
         eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
-        if eig[0] <= 0 or 2 * eig.max() > eig.sum() * (1 + 1e-9):
+        slack = 1e-6 * max(float(np.abs(eig).max()), 1e-12)
+        if eig[0] < -slack or 2 * eig.max() > eig.sum() + 2 * slack:
             raise RobotModelError(
                 f"inertia is not physical (principal moments {np.round(eig, 9)} kg·m²)",
-                **where, hint="moments must be > 0 and satisfy the triangle inequality")
+                **where, hint="moments must be >= 0 and satisfy the triangle inequality")
 
 
 # --- the tree -------------------------------------------------------------------------------
@@ -175,6 +179,11 @@ def _check_structure(path: Path, root) -> tuple[dict, list]:
     for material in root.iterchildren("material"):
         _named_once(path, material, materials)
         _check_material(path, material, materials, top=True)
+    # urdfdom also keeps a material a visual defines with its colour, for later references
+    for material in root.iter("material"):
+        if material.get("name") and (material.find("color") is not None
+                                     or material.find("texture") is not None):
+            materials.setdefault(material.get("name"), material)
     links: dict[str, object] = {}
     for link in root.iterchildren("link"):
         name = _named_once(path, link, links)
@@ -332,7 +341,7 @@ def _check_material(path, material, materials, top: bool) -> None:
                          f"rgba=\"{color.get('rgba', '')}\" is not 4 numbers in [0, 1]")
     elif material.find("texture") is None and (top or material.get("name") not in materials):
         raise _error(path, material, f"material '{material.get('name', '')}' has no color and "
-                     "is not defined at the top of the file",
+                     "is not defined in the file",
                      "give it <color rgba=\"r g b a\"/>, or define it under <robot>")
 
 
@@ -426,7 +435,7 @@ def _mesh_found(uri: str, urdf: Path, package_dirs) -> bool:
 
 # --- the cache of passed URDF checks --------------------------------------------------------
 #: bump when check_urdf checks more, so that files passed by an older check are checked again
-_CHECK_VERSION = 2
+_CHECK_VERSION = 3
 
 
 def _check_cache() -> Path | None:
