@@ -34,11 +34,16 @@ ATTRIBUTES = st.sampled_from(["name", "type", "link", "xyz", "rpy", "value", "lo
                               "effort", "velocity", "ixx", "izz", "ixy", "joint", "filename"])
 TAGS = st.sampled_from(["link", "joint", "inertial", "origin", "axis", "limit", "mimic",
                         "parent", "child", "mass", "inertia", "robot", "visual", "dynamics"])
-MUTATIONS = st.lists(st.tuples(
-    st.sampled_from(["remove", "drop attribute", "set attribute", "duplicate", "move",
-                     "rename"]),
-    st.sampled_from(ELEMENTS), st.sampled_from(ELEMENTS), ATTRIBUTES, VALUES, TAGS),
-    min_size=1, max_size=3)
+OPERATIONS = st.sampled_from(["remove", "drop attribute", "set attribute", "duplicate", "move",
+                              "rename"])
+
+
+def _mutations(elements, values=VALUES):
+    return st.lists(st.tuples(OPERATIONS, st.sampled_from(elements), st.sampled_from(elements),
+                              ATTRIBUTES, values, TAGS), min_size=1, max_size=3)
+
+
+MUTATIONS = _mutations(ELEMENTS)
 
 
 #: texts of Python's own exceptions: in a message, a parser failed rather than tdbs explaining
@@ -46,8 +51,9 @@ PYTHON_ERRORS = ("NoneType", "has no attribute", "index out of range", "not subs
                  "invalid literal", "could not convert", "unhashable", "KeyError")
 
 
-def _mutate(mutations) -> bytes:
-    tree = etree.parse(str(ELBOW / URDF))
+def _mutate(mutations, tree=None) -> bytes:
+    """The URDF (the elbow's, or ``tree``) with ``mutations`` applied, as bytes."""
+    tree = etree.parse(str(ELBOW / URDF)) if tree is None else tree
     for op, where, other, attribute, value, tag in mutations:
         found, target = tree.xpath(where), tree.xpath(other)
         if not found:  # removed or moved by an earlier step
@@ -108,6 +114,31 @@ def test_a_mutated_urdf_loads_or_is_one_named_error(tmp_path_factory, capfd, mut
         assert any(w in line for w in ("line ", "link '", "joint '", "root", "loop",
                                        "movable", "deep", "<robot>", "URDF does not parse",
                                        "Pinocchio")), line
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(joints=st.integers(1, 7), seed=st.integers(0, 10_000), data=st.data())
+def test_a_mutated_generated_chain_loads_or_is_one_named_error(tmp_path_factory, capfd, joints,
+                                                                 seed, data):
+    """The same on arms other than the elbow: random serial chains (tdbs.model.chains), 1-7
+    joints with random axes, each mutated as above."""
+    from tdbs.model.chains import random_chain, write_chain_folder
+
+    folder = write_chain_folder(tmp_path_factory.mktemp("chain") / "arm",
+                                random_chain(joints, seed))
+    tree = etree.parse(str(folder / "chain.urdf"))
+    elements = [tree.getpath(e) for e in tree.getroot().iter() if isinstance(e.tag, str)][1:]
+    names = sorted({e.get("name") for e in tree.getroot().iter() if e.get("name")})
+    mutations = data.draw(_mutations(elements, st.one_of(VALUES, st.sampled_from(names))))
+    (folder / "chain.urdf").write_bytes(_mutate(mutations, tree))
+    code = main(["info", str(folder)])
+    out, err = capfd.readouterr()
+    assert code in (0, 4), (code, err)
+    if code == 0:
+        assert err == "" and "robot:" in out
+    else:
+        _one_line(err, folder)
 
 
 @pytest.mark.slow
