@@ -44,3 +44,39 @@ def test_a_run_from_another_folder_equals_one_from_the_source_folder(tmp_path):
                           env=os.environ.copy(), timeout=120)
     assert done.returncode == 0, done.stderr
     _same(Result.load(elsewhere / "here"), _api_run())
+
+
+def test_a_shipped_name_and_its_path_give_the_same_run(tmp_path):
+    by_name = build(load_config("elbow", [("simulation.duration", 1.0)])).simulate()
+    _same(by_name, _api_run())
+
+
+def test_cli_and_api_give_the_same_error(tmp_path, capsys):
+    import pytest
+
+    from tdbs import TdbsError, load_robot
+
+    cases = [(["run", str(CONFIGS / "elbow.yaml"), "--set", "controller.rhoo=1"],
+              lambda: load_config(CONFIGS / "elbow.yaml", [("controller.rhoo", 1)])),
+             (["info", str(tmp_path / "missing")], lambda: load_robot(tmp_path / "missing")),
+             (["check", str(CONFIGS / "elbow.yaml"), "--set", "plant.obstacle=null",
+               "--set", "plant.static_friction=frictionloss"],
+              lambda: load_config(CONFIGS / "elbow.yaml",
+                                  [("plant.obstacle", None),
+                                   ("plant.static_friction", "frictionloss")]))]
+    for argv, api in cases:
+        code = main(argv)
+        err = capsys.readouterr().err.strip()
+        with pytest.raises(TdbsError) as info:
+            api()
+        assert err == f"tdbs: error: {info.value}" and code == info.value.exit_code
+
+
+def test_cli_check_and_the_python_check_agree(capsys):
+    from tdbs.check import check_config
+
+    assert main(["check", str(CONFIGS / "elbow_singular.yaml")]) == 16
+    out = capsys.readouterr().out.splitlines()
+    report = check_config(CONFIGS / "elbow_singular.yaml")
+    assert out[-1] == report.verdict()
+    assert out[1:-1] == report.table().splitlines()
