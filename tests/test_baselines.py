@@ -201,3 +201,16 @@ def test_baselines_run_on_every_shipped_arm(config):
     if redundant:
         with pytest.raises(ConfigError, match="use jacobian 'pinv' or 'dls'"):
             _run([("controller", {"type": "computed_torque"})], duration=0.1, config=config)
+
+
+def test_computed_torque_with_params_keeps_or_changes_its_strategy():
+    from tdbs import Uncertainty, estimate, load_robot
+    from tdbs.control.computed_torque import ComputedTorque
+
+    model = estimate(load_robot("planar3"), Uncertainty.links(0.9))
+    controller = ComputedTorque(model, kp=10.0, kd=5.0, period=1e-3, jacobian="pinv")
+    slower = controller.with_params(kp=1.0)
+    assert (slower.kp, slower.kd, slower.strategy.name) == (1.0, 5.0, "pinv")
+    assert controller.with_params(jacobian="dls").strategy.name == "dls"
+    with pytest.raises(TypeError, match="no parameter"):
+        controller.with_params(kq=1.0)

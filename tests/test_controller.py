@@ -222,3 +222,17 @@ def test_the_estimate_uses_the_voltage_the_amplifier_applied():
         ddq = (dq[k] - dq[k - 1]) / 1e-3
         expected = est.K * u[k - 1] - est.inertia(q[k]) @ ddq
         np.testing.assert_allclose(h[k], expected, rtol=1e-9, atol=1e-9)
+
+
+def test_a_step_told_the_applied_voltage_without_dx_on_a_redundant_arm():
+    # n = 3 joints, m = 2: the checked step's scratch space differs with and without dx
+    from tdbs import TDCBackstepping, Uncertainty, estimate, load_robot
+
+    robot = load_robot("planar3")
+    law = TDCBackstepping(estimate(robot, Uncertainty.links(0.9)), jacobian="pinv",
+                          velocity="estimated", period=1e-3)
+    q, dq = np.array([0.6, -0.9, -0.9]), np.zeros(3)
+    x = robot.task_position(q)
+    law.reset(0.0, q, dq)
+    u = law.step(0.001, q, dq, x, x + 0.01, np.zeros(2), np.zeros(2), None, np.full(3, 2.0))
+    assert u.shape == (3,) and np.all(np.isfinite(u)) and np.any(u != 0)

@@ -86,13 +86,16 @@ class Controller(ABC):
     def with_params(self, **changes) -> Controller:
         """A new controller on the same model with some parameters changed (a fresh one:
         call :meth:`reset` on it)."""
+        self._check_changes(changes)
+        settings = {name: getattr(self, name) for name in self._init_parameters()}
+        settings.update(changes)
+        return type(self)(self.model, **settings)
+
+    def _check_changes(self, changes) -> None:
         unknown = set(changes) - set(type(self).parameters)
         if unknown:
             raise TypeError(f"{type(self).__name__} has no parameter {sorted(unknown)}; its "
                             f"parameters are {', '.join(type(self).parameters)}")
-        settings = {name: getattr(self, name) for name in self._init_parameters()}
-        settings.update(changes)
-        return type(self)(self.model, **settings)
 
     def _init_parameters(self) -> tuple[str, ...]:
         """The parameters :meth:`with_params` passes to the constructor."""
@@ -104,11 +107,14 @@ class Controller(ABC):
         return self.model.task.size
 
     def _make_fast_check(self) -> tuple:
-        """(shapes of q, q̇, X, X_d, Ẋ_d, Ẍ_d; buffers for 6 to 8 of them; needs dx), once."""
+        """(shapes of q, q̇, X, X_d, Ẋ_d, Ẍ_d; buffers for them with and without dx and
+        u_applied; needs dx), once."""
         n, m, size = self.n, self.m, self.task_size
         shapes = ((n,), (n,), (size,), (size,), (m,), (m,))
         base = 2 * n + 2 * size + 2 * m
-        buffers = {6: np.empty(base), 7: np.empty(base + m), 8: np.empty(base + m + n)}
+        # keyed by (dx given, u_applied given): their lengths differ (m and n)
+        buffers = {(False, False): np.empty(base), (True, False): np.empty(base + m),
+                   (False, True): np.empty(base + n), (True, True): np.empty(base + m + n)}
         fast = (shapes, buffers, self.needs_dx)
         object.__setattr__(self, "_fast_check", fast)
         return fast
@@ -166,7 +172,7 @@ class Controller(ABC):
                 arrays += (dx,)
             if u_applied is not None:
                 arrays += (u_applied,)
-            buffer = buffers[len(arrays)]
+            buffer = buffers[dx is not None, u_applied is not None]
             np.concatenate(arrays, out=buffer)
             if math.isfinite(t + buffer.dot(buffer)):
                 return self._step(t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied)

@@ -74,8 +74,14 @@ class ComputedTorque(Controller):
         return ("kp", "kd", "period", "velocity", "voltage_limit")
 
     def with_params(self, **changes):
-        changes.setdefault("jacobian", self.strategy)
-        return super().with_params(**changes)
+        """As :meth:`Controller.with_params`; the strategy is given as ``jacobian`` (a
+        :class:`JacobianStrategy` or a name), as to the constructor."""
+        if "strategy" in changes:
+            changes["jacobian"] = changes.pop("strategy")
+        jacobian = changes.pop("jacobian", self.strategy)
+        self._check_changes(changes)
+        settings = {name: getattr(self, name) for name in self._init_parameters()}
+        return type(self)(self.model, **{**settings, **changes, "jacobian": jacobian})
 
     def _reset(self, t, q, dq, u):
         self.u = u.copy()
