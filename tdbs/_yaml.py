@@ -9,7 +9,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
 
-from .errors import ConfigError, TdbsError
+from .errors import ConfigError, RobotModelError, TdbsError
 
 
 class Strict(BaseModel):
@@ -20,8 +20,9 @@ class Strict(BaseModel):
 
 class KeyedValueError(ValueError):
     """Raised by a validator that checks several keys together (pydantic gives such an error
-    the location of the model, not of a key): ``key`` is the dotted path, within the schema,
-    of the key the message is about, so the error names it and its line."""
+    the location of the model, not of a key): ``key`` is the dotted path, relative to the
+    model whose validator raises it, of the key the message is about, so the error names it
+    and its line."""
 
     def __init__(self, key: str, message: str):
         super().__init__(message)
@@ -251,8 +252,6 @@ def _translate(schema, exc: ValidationError, *, file, lines, error, prefix, over
                 f"valid keys here: {', '.join(sorted(valid))}" if valid else None)
         return error(f"{where}unknown key", file=file, key=key, hint=hint)
     if kind == "missing":
-        from .errors import RobotModelError
-
         page = "docs/models.md" if issubclass(error, RobotModelError) else \
             "docs/configuration.md"  # a robot's files, or a run's config
         return error(f"{where}required key is missing", file=file, key=key,

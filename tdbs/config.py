@@ -191,10 +191,11 @@ class PlantConfig(Strict):
     @model_validator(mode="after")
     def _mujoco_only(self):
         if self.engine == "pinocchio":
-            for key, default in (("static_friction", "tdbs"), ("obstacle", None)):
+            for key, default in (("static_friction", "tdbs"), ("obstacle", None),
+                                 ("joint_limits", True)):
                 if getattr(self, key) != default:
-                    raise KeyedValueError(f"plant.{key}", f"plant.{key} is a setting of the "
-                                          "MuJoCo plant: set plant.engine: mujoco")
+                    raise KeyedValueError(key, f"plant.{key} is a setting of the MuJoCo "
+                                          "plant: set plant.engine: mujoco")
         return self
 
 

@@ -40,6 +40,8 @@ def test_usage_errors_exit_2_naming_the_option(argv, text, capsys):
     (["trajectory.axes=[[1,0],[1,0]]"], "must be orthogonal, their dot product is 1"),
     (["trajectory.axes=[[1,0,0],[0,1,0]]"], "needs two vectors of 2 values"),
     (["simulation.duration=" + "9" * 5000], "an integer of 5000 digits"),
+    (["plant.joint_limits=false"], "key 'plant.joint_limits': from --set: plant.joint_limits "
+     "is a setting of the MuJoCo plant"),
 ])
 def test_config_values_that_cannot_run_are_config_errors(tmp_path, capsys, sets, text):
     argv = ["run", ELBOW, "--out", str(tmp_path / "out")]
@@ -169,3 +171,22 @@ def test_a_pose_miss_gives_millimetres_and_milliradians_apart():
                     pose.translation + np.array([0.001, 0.0, 0.0]))
     x = np.concatenate([moved.translation, pin.Quaternion(moved.rotation).coeffs()])
     assert distance(robot, q, x) == "1.00 mm and 10.00 mrad"
+
+
+def test_a_check_of_several_keys_in_a_section_names_the_key_and_its_line(tmp_path, capsys):
+    path = tmp_path / "run.yaml"
+    path.write_text("robot: elbow\nplant:\n  static_friction: frictionloss\n")
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 3
+    assert "key 'plant.static_friction': line 3:" in capsys.readouterr().err
+
+
+def test_a_joint_with_one_finite_limit_is_not_reported_at_it():
+    from tdbs import load_robot
+    from tdbs.model.ik import miss
+
+    robot = load_robot(CONFIGS.parent / "robots" / "elbow")
+    model = robot.model
+    model.upperPositionLimit[:] = np.inf          # one-sided limits: only the lower is finite
+    robot.data = model.createData()
+    text = miss(robot, np.array([2.0, 2.0]), robot.task_position(np.array([0.1, 0.1])))
+    assert "no joint at a limit" in text, text

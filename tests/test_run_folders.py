@@ -141,3 +141,14 @@ def test_the_run_config_chooses_the_task_of_a_robot_folder(tmp_path):
                                                            ("simulation.check_workspace",
                                                             False)]))
     assert swapped.plant.task.axes == ("y", "x")
+
+
+def test_a_replay_uses_the_task_the_run_config_chose(tmp_path):
+    from tdbs.replay import robot_of
+
+    out = tmp_path / "run"
+    assert main(["run", "ur5", "--out", str(out), "--no-plots", "--set", "task.kind=position",
+                 "--set", "trajectory.orientation=null", "--set",
+                 "simulation.duration=0.05"]) == 0
+    robot = robot_of(Result.load(out))
+    assert robot.task.kind == "position" and robot.m == 3     # robot.yaml's is a pose task

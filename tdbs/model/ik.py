@@ -70,7 +70,7 @@ def miss(robot: Robot, q, x) -> str:
     limit (the usual cause when the point itself is within the arm's length)."""
     text = f"closest reach {distance(robot, q, x)} away"
     lo, hi = robot.lower_limits, robot.upper_limits
-    span = np.maximum(hi - lo, 1e-9)
+    span = np.where(np.isfinite(hi - lo), np.maximum(hi - lo, 1e-9), 1.0)  # one-sided: 1
     held = [f"{name} at its {side} limit {value:.4f}"
             for name, qi, a, b, s in zip(robot.joint_names, q, lo, hi, span, strict=True)
             for side, value in (("lower", a), ("upper", b))

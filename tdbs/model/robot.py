@@ -339,17 +339,17 @@ class Robot:
         return x, dx
 
     # --- derived robots --------------------------------------------------------------------
-    def with_model(self, model: pin.Model, drives: Drives | None = None, name=None) -> Robot:
-        """A new Robot on another Pinocchio model (copied), same task and geometry source."""
-        return Robot(model, drives or self.drives, self.task, name=name or self.name,
+    def with_model(self, model: pin.Model, drives: Drives | None = None, name=None,
+                   task: TaskSpace | None = None) -> Robot:
+        """A new Robot on another Pinocchio model (copied), same geometry source; the same
+        drives and task unless given."""
+        return Robot(model, drives or self.drives, task or self.task, name=name or self.name,
                      urdf=self.urdf, package_dirs=self.package_dirs, origin=self.origin,
                      locked_joints=self.locked_joints)
 
     def with_task(self, task: TaskSpace) -> Robot:
         """A new Robot on the same model and drives with another task (frame, kind, axes)."""
-        return Robot(self.model, self.drives, task, name=self.name, urdf=self.urdf,
-                     package_dirs=self.package_dirs, origin=self.origin,
-                     locked_joints=self.locked_joints)
+        return self.with_model(self.model, task=task)
 
     def with_payload(self, mass: float, offset=(0.0, 0.0, 0.0)) -> Robot:
         """A new Robot carrying a point mass [kg] at ``offset`` [m] in the task frame."""

@@ -54,7 +54,7 @@ def robot_of(result, robot=None):
         from ..model import load_arm
 
         try:
-            return load_arm(**arm)
+            return _with_runs_task(load_arm(**arm), result.summary.get("task"))
         except TypeError:
             raise ReplayError("summary.json's 'robot_arm' is not what load_arm takes",
                               hint="pass the robot: replay(result, robot)") from None
@@ -64,7 +64,20 @@ def robot_of(result, robot=None):
     if not Path(path).exists():
         raise ReplayError(f"the run's robot folder is not here: {path}",
                           hint="replay from Python with robot=tdbs.load_robot(FOLDER)")
-    return load_robot(path, check_meshes=True)  # its own errors name the file and key
+    robot = load_robot(path, check_meshes=True)  # its own errors name the file and key
+    return _with_runs_task(robot, result.summary.get("task"))
+
+
+def _with_runs_task(robot, task):
+    """The robot with the task the run recorded (a run config's ``task:`` section may have
+    replaced robot.yaml's)."""
+    from ..model.robot import TaskSpace
+
+    if not isinstance(task, dict) or not task.get("frame"):
+        return robot
+    recorded = TaskSpace(task["frame"], tuple(task.get("axes") or ("x", "y", "z")),
+                         task.get("kind", "position"))
+    return robot if recorded == robot.task else robot.with_task(recorded)
 
 
 def _result_and_robot(run_dir_or_result, robot):
