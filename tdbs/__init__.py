@@ -48,6 +48,7 @@ from .model import (
     write_robot_folder,
 )
 from .model.ik import check_reachable, inverse_kinematics
+from .provenance import tdbs_version
 from .results import Result
 from .sim import Plant, Sensors, simulate
 from .trajectories import (
@@ -60,7 +61,7 @@ from .trajectories import (
     singular_circle,
 )
 
-__version__ = "0.1.0"
+__version__ = tdbs_version()  # the installed package's (pyproject.toml), as tdbs --version
 
 __all__ = [
     "Circle", "ComputedTorque", "ConfigError", "ContinueError", "Controller",

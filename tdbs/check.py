@@ -118,7 +118,8 @@ class CheckReport:
         axes[2].semilogy(t, np.maximum(s["rcond"], 1e-12), label="σ_min/σ_max of J")
         axes[2].axhline(SINGULAR_RCOND, color="k", ls=":", lw=1)
         if np.isfinite(s["task_gain"]).any():
-            axes[2].semilogy(t, np.clip(s["task_gain"], 1e-12, None), label="λ_min sym(J𝒥(Ĵ))")
+            axes[2].semilogy(t, np.clip(s["task_gain"], 1e-12, None),
+                             label="task-space gain λ_min/λ_max")
         axes[2].set_ylabel("geometry")
         axes[2].set_xlabel("time along the path [s]")
         axes[2].legend(loc="best", fontsize=8)
@@ -163,11 +164,14 @@ def check(experiment, samples: int = SAMPLES) -> CheckReport:
                                                 "back-EMF and damping", "viscous friction",
                                                 "static friction", "disturbance")}
     gravity_torque = np.zeros((len(t), n))
+    K = drives.K
+    if tdc is not None:
+        D_hat_of, K_hat, strategy, model = tdc
+        gamma = (K / K_hat)[:, None]                                   # K K̂⁻¹
     for k, (tk, q, dq, ddq) in enumerate(zip(t, Q, dQ, ddQ, strict=True)):
         D = plant.inertia(q)
         G = plant.gravity_torque(q)
         gravity_torque[k] = G
-        K = drives.K
         for name, torque in (("inertial", D @ ddq),
                              ("Coriolis", plant.coriolis_gravity(q, dq) - G),
                              ("gravity", G), ("back-EMF and damping", drives.B * dq),
@@ -179,8 +183,7 @@ def check(experiment, samples: int = SAMPLES) -> CheckReport:
         sv = np.linalg.svd(J, compute_uv=False)
         rcond[k] = sv[-1] / sv[0] if sv[0] > 0 else 0.0
         if tdc is not None:
-            D_hat_of, K_hat, strategy, model = tdc
-            A = np.eye(n) - np.linalg.solve(D, (drives.K / K_hat)[:, None] * D_hat_of(q))
+            A = np.eye(n) - np.linalg.solve(D, gamma * D_hat_of(q))
             tde_radius[k] = max(abs(np.linalg.eigvals(A)))
             tde_norm[k] = np.linalg.norm(A, 2)
             task_gain[k] = _task_gain(J, model.jacobian(q), strategy)
@@ -285,25 +288,28 @@ def _task_gain_finding(gain, t) -> Finding:
 
 
 def _voltage_finding(u_need, terms, u_max, t, joints) -> Finding:
-    ratio = np.abs(u_need) / u_max
-    k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-    dominant = max(terms, key=lambda name: abs(terms[name][k, j]))
+    """|u| needed against u_max (:func:`_closest`), saying which term of Eq. (9) is largest."""
+    j, k, margin = _closest(np.abs(u_need), u_max)
     value = float(abs(u_need[k, j]))
-    margin = 1.0 - float(ratio[k, j])
+    dominant = max(terms, key=lambda name: abs(terms[name][k, j]))
     return Finding("voltage budget", value, float(u_max[j]), margin, float(t[k]),
                    "ok" if margin > 0 else "fail",
                    f"{joints[j]} needs {value:.1f} V of {u_max[j]:g} V; largest term: "
                    f"{dominant} {terms[dominant][k, j]:.1f} V")
 
 
-def _need_against(name, need, have, t, joints, what) -> Finding:
-    """The joint whose largest ``need`` (samples × joints) comes closest to its ``have``."""
+def _closest(need, have) -> tuple[int, int, float]:
+    """(joint j, sample k, margin 1 − need/have) of the joint whose largest ``need``
+    (samples × joints) comes closest to its ``have``."""
     peak = need.max(axis=0)
     j = int(np.argmax(peak / have))
-    margin = 1.0 - float(peak[j] / have[j])
-    return Finding(name, float(peak[j]), float(have[j]), margin,
-                   float(t[int(np.argmax(need[:, j]))]), "ok" if margin > 0 else "fail",
-                   f"{joints[j]}: {what}")
+    return j, int(np.argmax(need[:, j])), 1.0 - float(peak[j] / have[j])
+
+
+def _need_against(name, need, have, t, joints, what) -> Finding:
+    j, k, margin = _closest(need, have)
+    return Finding(name, float(need[k, j]), float(have[j]), margin, float(t[k]),
+                   "ok" if margin > 0 else "fail", f"{joints[j]}: {what}")
 
 
 def _sizing(plant, Q, dQ, gravity_torque, t) -> list[Finding]:
@@ -315,13 +321,12 @@ def _sizing(plant, Q, dQ, gravity_torque, t) -> list[Finding]:
     out.append(Finding("joint limits", float(room[k, j]), 0.0, float(room[k, j]), float(t[k]),
                        "ok" if room[k, j] > 0 else "fail",
                        f"{names[j]} comes closest to a limit [rad or m]"))
-    no_load = drives.K * drives.u_max / np.maximum(drives.damping, 1e-300)  # link side
+    stall = drives.K * drives.u_max                                       # [N·m]
+    no_load = stall / np.maximum(drives.damping, 1e-300)                  # [rad/s], link side
     out.append(_need_against("drive speed", np.abs(dQ), no_load, t, names,
                              "path speed against the no-load speed K u_max / B"))
-    out.append(_need_against("gravity against stall", np.abs(gravity_torque),
-                             drives.K * drives.u_max, t, names,
+    out.append(_need_against("gravity against stall", np.abs(gravity_torque), stall, t, names,
                              "largest gravity torque against K u_max [N·m]"))
-    stall = drives.K * drives.u_max
     effort = np.asarray(plant.model.effortLimit, dtype=float)
     if effort.size == len(stall) and np.all(effort > 0) and np.all(np.isfinite(effort)):
         j = int(np.argmax(stall / effort))

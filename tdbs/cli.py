@@ -118,24 +118,28 @@ def _parser() -> argparse.ArgumentParser:
                      help="override a config key (repeatable)")
     chk.add_argument("--samples", type=_count, default=400,
                      help="points along the path (default 400)")
-    chk.add_argument("--plot", metavar="FILE", help="also write the margins along the path "
-                     "(PNG, SVG or PDF by the suffix)")
-    chk.add_argument("--monte-carlo", type=int, metavar="N", help="with a montecarlo section: "
+    chk.add_argument("--plot", metavar="FILE", type=_plot_file,
+                     help="also write the margins along the path (PNG, SVG or PDF by the "
+                          "suffix)")
+    chk.add_argument("--monte-carlo", type=_count0, metavar="N", help="with a montecarlo section: "
                      "also check N of its samples (default 20; 0: none)")
     chk.add_argument("--seed", type=int, default=0, help="of the Monte Carlo samples")
 
     tn = _command(sub, "tune", help="choose the law's gains mu, sigma, rho: least error "
                                     "after the transient, no period at the voltage limit")
+    from .tune import DEFAULT_RANGES, POPSIZE
+
     tn.add_argument("config", help="run configuration (YAML), or a shipped config's name")
     tn.add_argument("--trials", type=_count, default=60,
-                    help="closed-loop trials (whole generations of 15; default 60)")
+                    help=f"closed-loop trials (whole generations of {3 * POPSIZE}, at least "
+                         "two; default 60)")
     tn.add_argument("--seed", type=int, default=0, help="the search's seed (default 0)")
     tn.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                     help="override a config key of every trial (repeatable)")
-    for gain, (lo, hi) in (("mu", (1.0, 50.0)), ("sigma", (0.005, 1.0)), ("rho", (0.5, 200.0))):
+    for gain, (lo, hi) in DEFAULT_RANGES.items():
         tn.add_argument(f"--{gain}", metavar="LOW,HIGH",
                         help=f"search range of {gain} (default {lo:g},{hi:g}; log-uniform)")
-    tn.add_argument("--robust", type=int, default=0, metavar="N",
+    tn.add_argument("--robust", type=_count0, default=0, metavar="N",
                     help="score each trial over N Monte Carlo samples too (the config's "
                          "montecarlo section)")
     tn.add_argument("--objective", choices=("late", "max"), default="late",
@@ -222,6 +226,16 @@ def _argument(convert, what: str, valid, rule: str):
 
 #: worker counts and sample counts; TCP ports; simulated times [s]
 _count = _argument(int, "a whole number", lambda v: v >= 1, "needs at least 1")
+def _plot_file(text: str) -> str:
+    from .plots import FORMATS
+
+    if Path(text).suffix.lower().lstrip(".") not in FORMATS:
+        raise argparse.ArgumentTypeError(f"a plot is written as {', '.join(FORMATS)}: name a "
+                                         f"file ending in one of them, got {text!r}")
+    return text
+
+
+_count0 = _argument(int, "a whole number", lambda v: v >= 0, "needs 0 or more")
 _port = _argument(int, "a port number", lambda v: 1 <= v <= 65535, "a TCP port is 1 to 65535")
 _seconds = _argument(float, "a number of seconds", lambda v: 0 <= v < float("inf"),
                      "needs a finite time >= 0 [s]")
@@ -448,7 +462,7 @@ def robot_info(robot) -> str:
             else f"position, axes {''.join(robot.task.axes)}")
     lines = [f"robot: {robot.name}  ({robot.n} driven joints, task frame '{robot.task.frame}',"
              f" {task}, m = {robot.m})",
-             f"{'mjcf' if str(robot.urdf).endswith('.xml') else 'urdf'}: {robot.urdf}",
+             f"{'mjcf' if robot.is_mjcf else 'urdf'}: {robot.urdf}",
              "gravity [m/s²]: " + ", ".join(f"{g:g}" for g in robot.gravity), "",
              f"{'joint':<16}{'lower [rad]':>12}{'upper [rad]':>12}{'body mass [kg]':>16}"]
     for j in range(1, m.njoints):
@@ -602,7 +616,7 @@ def cmd_tune(args) -> int:
     from .config import load_config, parse_overrides
     from .errors import ConfigError
     from .sweep import progress_bar
-    from .tune import GAINS, tune
+    from .tune import GAINS, POPSIZE, tune
 
     fixed = parse_overrides(args.sets)
     config = load_config(args.config, fixed)
@@ -617,8 +631,10 @@ def cmd_tune(args) -> int:
                                   hint=f"e.g. --{gain} 1,50") from None
             ranges[gain] = (lo, hi)
     out = Path(args.out) if args.out else Path("runs") / f"tune-{config.name}"
-    generations = max(2, args.trials // 15)
-    update, close = progress_bar((generations * 15 + 1) * (1 + args.robust), "tune", "run")
+    generation = POPSIZE * len(GAINS)
+    generations = max(2, args.trials // generation)
+    update, close = progress_bar((generations * generation + 1) * (1 + args.robust), "tune",
+                                 "run")
     _interrupt_on_sigterm()
     try:
         report = tune(config.source, out, trials=args.trials, seed=args.seed, fixed=fixed,
@@ -657,9 +673,9 @@ def cmd_export(args) -> int:
 
     result = load_run(args.run_dir)
     path = Path(args.out) if args.out else Path(args.run_dir) / f"result.{args.format}"
-    path = output_file(path, args.force, replaceable=())
-    if path.exists() and not args.force:
+    if path.exists() and not args.force:  # an earlier export, or any file: told to replace
         raise OutputExists("exists already", file=path, hint="pass --force to replace it")
+    path = output_file(path, args.force)
     try:
         (export_mat if args.format == "mat" else export_csv)(result, path)
     except OSError as exc:
@@ -684,7 +700,7 @@ def cmd_replay(args) -> int:
     _require_viewer()
     with LiveViewer(port=args.port) as viewer:
         info = viewer.load(result, robot, fps=args.fps, speed=args.speed,
-                           geometry=args.geometry)
+                           geometry=args.geometry, max_faces=args.max_faces)
         print(f"replay of {args.run_dir} ({info['frames']} frames, {info['duration_s']:g} s at "
               f"speed {info['speed']:g}): open {viewer.url}")
         print("  meshcat's Open Controls > Animations: play, pause, time; Ctrl-C stops",

@@ -94,7 +94,7 @@ def run_compare(path, controllers, out, *, sets=(), jobs=None, force=False, prog
 
 
 def _plot(cases, table, out: Path, title: str) -> None:
-    from .plots import figure, save_png
+    from .plots import figure, joint_labels, save_png
 
     results = {}
     for case, row in zip(cases, table, strict=True):
@@ -137,11 +137,11 @@ def _plot(cases, table, out: Path, title: str) -> None:
     save_png(fig, out / "paths.png")
     n = first.u.shape[1]
     fig, axes = figure((7, 2.2 * n + 0.6), nrows=n, ncols=1, sharex=True, squeeze=False)
+    labels = joint_labels(first)
     for i, ax in enumerate(axes[:, 0]):
         for label, r in results.items():
             ax.plot(r.t, r.u[:, i], lw=0.8, label=label)
-        joints = first.summary.get("joints") or []
-        ax.set_ylabel(f"{joints[i] if len(joints) == n else f'$u_{i + 1}$'} [V]")
+        ax.set_ylabel(f"{labels[i]} [V]")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="best", fontsize=7)
     axes[-1, 0].set_xlabel("time [s]")

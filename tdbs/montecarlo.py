@@ -30,7 +30,7 @@ import numpy as np
 
 from .config import MonteCarloConfig, RunConfig, load_config
 from .errors import ConfigError, OutputExists
-from .results import atomic_write_text
+from .results import atomic_write_text, jsonable
 from .sweep import Case, run_cases, scheduler_address
 
 __all__ = ["sample_values", "make_samples", "run_montecarlo", "statistics",
@@ -302,18 +302,8 @@ def run_montecarlo(path, out, *, samples: int, seed: int, fixed=(), jobs=None, f
             "spec": spec.model_dump(), "statistics": stats,
             "timing": {"wall_s": wall, "workers": workers,
                        "resumed": sum(bool(r.get("resumed")) for r in rows)}}
-    atomic_write_text(meta_path, json.dumps(_finite(meta), indent=2) + "\n")
+    atomic_write_text(meta_path, json.dumps(jsonable(meta), indent=2) + "\n")
     if stats["samples"]:                   # none, when interrupted before the first finished
         plot_montecarlo(table, stats, out, title=config.name or Path(path).stem)
     return {"table": table, "statistics": stats, "out": out}
 
-
-def _finite(value):
-    """``value`` with NaN and infinities as None (JSON has neither)."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["figure", "save", "save_png", "preload", "envelope", "MAX_POINTS", "FORMATS",
-           "plot_run", "plot_path", "plot_voltages", "plot_error", "plot_error_overlay"]
+__all__ = ["figure", "save", "save_png", "joint_labels", "preload", "envelope", "MAX_POINTS",
+           "FORMATS", "plot_run", "plot_path", "plot_voltages", "plot_error", "plot_error_overlay"]
 
 #: runs with more samples than this are plotted through :func:`envelope`
 MAX_POINTS = 20_000
@@ -134,7 +134,7 @@ def _line(ax, t, y, *args, **kwargs):
     return ax.plot(t[keep], y[keep], *args, **kwargs)
 
 
-def _joint_labels(result) -> list[str]:
+def joint_labels(result) -> list[str]:
     """The joints' names from the run's summary, else u₁, u₂..."""
     names = (getattr(result, "summary", None) or {}).get("joints")
     n = result.u.shape[1]
@@ -169,7 +169,7 @@ def plot_path(result, path=None, title="", format=None):
 def plot_voltages(result, path=None, u_max=None, title="", format=None):
     """Applied voltages [V], one line per joint, with the ±u_max lines (Fig. 3)."""
     fig, ax = figure((7, 4))
-    for i, label in enumerate(_joint_labels(result)):
+    for i, label in enumerate(joint_labels(result)):
         _line(ax, result.t, result.u[:, i], lw=1, label=label)
     if u_max is not None:
         for j, limit in enumerate(np.unique(np.asarray(u_max))):

@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Result", "summarize", "atomic_write_bytes", "atomic_write_text", "STATUSES",
+__all__ = ["Result", "summarize", "jsonable", "atomic_write_bytes", "atomic_write_text", "STATUSES",
            "output_file"]
 
 #: ok: ran to the end within the tolerance; off_track: ran to the end, the error after the
@@ -135,7 +135,7 @@ class Result:
         columns = np.array(json.dumps(column_labels(self.arrays, self.summary)))
         files = [("result.npz", lambda f: np.savez_compressed(f, **self.arrays,
                                                               columns=columns)),
-                 ("summary.json", _text(json.dumps(_jsonable(self.summary), indent=2) + "\n"))]
+                 ("summary.json", _text(json.dumps(jsonable(self.summary), indent=2) + "\n"))]
         config = run_config_text(self.summary)
         if config is not None:
             files.append((CONFIG, _text(config)))
@@ -273,13 +273,14 @@ RUN_MARKERS = ("result.npz", "summary.json")
 
 
 def output_file(path, force: bool = False, *, replaceable=(".html",)) -> Path:
-    """Check a file a command is asked to write: its folder can be made, and it is not a
+    """Check a file a command is asked to write, and make its folder: it is not a
     file of a run folder (``result.npz``, ``summary.json``, a plot, ...) unless ``force``;
     files ending in ``replaceable`` (an earlier export of the same kind) may be replaced.
 
     Raises:
         OutputExists: the path is a folder, its folder is a file, or it would replace a run's
             file.
+        OutputError: its folder cannot be made (read-only, permissions).
     """
     from .errors import OutputExists
 
@@ -297,6 +298,12 @@ def output_file(path, force: bool = False, *, replaceable=(".html",)) -> Path:
     if path.exists() and run_folder and not force and path.suffix not in replaceable:
         raise OutputExists("would replace a file of a run folder", file=path,
                            hint="write it elsewhere, or pass --force to replace it")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        from .errors import OutputError
+
+        raise OutputError(f"cannot make its folder: {exc.strerror or exc}", file=path) from None
     return path
 
 
@@ -377,7 +384,7 @@ def run_config_text(summary: dict) -> str | None:
     config = summary.get("config")
     if not isinstance(config, dict) or "robot" not in config:
         return None
-    data = _without_none(_jsonable({k: v for k, v in config.items() if k != "source"}))
+    data = _without_none(jsonable({k: v for k, v in config.items() if k != "source"}))
     robot = summary.get("robot_path") or str(
         (Path(summary.get("config_dir", ".")) / config["robot"]).resolve())
     data["robot"] = str(robot)
@@ -395,13 +402,14 @@ def _without_none(value):
     return value
 
 
-def _jsonable(value):
+def jsonable(value):
+    """``value`` as JSON can hold it: numpy values as Python ones, NaN and infinities as None."""
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return jsonable(value.tolist())
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, float) and not np.isfinite(value):

@@ -138,13 +138,18 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
     from .config import load_config
     from .experiment import build
 
+    if objective not in OBJECTIVES:
+        raise ConfigError(f"the objective is 'late' or 'max', not '{objective}'",
+                          key="--objective")
     out = Path(out)
     config = load_config(path, list(fixed))
     if config.controller.type != "tdc_backstepping":
         raise ConfigError("tdbs tune chooses μ, σ, ρ of the TDC-backstepping law",
                           file=config.source, key="controller.type")
     bounds = _bounds(ranges)
-    tde = check(build(config), samples=100).findings[0]
+    experiment = build(config)
+    u_max = float(np.max(experiment.plant.u_max))
+    tde = check(experiment, samples=100).findings[0]
     if tde.status == "fail":
         raise ConfigError(f"no gains can help: {tde.text} at t = {tde.time:.3f} s (tdbs check)",
                           file=config.source, key="uncertainty",
@@ -155,9 +160,6 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
 
         _, cases, _ = make_samples(path, robust, seed, list(fixed))
         samples = [tuple(c.overrides[len(fixed):]) for c in cases]
-    if objective not in OBJECTIVES:
-        raise ConfigError(f"the objective is 'late' or 'max', not '{objective}'",
-                          key="--objective")
     search = _Trials(str(config.source), tuple(fixed), samples, out, jobs, scheduler, force,
                      progress, [], objective)
     generation = POPSIZE * len(GAINS)
@@ -170,10 +172,10 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
                                init="latinhypercube", tol=0.0)
     except KeyboardInterrupt:
         if len(search.rows) > 1:  # what finished is kept; the same command resumes
-            _write(_report(search.rows, seed, generations, config, robust), out, config)
+            _write(_report(search.rows, seed, generations, config, robust), out, config, u_max)
         raise
     report = _report(search.rows, seed, generations, config, robust)
-    _write(report, out, config)
+    _write(report, out, config, u_max)
     return report
 
 
@@ -199,8 +201,8 @@ def _bounds(ranges) -> list[tuple[float, float]]:
     return out
 
 
-def _write(report: dict, out: Path, config) -> None:
-    from .results import atomic_write_text
+def _write(report: dict, out: Path, config, u_max: float) -> None:
+    from .results import atomic_write_text, jsonable
 
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=_COLUMNS, lineterminator="\n")
@@ -208,7 +210,7 @@ def _write(report: dict, out: Path, config) -> None:
     for row in report["trials"]:
         writer.writerow({k: row.get(k) for k in _COLUMNS})
     atomic_write_text(out / "trials.csv", buffer.getvalue())
-    atomic_write_text(out / "tune.json", json.dumps(_jsonable(report), indent=2) + "\n")
+    atomic_write_text(out / "tune.json", json.dumps(jsonable(report), indent=2) + "\n")
     best, row = report["best"], report["best_row"]
     atomic_write_text(out / "tuned.yaml", (
         f"# tdbs tune {config.source}: trial {row['trial']} of {len(report['trials'])}, seed "
@@ -217,13 +219,7 @@ def _write(report: dict, out: Path, config) -> None:
         f"# use: tdbs run CONFIG " + " ".join(f"--set controller.{g}={best[g]:.6g}"
                                                for g in GAINS) + "\n"
         "controller:\n" + "".join(f"  {g}: {best[g]:.6g}\n" for g in GAINS)))
-    plot_pareto(report, out / "pareto.png", u_max=float(np.max(_u_max(config))))
-
-
-def _u_max(config):
-    from .model import load_robot
-
-    return load_robot(config.robot_path, check_meshes=False).u_max
+    plot_pareto(report, out / "pareto.png", u_max=u_max)
 
 
 def plot_pareto(report: dict, path=None, u_max=None):
@@ -257,13 +253,3 @@ def plot_pareto(report: dict, path=None, u_max=None):
 def _mm(row) -> str:
     value = row["max_error_after_transient_m"]
     return f"{1e3 * value:.4g} mm" if math.isfinite(value) else "none (diverged)"
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value

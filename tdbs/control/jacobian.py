@@ -281,25 +281,22 @@ class DampedLeastSquares(JacobianStrategy):
                                          else float(manipulability_threshold))
         self._eye = {}
 
-    @property
-    def w0(self) -> float | None:
-        """w₀, the manipulability below which the damping rises (None: constant damping)."""
-        return self.manipulability_threshold
-
     def damping_squared(self, JJt: np.ndarray) -> float:
-        if self.w0 is None:
+        w0 = self.manipulability_threshold
+        if w0 is None:
             return self.damping**2
         w = math.sqrt(max(_det(JJt), 0.0))
-        return 0.0 if w >= self.w0 else self.damping**2 * (1.0 - (w / self.w0) ** 2)
+        return 0.0 if w >= w0 else self.damping**2 * (1.0 - (w / w0) ** 2)
 
     def _damped(self, J) -> np.ndarray:
         """Ĵ Ĵᵀ + λ² I, a fresh (m, m) array."""
         A = J.dot(J.T)
-        key = (A.shape[0], self.damping, self.w0 is None)
+        constant = self.manipulability_threshold is None
+        key = (A.shape[0], self.damping, constant)
         eye = self._eye.get(key)
         if eye is None:  # λ² I for constant damping, I for the manipulability-dependent one
-            eye = self._eye[key] = np.eye(key[0]) * (self.damping**2 if self.w0 is None else 1.0)
-        if self.w0 is None:
+            eye = self._eye[key] = np.eye(key[0]) * (self.damping**2 if constant else 1.0)
+        if constant:
             A += eye
         else:
             lam2 = self.damping_squared(A)

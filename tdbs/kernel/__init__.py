@@ -94,6 +94,19 @@ def status(robot=None) -> str:
     return f"built ({module_path()}): the controller step and the RK4 plant run compiled"
 
 
+def _not_loaded() -> str | None:
+    """Why the backend is not there (one phrase), or None when it is loaded."""
+    if load() is not None:
+        return None
+    return ("is turned off (TDBS_KERNEL=0)" if os.environ.get("TDBS_KERNEL", "1") == "0"
+            else "is not built")
+
+
+def unsupported_plant(robot) -> str | None:
+    """Why the backend cannot run the RK4 plant of ``robot`` (one phrase), or None."""
+    return _not_loaded() or unsupported_robot(robot)
+
+
 def unsupported_robot(robot) -> str | None:
     """Why the backend cannot hold ``robot``'s model (one phrase), or None."""
     model = robot.model
@@ -111,8 +124,7 @@ def unsupported_controller(controller) -> str | None:
     from ..control.tdc_backstepping import TDCBackstepping
 
     if load() is None:
-        return "is not built" if os.environ.get("TDBS_KERNEL", "1") != "0" else \
-            "is turned off (TDBS_KERNEL=0)"
+        return _not_loaded()
     if type(controller)._step is not TDCBackstepping._python_step:
         return f"lacks the step of the subclass {type(controller).__name__}"
     strategy = controller.strategy

@@ -162,20 +162,27 @@ def _compile_all(cxx, flags, folder: Path, jobs: int, memory_mb: float, log) -> 
             if len(running) < jobs and fits:
                 obj = folder / (name + ".o")
                 command = [*cxx, *flags, "-c", str(SOURCE_DIR / name), "-o", str(obj)]
-                running[name] = (subprocess.Popen(command, stdout=subprocess.PIPE,
+                # the compiler's messages go to a file: a pipe read only at the end would
+                # block a compiler that writes more than the pipe holds (template errors do)
+                output = open(folder / (name + ".log"), "w+", encoding="utf-8")
+                running[name] = (subprocess.Popen(command, stdout=output,
                                                   stderr=subprocess.STDOUT, text=True),
-                                 time.perf_counter())
+                                 time.perf_counter(), output)
                 waiting.remove(name)
                 used += SOURCES[name]
         time.sleep(0.1)
-        for name, (process, start) in list(running.items()):
+        for name, (process, start, output_file) in list(running.items()):
             if process.poll() is None:
                 continue
             del running[name]
-            output = process.stdout.read()
+            output_file.seek(0)
+            output = output_file.read()
+            output_file.close()
             if process.returncode != 0:
-                for other, _ in running.values():
+                for other, _, other_output in running.values():
                     other.kill()
+                    other.wait()
+                    other_output.close()
                 tail = "\n".join(output.strip().splitlines()[-15:])
                 raise KernelError(f"compiling {name} failed (exit {process.returncode}):\n"
                                   f"{tail}")

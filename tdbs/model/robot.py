@@ -22,6 +22,7 @@ they compute the same quantities as :meth:`~Robot.jacobian`, :meth:`~Robot.jacob
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -195,6 +196,11 @@ class Robot:
     @property
     def joint_names(self) -> tuple[str, ...]:
         return self.drives.joint_names
+
+    @property
+    def is_mjcf(self) -> bool:
+        """Whether the model came from an MJCF file (``.xml``/``.mjcf``) rather than a URDF."""
+        return self.urdf is not None and Path(self.urdf).suffix.lower() in (".xml", ".mjcf")
 
     @property
     def joint_units(self) -> tuple[str, ...]:

@@ -138,7 +138,6 @@ def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
     html_path = output_file(html_path, force)
     page = replay_page(run_dir_or_result, robot, fps, speed=speed, geometry=geometry,
                        max_faces=max_faces)
-    html_path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(html_path, page)
     return html_path
 
@@ -188,7 +187,8 @@ def inline(run_dir_or_result, robot=None, *, height: int = 480, fps: float = 30.
 
 
 def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
-           open_browser: bool = False, *, port: int | None = None, geometry: str = "visual"):
+           open_browser: bool = False, *, port: int | None = None, geometry: str = "visual",
+           max_faces: int | None = None):
     """Replay a run in the browser.
 
     Args:
@@ -199,14 +199,16 @@ def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
         fps: animation frames per second of run time.
         open_browser: also open the page in the default web browser.
         port: the live viewer's port (default: the first free one from 7000).
-        geometry: ``visual`` or ``collision`` (see :func:`export_html`).
+        geometry: ``visual`` or ``collision``; max_faces: simplify meshes (see
+            :func:`export_html`).
 
     Returns:
         The HTML file's path, or the running :class:`LiveViewer` (``.url``; ``.close()`` it,
         or use it in a ``with`` block).
     """
     if html is not None:
-        path = export_html(result, html, robot, fps, speed=speed, geometry=geometry)
+        path = export_html(result, html, robot, fps, speed=speed, geometry=geometry,
+                           max_faces=max_faces)
         if open_browser:
             webbrowser.open(path.resolve().as_uri(), new=2)
         return path
@@ -214,7 +216,8 @@ def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
     result, robot = _result_and_robot(result, robot)
     viewer = LiveViewer(port=port)
     try:
-        viewer.load(result, robot, fps=fps, speed=speed, geometry=geometry)
+        viewer.load(result, robot, fps=fps, speed=speed, geometry=geometry,
+                    max_faces=max_faces)
     except BaseException:
         viewer.close()
         raise

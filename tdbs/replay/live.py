@@ -107,13 +107,13 @@ class LiveViewer:
 
     # --- use ------------------------------------------------------------------------------
     def load(self, result, robot, *, fps: float = 30.0, speed: float = 1.0,
-             geometry: str = "visual") -> dict:
+             geometry: str = "visual", max_faces: int | None = None) -> dict:
         """Draw a run (see :func:`tdbs.replay.scene.build_scene`); replaces an earlier one."""
         import zmq
 
         try:
             return build_scene(self.visualizer, result, robot, fps=fps, speed=speed,
-                               geometry=geometry)
+                               geometry=geometry, max_faces=max_faces)
         except zmq.Again:
             raise ReplayError("the meshcat server stopped answering") from None
 

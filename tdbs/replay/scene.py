@@ -299,7 +299,7 @@ def _visual_model(robot, geometry: str = "visual"):
         raise ReplayError(f"robot '{robot.name}' has no URDF path: nothing to draw",
                           hint="build the Robot with urdf=... (and package_dirs=... for meshes)")
     try:
-        if Path(robot.urdf).suffix.lower() in (".xml", ".mjcf"):  # a robot.yaml 'mjcf:'
+        if robot.is_mjcf:  # a robot.yaml 'mjcf:'
             model = pin.buildGeomFromMJCF(robot.model, str(robot.urdf), kind)
         else:
             model = pin.buildGeomFromUrdf(robot.model, str(robot.urdf), kind,

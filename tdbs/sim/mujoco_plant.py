@@ -11,8 +11,8 @@ left out, or its MJCF) and mapped term by term on the paper's model (docs/engine
 - F_s(q̇) and T_d(t): added to MuJoCo's passive force at every RK4 stage by a passive
   callback, as tdbs's own plant evaluates them (``static_friction: tdbs``), or F_s as MuJoCo's
   ``frictionloss`` (a dry-friction constraint, ``static_friction: frictionloss``);
-- K u: one motor per joint whose control is the voltage [V], gear K, control range ±u_max when
-  the amplifier saturates;
+- K u: one motor per joint whose control is the voltage [V] and gear K (the amplifier's ±u_max
+  is applied before, by :meth:`apply`, as for tdbs's own plant);
 - the integrator: MuJoCo's RK4 with the step of tdbs's plant.
 
 Joint limits are constraints of the engine (``joint_limits``, default on); an ``obstacle`` (a
@@ -75,12 +75,11 @@ class MujocoPlant(Amplifier):
             joint.limited = (mujoco.mjtLimited.mjLIMITED_TRUE if joint_limits
                              else mujoco.mjtLimited.mjLIMITED_FALSE)
         d = robot.drives
-        for name, K, u_max in zip(robot.joint_names, d.K, d.u_max, strict=True):
+        for name, K in zip(robot.joint_names, d.K, strict=True):
+            # the amplifier's clipping is Amplifier.apply's, as for the Pinocchio plant
             spec.add_actuator(name=f"motor_{name}", target=name,
                               trntype=mujoco.mjtTrn.mjTRN_JOINT, gear=[K, 0, 0, 0, 0, 0],
-                              ctrllimited=(mujoco.mjtLimited.mjLIMITED_TRUE if saturation
-                                           else mujoco.mjtLimited.mjLIMITED_FALSE),
-                              ctrlrange=[-u_max, u_max])
+                              ctrllimited=mujoco.mjtLimited.mjLIMITED_FALSE)
         try:
             model = spec.compile()
         except Exception as exc:  # MuJoCo's compiler names what it refuses
@@ -105,8 +104,11 @@ class MujocoPlant(Amplifier):
         self._state = np.zeros(2 * robot.n)
         self._contact = contact
         self.contact_force = 0.0
-        #: extra arrays simulate() logs each period: name → width
+        #: extra arrays simulate() logs each period (read as attributes): name → width
         self.log_widths = {"contact_force": 1} if contact else {}
+        # the passive callback only where tdbs adds a term to MuJoCo's passive force
+        self._callback = (self._passive if self._own_friction or d.Td_amplitude.any()
+                          or d.Td_constant.any() else None)
 
     # --- the interface of Plant --------------------------------------------------------------
     @property
@@ -116,7 +118,6 @@ class MujocoPlant(Amplifier):
     @t.setter
     def t(self, value):
         self.data.time = float(value)
-
 
     @property
     def q(self) -> np.ndarray:
@@ -149,14 +150,12 @@ class MujocoPlant(Amplifier):
         self._mujoco.mj_forward(self.model, self.data)
         self._sync()
 
-
     def step(self, u, steps: int = 1) -> None:
         """``steps`` MuJoCo RK4 steps with the voltage ``u`` [V] held."""
         mujoco, model, data = self._mujoco, self.model, self.data
         data.ctrl[:] = u
         with _LOCK:
-            mujoco.set_mjcb_passive(self._passive if self._own_friction or
-                                    self.robot.drives._has_Td else None)
+            mujoco.set_mjcb_passive(self._callback)
             try:
                 for _ in range(steps):
                     mujoco.mj_step(model, data)
@@ -165,9 +164,6 @@ class MujocoPlant(Amplifier):
         if self._contact:
             self.contact_force = self._normal_force()
         self._sync()
-
-    def log_values(self) -> dict:
-        return {"contact_force": self.contact_force}
 
     # --- internals ---------------------------------------------------------------------------
     def _passive(self, m, d):
@@ -208,7 +204,7 @@ def _spec(mujoco, robot):
     from pathlib import Path
 
     path = Path(robot.urdf)
-    if path.suffix.lower() in (".xml", ".mjcf"):
+    if robot.is_mjcf:
         spec = mujoco.MjSpec.from_file(str(path))
     else:
         spec = mujoco.MjSpec.from_string(_dynamics_only(path.read_bytes()))
@@ -262,7 +258,7 @@ def _lock(mujoco, spec, name: str, value: float) -> None:
 def _add_tip_and_obstacle(mujoco, spec, robot, obstacle, radius: float) -> None:
     """A sphere at the task frame (on its link's body) and the obstacle box in the world."""
     frame = robot.model.frames[robot.frame_id]
-    body = spec.body(frame.name) if spec.body(frame.name) is not None else None
+    body = spec.body(frame.name)
     offset = np.zeros(3)
     if body is None:  # a joint frame, or a link MuJoCo merged: on the parent joint's body
         joint = spec.joint(robot.model.names[frame.parentJoint])

@@ -114,8 +114,7 @@ class Plant(Amplifier):
         if backend != "python":
             from .. import kernel
 
-            reason = ("is not built" if not kernel.available()
-                      else kernel.unsupported_robot(robot))
+            reason = kernel.unsupported_plant(robot)
             if reason is None:
                 self._kernel, self.backend, self.backend_note = kernel.plant(robot), "compiled", ""
             elif backend == "compiled":

@@ -125,9 +125,10 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     widths = [("x", size), ("dx", m), ("x_des", size), ("dx_des", m), ("u", n), ("h_hat", n)]
     if sensors is not None:
         widths += [("q_meas", n), ("dq_meas", n), ("x_meas", size), ("dx_meas", m)]
-    extra = getattr(plant, "log_widths", {})          # the MuJoCo plant's contact force
+    extra = getattr(plant, "log_widths", {})          # name → width, read as plant.<name>
     widths += list(extra.items())
     log = {name: np.empty((count, width)) for name, width in widths}
+    extra_logs = [(log[name], name) for name in extra]
     log_x, log_dx, log_x_des, log_dx_des, log_u, log_h = (
         log[name] for name in ("x", "dx", "x_des", "dx_des", "u", "h_hat"))
     state = plant.state
@@ -178,9 +179,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
             log_x_des[i] = x_des
             log_dx_des[i] = dx_des
             log_u[i] = u
-            if extra:
-                for name, value in plant.log_values().items():
-                    log[name][i] = value
+            for column, attribute in extra_logs:       # the MuJoCo plant's contact force
+                column[i] = getattr(plant, attribute)
             h_hat = getattr(controller, "h_hat", None)
             log_h[i] = np.nan if h_hat is None else h_hat
             if stop is not None and stop():
@@ -219,7 +219,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                                                       arrays["x_des"][:, 3:7])
     figures = summarize(arrays, robot.u_max, transient=transient)
     if tolerance is None:
-        tolerance = default_tolerance(trajectory, duration, position)
+        tolerance = default_tolerance(trajectory, duration)
     status, message = track_status(status, message, figures, tolerance)
     summary = {"status": status, "message": message, "tolerance_m": tolerance}
     summary.update(figures)
@@ -261,7 +261,7 @@ def track_status(status: str, message: str, figures: dict, tolerance: float):
     return status, message
 
 
-def default_tolerance(trajectory: Trajectory, duration: float, position: bool = True) -> float:
+def default_tolerance(trajectory: Trajectory, duration: float) -> float:
     """What an ``ok`` run promises by default [m]: an error after the transient of at most
     10 % of the path's extent (the diagonal of the box its position spans over the run),
     and at least 5 mm (a path that stands still)."""
