@@ -351,3 +351,15 @@ def test_the_chosen_backend_reads_the_controllers_model(elbow):
         out.append(c.step(0.0, q, np.array([0.1, 0.1]), x, x + 1e-3, np.zeros(2),
                           np.zeros(2), dx=np.zeros(2)))
     assert np.abs(out[0] - out[1]).max() > 1e-3
+
+
+def test_plant_and_controller_give_the_same_reason_when_the_backend_is_off(monkeypatch):
+    from tdbs.model import load_robot
+
+    monkeypatch.setenv("TDBS_KERNEL", "0")   # read at each load: no module then
+    robot = load_robot("elbow")
+    plant = Plant(robot, 1e-3)
+    law = TDCBackstepping(estimate(robot, Uncertainty.links(0.9)), period=1e-3)
+    assert plant.backend == law.backend == "python"
+    assert plant.backend_note == kernel_module.unsupported_controller(law) == \
+        "is turned off (TDBS_KERNEL=0)"

@@ -116,3 +116,10 @@ def test_a_monte_carlo_config_is_checked_over_its_samples():
         assert "5 Monte Carlo samples" in after.text
     tde = over.findings[0]
     assert tde.margin < nominal.findings[0].margin and "sample_0000" in tde.text
+
+
+def test_the_plot_goes_into_a_folder_made_for_it(tmp_path, capsys):
+    path = tmp_path / "new" / "check.svg"
+    assert main(["check", str(CONFIGS / "elbow.yaml"), "--plot", str(path),
+                 "--samples", "50"]) == 0
+    assert path.read_text().lstrip().startswith("<?xml")

@@ -18,6 +18,9 @@ ELBOW = str(CONFIGS / "elbow.yaml")
     (["replay", "runs/x", "--port", "99999"], "a TCP port is 1 to 65535, got 99999"),
     (["continue", "runs/x", "--until", "nan"], "needs a finite time >= 0 [s], got nan"),
     (["continue", "runs/x", "--until", "inf"], "needs a finite time >= 0 [s], got inf"),
+    (["check", ELBOW, "--plot", "c.jpg"], "a plot is written as png, svg, pdf"),
+    (["check", ELBOW, "--monte-carlo", "-2"], "--monte-carlo: needs 0 or more, got -2"),
+    (["tune", ELBOW, "--robust", "-1"], "--robust: needs 0 or more, got -1"),
 ])
 def test_usage_errors_exit_2_naming_the_option(argv, text, capsys):
     with pytest.raises(SystemExit) as info:
