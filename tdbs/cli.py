@@ -547,6 +547,7 @@ def cmd_init(args) -> int:
 
     from . import _shipped
     from ._yaml import read_yaml
+    from .config import load_config
     from .errors import ConfigError, OutputError
     from .model.loading import ROBOT_FILE
 
@@ -556,7 +557,7 @@ def cmd_init(args) -> int:
                           hint="shipped configs: " + ", ".join(configs))
     source = configs[args.source]
     data, _ = read_yaml(source)
-    robot = (source.parent / data["robot"]).resolve()
+    robot = load_config(source).robot_path      # as a run resolves it (a bare name: shipped)
     target = Path(args.dir)
     config = target / source.name
     robot_target = target / "robots" / robot.name

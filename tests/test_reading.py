@@ -105,7 +105,7 @@ def test_an_unknown_actuator_joint_is_named_with_the_closest_driven_one(tmp_path
                     encoding="utf-8")
     assert main(["info", str(robot)]) == 4
     err = _one_line_error(capsys, "joint 'Joint2'")
-    assert "is not a driven joint of the URDF (did you mean 'joint2'?" in err
+    assert "is not a driven joint of the robot's model (did you mean 'joint2'?" in err
 
 
 def test_a_locked_joint_listed_among_the_drives_says_it_is_locked(tmp_path, capsys):

@@ -126,7 +126,7 @@ def load_actuators(path, joint_names, locked=()) -> Drives:
         close = ([j for j in joint_names if j.lower() == name.lower()]
                  or difflib.get_close_matches(name, joint_names, n=1, cutoff=0.6))
         guess = f"did you mean '{close[0]}'? " if close else ""
-        raise RobotModelError("is not a driven joint of the URDF", file=path,
+        raise RobotModelError("is not a driven joint of the robot's model", file=path,
                               key=f"joints.{name}", joint=name,
                               hint=guess + "driven joints: " + ", ".join(joint_names))
     if missing:
@@ -318,7 +318,8 @@ def _build_model(urdf: Path, spec: RobotFile, path: Path, facts: UrdfFacts) -> p
     for name in locked:
         if not model.existJointName(name):
             movable = ", ".join(model.names[j] for j in range(1, model.njoints))
-            raise RobotModelError(f"locked joint '{name}' is not in the URDF", file=path,
+            raise RobotModelError(f"locked joint '{name}' is not in the robot's model",
+                                  file=path,
                                   key=f"locked_joints.{name}", joint=name,
                                   hint=f"movable joints: {movable}" if movable else None)
     for name, leader in facts.mimic.items():
