@@ -100,17 +100,6 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("--scheduler", help="Dask scheduler address (default: "
                                              "$TDBS_SCHEDULER, else local processes)")
 
-    kernel = _command(sub, "kernel", help="the optional compiled backend: build it, or say "
-                                           "whether it is built (docs/performance.md)")
-    kernel.add_argument("action", choices=("build", "status"),
-                        help="build: compile it into the cache (needs a C++17 compiler and "
-                             "pip install \"tdbs[kernel]\"); status: where it is, or why not")
-    kernel.add_argument("--jobs", type=_count,
-                        help="compilers run at once (default: all cores)")
-    kernel.add_argument("--memory", type=float, default=2000, metavar="MIB",
-                        help="the compilers' memory budget [MiB] (default 2000; 0: none)")
-    kernel.add_argument("--force", action="store_true", help="rebuild even if cached")
-
     chk = _command(sub, "check", help="before running: the time-delay estimate's stability, "
                                       "the voltage budget and singular margins along the path")
     chk.add_argument("config", help="run configuration (YAML), or a shipped config's name")
@@ -177,6 +166,12 @@ def _parser() -> argparse.ArgumentParser:
                              "smaller --html file, the shape kept")
     replay.add_argument("--port", type=_port, default=None,
                         help="port of the live viewer (default: the first free one from 7000)")
+    from .commands import commands
+
+    for name, command in commands().items():   # the commands of tdbs/commands/, one module each
+        command.arguments(sub.add_parser(
+            name, help=command.help, epilog=f"example:\n  {command.example}\n\ndocs: "
+            f"{command.docs}", formatter_class=argparse.RawDescriptionHelpFormatter))
     return p
 
 
@@ -194,7 +189,6 @@ _EXAMPLES = {
                    "docs/montecarlo.md"),
     "compare": ("tdbs compare elbow --controllers tdc_backstepping computed_torque",
                 "docs/comparison.md"),
-    "kernel": ("tdbs kernel build", "docs/performance.md"),
     "replay": ("tdbs replay runs/elbow --html elbow.html", "docs/replay.md"),
     "export": ("tdbs export runs/elbow --format csv", "docs/configuration.md"),
     "check": ("tdbs check elbow --plot check.png", "docs/theory.md"),
@@ -804,22 +798,9 @@ def cmd_compare(args) -> int:
     return stopped if stopped else 12 if errors else 0
 
 
-def cmd_kernel(args) -> int:
-    from . import kernel
-
-    if args.action == "status":
-        print(f"compiled backend: {kernel.status()}")
-        print(f"  cache: {kernel.module_path()}")
-        return 0
-    from .kernel.build import build
-
-    build(jobs=args.jobs, memory_mb=args.memory, force=args.force, log=print)
-    return 0
-
-
 COMMANDS = {"run": cmd_run, "continue": cmd_continue, "sweep": cmd_sweep, "info": cmd_info,
             "robots": cmd_robots, "replay": cmd_replay, "montecarlo": cmd_montecarlo,
-            "compare": cmd_compare, "kernel": cmd_kernel, "init": cmd_init,
+            "compare": cmd_compare, "init": cmd_init,
             "export": cmd_export, "check": cmd_check, "tune": cmd_tune}
 
 
@@ -843,7 +824,11 @@ def main(argv=None) -> int:
     os.environ[COMMAND_VARIABLE] = json.dumps(["tdbs", *argv])  # recorded in each run
     warnings.formatwarning = _one_line_notices
     try:
-        return COMMANDS[args.command](args)
+        if args.command in COMMANDS:
+            return COMMANDS[args.command](args)
+        from .commands import commands
+
+        return commands()[args.command].run(args)
     except TdbsError as exc:
         print(f"tdbs: error: {exc}", file=sys.stderr)
         return exc.exit_code

@@ -115,9 +115,16 @@ def test_version_and_python_m(capsys):
     assert done.returncode == 0 and "shipped robots" in done.stdout
 
 
-@pytest.mark.parametrize("command", ["run", "continue", "sweep", "info", "robots", "init",
-                                     "montecarlo", "compare", "kernel", "replay", "export",
-                                     "check", "tune"])
+def _command_names():
+    import argparse
+
+    from tdbs.cli import _parser
+
+    sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return sorted(sub.choices)
+
+
+@pytest.mark.parametrize("command", _command_names())
 def test_each_command_help_has_an_example_and_a_docs_page_that_exists(command, capsys):
     with pytest.raises(SystemExit):
         main([command, "--help"])
