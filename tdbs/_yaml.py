@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import difflib
 from pathlib import Path
 from typing import Any
@@ -72,8 +74,22 @@ def read_yaml(path: Path, error: type[TdbsError] = ConfigError) -> tuple[Any, di
         errors at the line of the offending key.
     """
     path = Path(path)
-    data, lines = parse_yaml(read_text(path, error), path, error)
-    return ({} if data is None else data), lines
+    text = read_text(path, error)
+    # a file read again unchanged (a study reads its config once a case) is parsed once;
+    # keyed by its text, so an edit is always seen
+    key = (text, str(path), error)
+    cached = _PARSED.get(key)
+    if cached is None:
+        data, lines = parse_yaml(text, path, error)
+        cached = (({} if data is None else data), lines)
+        if len(_PARSED) >= 64:
+            _PARSED.clear()
+        _PARSED[key] = cached
+    return copy.deepcopy(cached[0]), dict(cached[1])   # callers may edit what they get
+
+
+#: parsed files by (text, path, error class): see read_yaml
+_PARSED: dict = {}
 
 
 class _Loader(yaml.SafeLoader):

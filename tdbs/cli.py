@@ -86,6 +86,8 @@ def _parser() -> argparse.ArgumentParser:
     mc.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
                                         "else local processes)")
     mc.add_argument("--force", action="store_true", help="re-run samples already done")
+    mc.add_argument("--keep-runs", action="store_true", help="also write each sample's run "
+                    "folder (default: only the table and cases.jsonl)")
 
     compare = _command(sub, "compare", help="several controllers on one task")
     compare.add_argument("config", help="run configuration (YAML)")
@@ -139,6 +141,8 @@ def _parser() -> argparse.ArgumentParser:
     tn.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
                                         "else local processes)")
     tn.add_argument("--force", action="store_true", help="re-run trials already done")
+    tn.add_argument("--keep-runs", action="store_true", help="also write each trial's run "
+                    "folder (default: only the tables and cases.jsonl)")
 
     export = _command(sub, "export", help="write a run's time series as .mat (MATLAB, "
                                            "Octave) or CSV, columns named with units")
@@ -635,7 +639,8 @@ def cmd_tune(args) -> int:
         report = tune(config.source, out, trials=args.trials, seed=args.seed, fixed=fixed,
                       ranges=ranges, robust=args.robust, objective=args.objective,
                       jobs=args.jobs,
-                      scheduler=args.scheduler, force=args.force, progress=update)
+                      scheduler=args.scheduler, force=args.force, progress=update,
+                      keep_runs=args.keep_runs)
     except KeyboardInterrupt:
         print(f"tdbs: interrupted: the trials that finished are in {out}/ (run the same "
               "command to resume)", file=sys.stderr)
@@ -734,7 +739,7 @@ def cmd_montecarlo(args) -> int:
     fixed = parse_overrides(args.sets)
     out = Path(args.out) if args.out else Path("runs") / f"montecarlo-{Path(args.config).stem}"
     _, cases, _ = make_samples(args.config, args.samples, args.seed, fixed)
-    todo, _ = pending_cases(cases, out, args.force)
+    todo, _ = pending_cases(cases, out, args.force, args.keep_runs)
     where = scheduler_address(args.scheduler) or f"{args.jobs or 'all'} local cores"
     print(f"{len(cases)} samples (seed {args.seed}) into {out}/, {len(cases) - len(todo)} "
           f"already done; running on {where}")
@@ -742,7 +747,8 @@ def cmd_montecarlo(args) -> int:
     try:
         report = run_montecarlo(args.config, out, samples=args.samples, seed=args.seed,
                                 fixed=fixed, jobs=args.jobs, force=args.force,
-                                scheduler=args.scheduler, progress=update)
+                                scheduler=args.scheduler, progress=update,
+                                keep_runs=args.keep_runs)
     finally:
         close()
     s = report["statistics"]

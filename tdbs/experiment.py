@@ -32,7 +32,7 @@ from .sim.sensors import Sensors
 from .sim.simulate import track_status
 from .trajectories import Circle, Line, MinimumJerk, Pose, Trajectory
 
-__all__ = ["Experiment", "build", "build_controller", "build_sensors", "run_experiment",
+__all__ = ["Experiment", "BuildCache", "build", "build_controller", "build_sensors", "run_experiment",
            "continue_run", "prepare_output", "CONTROLLER_BUILDERS"]
 
 
@@ -122,13 +122,55 @@ def _position_trajectory(cfg, m: int, offset) -> Trajectory:
     return MinimumJerk(offset + cfg.start, offset + cfg.goal, cfg.duration, cfg.t0)
 
 
-def build(config: RunConfig, backend: str = "auto") -> Experiment:
+class BuildCache:
+    """What :func:`build` can reuse between runs of one process (the cases of a study): the
+    loaded robots, by folder and the text of their files, and the paths already found
+    reachable, by what decides it (the robot, its task, the path, the duration and q₀: the
+    estimate, the gains, the payload or the disturbance do not change the true plant's
+    kinematics). A run built with it is the run built without it."""
+
+    def __init__(self):
+        self._robots: dict = {}
+        self._reachable: set = set()
+
+    def robot(self, path: Path) -> Robot:
+        key = (str(path), _folder_stamp(path))
+        robot = self._robots.get(key)
+        if robot is None:
+            if len(self._robots) >= 8:
+                self._robots.clear()
+            robot = self._robots[key] = load_robot(path)
+        return robot
+
+    def check_reachable(self, config: RunConfig, plant: Robot, trajectory, q0) -> None:
+        key = (str(config.robot_path), _folder_stamp(config.robot_path),
+               json.dumps(config.task.model_dump() if config.task else None),
+               json.dumps(config.trajectory.model_dump()), config.simulation.duration,
+               tuple(float(v) for v in q0))
+        if key not in self._reachable:
+            check_reachable(plant, trajectory, config.simulation.duration, q0)
+            self._reachable.add(key)
+
+
+def _folder_stamp(folder: Path) -> tuple:
+    """Names, sizes and modification times of a robot folder's files: a changed file is a
+    new robot for :class:`BuildCache`."""
+    try:
+        return tuple(sorted((p.name, p.stat().st_size, p.stat().st_mtime_ns)
+                            for p in Path(folder).iterdir() if p.is_file()))
+    except OSError:
+        return ()
+
+
+def build(config: RunConfig, backend: str = "auto", *, cache: BuildCache | None = None
+          ) -> Experiment:
     """Load the robot, make the estimated model, controller, trajectory and start state.
 
     ``backend``: of the controller and the plant (``auto``, ``python``, ``compiled``).
+    ``cache``: a :class:`BuildCache` shared by the runs of one process (a study's worker).
     Errors about the config's values name the config file."""
     try:
-        return _build(config, backend)
+        return _build(config, backend, cache)
     except (ConfigError, TaskError) as exc:
         exc.file = exc.file or config.source or None
         raise
@@ -232,8 +274,9 @@ def true_plant(config: RunConfig, robot: Robot) -> Robot:
     return plant
 
 
-def _build(config: RunConfig, backend: str) -> Experiment:
-    robot = with_task(load_robot(config.robot_path), config.task)
+def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> Experiment:
+    loaded = load_robot(config.robot_path) if cache is None else cache.robot(config.robot_path)
+    robot = with_task(loaded, config.task)
     # the estimate is made before the payload is added: the payload is unmodelled
     estimated = estimate(robot, Uncertainty(**config.uncertainty.model_dump()))
     plant = true_plant(config, robot)
@@ -242,7 +285,10 @@ def _build(config: RunConfig, backend: str) -> Experiment:
     trajectory = build_trajectory(config.trajectory, plant.task, reference)
     q0 = initial_configuration(config, plant, trajectory)
     if config.simulation.check_workspace:
-        check_reachable(plant, trajectory, config.simulation.duration, q0)
+        if cache is None:
+            check_reachable(plant, trajectory, config.simulation.duration, q0)
+        else:
+            cache.check_reachable(config, plant, trajectory, q0)
     dq0 = config.simulation.initial.dq0
     return Experiment(config, plant, estimated, controller, trajectory, q0,
                       None if dq0 is None else np.array(dq0, dtype=float),
@@ -330,19 +376,23 @@ def prepare_output(folder, force: bool = False) -> Path:
 
 
 def run_experiment(config: RunConfig, out, *, force=False, overrides=(), progress=None,
-                   stop=None, plots=None, on_built=None) -> Result:
-    """Build, simulate, save ``result.npz``/``summary.json`` and the plots into ``out``.
+                   stop=None, plots=None, on_built=None, cache: BuildCache | None = None
+                   ) -> Result:
+    """Build, simulate, save ``result.npz``/``summary.json`` and the plots into ``out``
+    (None: save nothing, return the result).
 
     ``on_built``: called with the :class:`Experiment` before it runs (``tdbs run`` prints
-    the verdict of :func:`tdbs.check.check` there)."""
-    out = prepare_output(out, force)
-    experiment = build(config)
+    the verdict of :func:`tdbs.check.check` there). ``cache``: see :func:`build`."""
+    if out is not None:
+        out = prepare_output(out, force)
+    experiment = build(config, cache=cache)
     if on_built is not None:
         on_built(experiment)
     result = experiment.simulate(progress=progress, stop=stop)
     result.summary["overrides"] = [f"{k}={json.dumps(v)}" for k, v in overrides]
     result.summary["label"] = run_label(config.name, result.summary["overrides"])
-    _save(result, experiment, out, plots)
+    if out is not None:
+        _save(result, experiment, out, plots)
     return result
 
 

@@ -9,8 +9,10 @@ only: the same seed gives the same table value for value, on one core, many, or 
 cluster, and a larger ``--samples`` extends a finished Monte Carlo without changing the
 samples it has.
 
-Each sample is one case of the sweep machinery (:func:`tdbs.sweep.run_cases`): its own folder
-``sample_00000/`` holding ``result.npz`` and ``summary.json``, resumed when already done.
+Each sample is one case of the sweep machinery (:func:`tdbs.sweep.run_cases`), run in batches
+by workers that build the robot once (:mod:`tdbs.batch`); a finished sample is one line of
+``cases.jsonl``, which a resumed Monte Carlo reads. ``keep_runs`` (``--keep-runs``) also writes
+each sample's run folder ``sample_00000/`` (``result.npz``, ``summary.json``).
 The table ``montecarlo.csv`` has one row per sample; ``montecarlo.json`` the statistics
 (failure rate, percentiles, rank correlations); ``max_error.png`` the distribution of the
 maximum error and ``influence.png`` the error against the most influential parameter.
@@ -262,7 +264,8 @@ def plot_montecarlo(table: list[dict], stats: dict, out: Path, title: str = "") 
 
 
 def run_montecarlo(path, out, *, samples: int, seed: int, fixed=(), jobs=None, force=False,
-                   scheduler=None, progress=None, plots: bool | None = None) -> dict:
+                   scheduler=None, progress=None, plots: bool | None = None,
+                   keep_runs: bool = False) -> dict:
     """Run a Monte Carlo and write its table, statistics and plots into ``out``.
 
     Args:
@@ -272,6 +275,8 @@ def run_montecarlo(path, out, *, samples: int, seed: int, fixed=(), jobs=None, f
         jobs, force, scheduler: as :func:`tdbs.sweep.run_cases`.
         progress: callable(sample name) after each sample.
         plots: per-sample plots; None: off unless ``output.plots`` is set in ``fixed``.
+        keep_runs: write each sample's run folder (``sample_00000/``); by default none: the
+            samples' rows go to ``cases.jsonl`` (what a resumed Monte Carlo reads).
 
     Returns:
         ``{"table": rows, "statistics": ..., "out": folder}``.
@@ -292,7 +297,8 @@ def run_montecarlo(path, out, *, samples: int, seed: int, fixed=(), jobs=None, f
     workers = "dask" if scheduler_address(scheduler) else (jobs or "all cores")
     wall = time.perf_counter()
     rows = run_cases(cases, out, jobs=jobs, force=force, progress=progress,
-                     scheduler=scheduler, plots=plots)
+                     scheduler=scheduler, plots=plots if keep_runs else False,
+                     keep_runs=keep_runs)
     wall = time.perf_counter() - wall
     table = _table_rows(values, rows, spec.tolerance)
     stats = statistics(table, keys, spec.tolerance)
@@ -301,6 +307,8 @@ def run_montecarlo(path, out, *, samples: int, seed: int, fixed=(), jobs=None, f
             "overrides": [f"{k}={json.dumps(v)}" for k, v in fixed],
             "spec": spec.model_dump(), "statistics": stats,
             "timing": {"wall_s": wall, "workers": workers,
+                       "loops_s": sum(r.get("wall_time_s") or 0.0 for r in rows
+                                      if not r.get("resumed")),
                        "resumed": sum(bool(r.get("resumed")) for r in rows)}}
     atomic_write_text(meta_path, json.dumps(jsonable(meta), indent=2) + "\n")
     if stats["samples"]:                   # none, when interrupted before the first finished

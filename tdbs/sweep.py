@@ -94,35 +94,28 @@ def _override_strings(case: Case) -> list[str]:
 FINISHED = ("ok", "off_track", "singular", "diverged")
 
 
-def _run_case(case: Case, folder: str, force: bool, plots: bool | None = None) -> dict:
-    """Run one case in a worker; never raises: failures become a row."""
-    from .experiment import run_experiment
-
-    row = {"case": case.name}
-    try:
-        config = load_config(case.config, case.overrides)
-        result = run_experiment(config, folder, force=force, overrides=case.overrides,
-                                plots=plots)
-        row.update(result.summary)
-    except TdbsError as exc:
-        row.update(status="error", message=str(exc))
-    except Exception as exc:  # a bug in one case must not lose the others
-        row.update(status="error", message=f"internal error: {type(exc).__name__}: {exc}")
-    return row
-
-
-def _run_case_remote(case: Case, plots: bool | None) -> tuple[dict, dict[str, bytes]]:
-    """Run one case on a Dask worker into a scratch folder; return its row and its files.
+def _run_batch_remote(cases, plots: bool | None, keep_runs: bool
+                      ) -> list[tuple[dict, dict[str, bytes]]]:
+    """Run a batch of cases on a Dask worker (into scratch folders when the study keeps its
+    runs); return each case's row and its files.
 
     The files travel back to the client, so the output folder need not be shared with the
     workers (the config and robot folders must be: same paths on every worker).
     """
     import tempfile
 
+    from .batch import run_batch
+
+    if not keep_runs:
+        return [(row, {}) for row in run_batch(cases, None, plots)]
+    out = []
     with tempfile.TemporaryDirectory(prefix="tdbs-case-") as scratch:
-        row = _run_case(case, scratch, True, plots)
-        files = {p.name: p.read_bytes() for p in Path(scratch).iterdir() if p.is_file()}
-    return row, files
+        for case, row in zip(cases, run_batch(cases, scratch, plots), strict=False):
+            folder = Path(scratch) / case.name
+            files = ({p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+                     if folder.is_dir() else {})
+            out.append((row, files))
+    return out
 
 
 def _save_files(folder: Path, files: dict[str, bytes]) -> None:
@@ -156,20 +149,29 @@ def progress_bar(total: int, desc: str, unit: str = "case"):
     return update, bar.close
 
 
-def pending_cases(cases, out: Path, force: bool = False) -> tuple[list[Case], dict[str, dict]]:
-    """Split ``cases`` into those to run and the rows of those already done in ``out``."""
+def pending_cases(cases, out: Path, force: bool = False, keep_runs: bool = True
+                  ) -> tuple[list[Case], dict[str, dict]]:
+    """Split ``cases`` into those to run and the rows of those already done in ``out`` (in
+    their run folders, or in the study's journal when it keeps no runs)."""
     rows: dict[str, dict] = {}
     todo = []
+    journal = None if keep_runs or force else _journal_rows(out)
     for case in cases:
         summary = out / case.name / "summary.json"
-        if summary.exists() and not force:
+        done = None
+        where = summary.parent
+        if journal is not None:
+            done = journal.get(case.name)
+            where = out / "cases.jsonl"
+        elif summary.exists() and not force:
             try:
                 done = json.loads(summary.read_text())
             except (OSError, ValueError):
                 done = {}
+        if done is not None:
             if done.get("overrides") != _override_strings(case):
                 rows[case.name] = {"case": case.name, "status": "error", "message": (
-                    f"{summary.parent} holds a run with other overrides "
+                    f"{where} holds a run of case {case.name} with other overrides "
                     f"({done.get('overrides')}); pass --force or use another --out")}
                 continue
             if done.get("status") in FINISHED:
@@ -179,8 +181,15 @@ def pending_cases(cases, out: Path, force: bool = False) -> tuple[list[Case], di
     return todo, rows
 
 
+def _journal_rows(out: Path) -> dict[str, dict]:
+    from .batch import Journal
+
+    return Journal(out).rows()
+
+
 def run_cases(cases, out, *, jobs: int | None = None, force: bool = False, progress=None,
-              scheduler: str | None = None, plots: bool | None = None) -> list[dict]:
+              scheduler: str | None = None, plots: bool | None = None,
+              keep_runs: bool = True) -> list[dict]:
     """Run ``cases`` into ``out/<case name>/``, skipping those already done (resume).
 
     Args:
@@ -189,19 +198,29 @@ def run_cases(cases, out, *, jobs: int | None = None, force: bool = False, progr
         progress: callable(case name) after each case, or None.
         scheduler: a Dask scheduler address; None: ``$TDBS_SCHEDULER``, else local processes.
         plots: per-case plots; None: as each case's config says.
+        keep_runs: write each case's run folder; False: no folder per case, each finished
+            case a line of ``out/cases.jsonl`` (:mod:`tdbs.batch`), which resuming reads.
 
     Returns:
         The rows (each case's summary, or its error), one dict per case, in case order.
     """
+    from .batch import Journal
+
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    todo, rows = pending_cases(cases, out, force)
+    todo, rows = pending_cases(cases, out, force, keep_runs)
     address = scheduler_address(scheduler)
+    journal = None
+    if not keep_runs:
+        journal = Journal(out)
+        if force:
+            journal.path.unlink(missing_ok=True)
+    finished = _finisher(rows, progress, journal)
     try:
         if todo and address:
-            _run_on_dask(todo, out, address, plots, progress, rows)
+            _run_on_dask(todo, out, address, plots, finished, keep_runs)
         elif todo:
-            _run_local(todo, out, jobs, plots, progress, rows)
+            _run_local(todo, out, jobs, plots, finished, keep_runs)
     except KeyboardInterrupt:
         # SIGINT or SIGTERM (the CLI turns both into this): the workers are already stopped;
         # the cases that finished keep their rows, the others say so, and the caller writes
@@ -209,7 +228,22 @@ def run_cases(cases, out, *, jobs: int | None = None, force: bool = False, progr
         for case in todo:
             rows.setdefault(case.name, {"case": case.name, "status": "interrupted",
                                         "message": "not run: the sweep was interrupted"})
+    finally:
+        if journal is not None:
+            journal.close()
     return [rows[c.name] for c in cases]
+
+
+def _finisher(rows: dict, progress, journal):
+    """What is done with each finished case's row: kept, told to ``progress``, journaled."""
+    def finished(case: Case, row: dict) -> None:
+        rows[case.name] = row
+        if journal is not None and row.get("status") in FINISHED:
+            journal.append({**row, "overrides": _override_strings(case)})
+        if progress:
+            progress(case.name)
+
+    return finished
 
 
 def interrupted(table) -> int:
@@ -242,14 +276,16 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _run_local(todo, out: Path, jobs, plots, progress, rows: dict) -> None:
+def _run_local(todo, out: Path, jobs, plots, finished, keep_runs: bool) -> None:
+    from .batch import batches, run_batch
+
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo)))
+    folder = str(out) if keep_runs else None
     if jobs == 1:
         for case in todo:
-            rows[case.name] = _run_case(case, str(out / case.name), True, plots)
-            if progress:
-                progress(case.name)
-            if rows[case.name].get("status") == "interrupted":   # Ctrl-C inside the case
+            row = run_batch([case], folder, plots)[0]
+            finished(case, row)
+            if row.get("status") == "interrupted":   # Ctrl-C inside the case
                 raise KeyboardInterrupt
         return
     if plots is not False and multiprocessing.get_start_method() == "fork":
@@ -260,19 +296,20 @@ def _run_local(todo, out: Path, jobs, plots, progress, rows: dict) -> None:
         preload()
     pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init)
     try:
-        futures = {pool.submit(_run_case, c, str(out / c.name), True, plots): c for c in todo}
+        futures = {pool.submit(run_batch, batch, folder, plots): batch
+                   for batch in batches(todo, jobs)}
         for future in as_completed(futures):
-            case = futures[future]
-            rows[case.name] = future.result()
-            if progress:
-                progress(case.name)
+            for case, row in zip(futures[future], future.result(), strict=False):
+                finished(case, row)
     except BaseException:
         _stop_workers(pool)
         raise
     pool.shutdown(wait=True)
 
 
-def _run_on_dask(todo, out: Path, address: str, plots, progress, rows: dict) -> None:
+def _run_on_dask(todo, out: Path, address: str, plots, finished, keep_runs: bool) -> None:
+    from .batch import batches
+
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -291,20 +328,20 @@ def _run_on_dask(todo, out: Path, address: str, plots, progress, rows: dict) -> 
     try:
         # the workers may run in other folders: the inputs go with absolute paths
         remote = [Case(str(Path(c.config).resolve()), c.overrides, c.name) for c in todo]
-        futures = {client.submit(_run_case_remote, c, plots, pure=False, retries=1): c
-                   for c in remote}
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        futures = {client.submit(_run_batch_remote, batch, plots, keep_runs, pure=False,
+                                 retries=1): batch for batch in batches(remote, workers)}
         for future in dask_completed(list(futures), loop=client.loop):
-            case = futures[future]
+            batch = futures[future]
             try:
-                row, files = future.result()
-            except Exception as exc:  # a worker died twice: one row, the others go on
-                row, files = {"case": case.name, "status": "error",
-                              "message": f"Dask worker failed: {type(exc).__name__}: {exc}"}, {}
-            if files:
-                _save_files(out / case.name, files)
-            rows[case.name] = row
-            if progress:
-                progress(case.name)
+                done = future.result()
+            except Exception as exc:  # a worker died twice: one row a case, the others go on
+                done = [({"case": c.name, "status": "error", "message": "Dask worker failed: "
+                          f"{type(exc).__name__}: {exc}"}, {}) for c in batch]
+            for case, (row, files) in zip(batch, done, strict=False):
+                if files:
+                    _save_files(out / case.name, files)
+                finished(case, row)
     except BaseException:
         client.cancel(list(futures))
         raise

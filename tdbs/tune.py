@@ -10,9 +10,11 @@ config and N of its Monte Carlo samples.
 The search is scipy's differential evolution (``scipy.optimize.differential_evolution``,
 already a dependency) over log10 of each gain, seeded: the same seed gives the same trials and
 the same gains. Each generation's trials are run as the cases of a sweep
-(:func:`tdbs.sweep.run_cases`): in parallel on local processes or on Dask, each into its folder
-``trial_NNNNN/``, so a stopped tuning resumes where it stopped (the same seed asks for the same
-trials, and those done are read back). A trial that breaks a constraint scores
+(:func:`tdbs.sweep.run_cases`): in parallel on local processes or on Dask, in batches by
+workers that build the robot once (:mod:`tdbs.batch`), each finished trial a line of
+``cases.jsonl`` (with ``keep_runs``, ``--keep-runs``, also its run folder ``trial_NNNNN/``), so
+a stopped tuning resumes where it stopped (the same seed asks for the same trials, and those
+done are read back). A trial that breaks a constraint scores
 1 m + its error + its fraction of periods at the limit, worse than any that keeps them.
 """
 
@@ -55,6 +57,7 @@ class _Trials:
     progress: object
     rows: list
     objective: str = "late"
+    keep_runs: bool = False
 
     def evaluate(self, points) -> list[float]:
         from .sweep import Case, run_cases
@@ -69,7 +72,8 @@ class _Trials:
                 cases.append(Case(self.config, sets + tuple(extra), name))
             owners.append((index, gains))
         table = run_cases(cases, self.out, jobs=self.jobs, force=self.force,
-                          progress=self.progress, scheduler=self.scheduler, plots=False)
+                          progress=self.progress, scheduler=self.scheduler, plots=False,
+                          keep_runs=self.keep_runs)
         if any(row.get("status") == "interrupted" for row in table):
             raise KeyboardInterrupt  # stopped: the trials so far are written, then resumed
         per = 1 + len(self.samples)
@@ -115,7 +119,8 @@ def _score(index: int, gains: dict, runs: list[dict], objective: str = "late") -
 
 def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
          robust: int = 0, objective: str = "late", jobs: int | None = None,
-         scheduler: str | None = None, force: bool = False, progress=None) -> dict:
+         scheduler: str | None = None, force: bool = False, progress=None,
+         keep_runs: bool = False) -> dict:
     """Tune μ, σ, ρ of the config ``path`` (see the module's docstring) into ``out``.
 
     Args:
@@ -126,11 +131,12 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
         ranges: ``{gain: (low, high)}`` in place of :data:`DEFAULT_RANGES` (low > 0).
         robust: score each trial over N Monte Carlo samples too (the config's section).
         objective: ``late`` (the error after the transient) or ``max`` (over the whole run).
+        keep_runs: also write each trial's run folder (by default only ``cases.jsonl``).
 
     Returns:
         ``{"best": {mu, sigma, rho}, "best_row": ..., "trials": rows, "baseline": row}``; in
         ``out``: ``trials.csv``, ``tune.json``, ``tuned.yaml`` (a config fragment) and
-        ``pareto.png``, and the trials' run folders.
+        ``pareto.png``, ``cases.jsonl`` and, with ``keep_runs``, the trials' run folders.
     """
     from scipy.optimize import differential_evolution
 
@@ -161,7 +167,7 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
         _, cases, _ = make_samples(path, robust, seed, list(fixed))
         samples = [tuple(c.overrides[len(fixed):]) for c in cases]
     search = _Trials(str(config.source), tuple(fixed), samples, out, jobs, scheduler, force,
-                     progress, [], objective)
+                     progress, [], objective, keep_runs)
     generation = POPSIZE * len(GAINS)
     generations = max(2, int(trials) // generation)
     try:

@@ -61,7 +61,10 @@ def test_localcluster_gives_the_local_table(tmp_path, cluster, monkeypatch):
     local = run_montecarlo(CONFIG, tmp_path / "local", samples=6, seed=4, fixed=SHORT,
                            jobs=2)
     remote = run_montecarlo(CONFIG, tmp_path / "dask", samples=6, seed=4, fixed=SHORT,
-                            scheduler=cluster.scheduler_address)
+                            scheduler=cluster.scheduler_address, keep_runs=True)
+    no_runs = run_montecarlo(CONFIG, tmp_path / "dask_no_runs", samples=6, seed=4,
+                             fixed=SHORT, scheduler=cluster.scheduler_address)
+    assert no_runs["table"] == remote["table"] == local["table"]
     assert (tmp_path / "dask" / "montecarlo.csv").read_text() == \
         (tmp_path / "local" / "montecarlo.csv").read_text()
     assert remote["statistics"] == local["statistics"]

@@ -43,11 +43,15 @@ def test_a_sample_depends_on_seed_and_index_only():
 
 
 def test_same_seed_same_table_value_for_value(tmp_path):
-    a = run_montecarlo(CONFIG, tmp_path / "a", samples=4, seed=2, fixed=SHORT, jobs=2)
+    a = run_montecarlo(CONFIG, tmp_path / "a", samples=4, seed=2, fixed=SHORT, jobs=2,
+                       keep_runs=True)
     b = run_montecarlo(CONFIG, tmp_path / "b", samples=4, seed=2, fixed=SHORT, jobs=1)
     text = (tmp_path / "a" / "montecarlo.csv").read_text()
+    # the same table with run folders or without (journal only), on two workers or one
     assert text == (tmp_path / "b" / "montecarlo.csv").read_text()
     assert a["table"] == b["table"]
+    assert not list((tmp_path / "b").glob("sample_*")) and (tmp_path / "b" / "cases.jsonl"
+                                                             ).is_file()
     assert len(text.splitlines()) == 5 and all(r["status"] == "ok" for r in a["table"])
     # the sampled values went into each run's config
     summary = json.loads((tmp_path / "a" / "sample_00001" / "summary.json").read_text())
@@ -63,9 +67,11 @@ def test_same_seed_same_table_value_for_value(tmp_path):
 def test_resume_extends_and_reruns_interrupted_samples(tmp_path):
     out = tmp_path / "mc"
     first = run_montecarlo(CONFIG, out, samples=2, seed=5, fixed=SHORT, jobs=1)
-    summary_path = out / "sample_00001" / "summary.json"
-    summary = json.loads(summary_path.read_text())
-    summary_path.write_text(json.dumps({**summary, "status": "interrupted"}))
+    journal = out / "cases.jsonl"
+    rows = [json.loads(line) for line in journal.read_text().splitlines()]
+    assert [r["case"] for r in rows] == ["sample_00000", "sample_00001"]
+    with journal.open("a") as f:   # the last line of a case wins; a line cut short is ignored
+        f.write(json.dumps({**rows[1], "status": "interrupted"}) + "\n" + '{"case": "sam')
     done = []
     second = run_montecarlo(CONFIG, out, samples=3, seed=5, fixed=SHORT, jobs=1,
                             progress=done.append)
@@ -137,14 +143,19 @@ def test_ctrl_c_keeps_the_samples_done_and_resume_finishes(tmp_path):
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     deadline = time.time() + 60
-    while len(list(out.glob("sample_*/summary.json"))) < 4 and time.time() < deadline:
+    journal = out / "cases.jsonl"
+
+    def finished():
+        lines = journal.read_text().splitlines() if journal.exists() else []
+        return {r["case"]: r["status"] for r in map(json.loads, lines)}
+
+    while len(finished()) < 4 and time.time() < deadline:
         time.sleep(0.1)
     os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal: the whole process group
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
-    statuses = {p.parent.name: json.loads(p.read_text())["status"]
-                for p in out.glob("sample_*/summary.json")}
+    statuses = finished()
     assert 4 <= len(statuses) < 400 and set(statuses.values()) <= {"ok", "interrupted"}
     # the table of what finished is written; the rest say they were not run (issue #13)
     rows = (out / "montecarlo.csv").read_text().splitlines()[1:]

@@ -1,0 +1,119 @@
+"""The worker side of every study (sweep, Monte Carlo, compare, tune): cases in batches.
+
+A case of a study differs from the next by a few overrides (an estimate factor, a gain); what
+stays the same is built once per worker process and reused (:class:`~tdbs.experiment.
+BuildCache`: the config file's text parsed once, the robot loaded once, the path's
+reachability checked once). Cases travel to the workers in batches, so a worker process, its
+imports and its cache serve many cases.
+
+A study that keeps its runs writes each case's run folder, as ``tdbs run`` does. One that does
+not (``keep_runs=False``: the default of Monte Carlo and tuning, ``--keep-runs`` to keep them)
+writes no folder per case: each finished case is one line of the study's journal
+(:class:`Journal`, ``cases.jsonl``), which is what a resumed study reads. Either way a case's
+row is the same figures of the same run.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .errors import TdbsError
+from .experiment import BuildCache
+
+__all__ = ["run_case", "run_batch", "row_of", "Journal", "JOURNAL"]
+
+#: this process's cache: a worker builds what its cases share once
+CACHE = BuildCache()
+
+#: the journal of a study that keeps no run folders
+JOURNAL = "cases.jsonl"
+
+#: summary keys a row leaves out: the same for every case of a study, or large
+_SHARED = ("config", "config_dir", "provenance", "joints", "joint_units", "task",
+           "robot_path", "robot_arm", "q0_rad", "label", "backend")
+
+
+def row_of(name: str, summary: dict) -> dict:
+    """The row of case ``name``: its run's summary less what every case shares."""
+    return {"case": name, **{k: v for k, v in summary.items() if k not in _SHARED}}
+
+
+def run_case(case, folder: str | None, plots: bool | None = None) -> dict:
+    """Run one case (into ``folder``, or into no folder when None); never raises: a failure
+    is a row with status ``error`` and its message."""
+    from .config import load_config
+    from .experiment import run_experiment
+
+    row = {"case": case.name}
+    try:
+        config = load_config(case.config, case.overrides)
+        result = run_experiment(config, folder, force=True, overrides=case.overrides,
+                                plots=plots, cache=CACHE)
+        # a run kept in its folder gives its whole summary; one not kept, its figures
+        row = ({"case": case.name, **result.summary} if folder is not None
+               else row_of(case.name, result.summary))
+    except TdbsError as exc:
+        row.update(status="error", message=str(exc))
+    except Exception as exc:  # a bug in one case must not lose the others
+        row.update(status="error", message=f"internal error: {type(exc).__name__}: {exc}")
+    return row
+
+
+def run_batch(cases, out: str | None, plots: bool | None = None) -> list[dict]:
+    """Run ``cases`` one after the other in this process, each into ``out/<case name>/``
+    (no folder when ``out`` is None); their rows, in order."""
+    rows = []
+    for case in cases:
+        rows.append(run_case(case, None if out is None else str(Path(out) / case.name), plots))
+        if rows[-1].get("status") == "interrupted":      # Ctrl-C inside the case: stop here
+            break
+    return rows
+
+
+def batches(cases: list, workers: int) -> list[list]:
+    """``cases`` cut into batches, in order: at most 4 cases each (a worker process and its
+    cache serve all the batches it is given; a small batch keeps the progress fine and loses
+    little to Ctrl-C), and several per worker so that the last ones balance the load."""
+    size = max(1, min(4, len(cases) // max(1, 4 * workers)))
+    return [cases[i:i + size] for i in range(0, len(cases), size)]
+
+
+class Journal:
+    """The finished cases of a study that keeps no run folders: ``cases.jsonl`` in the study's
+    folder, one JSON object a line (the case's row, with its overrides), appended as each
+    case finishes. A line cut short by a crash is ignored (the case runs again)."""
+
+    def __init__(self, folder: Path):
+        self.path = Path(folder) / JOURNAL
+        self._file = None
+
+    def rows(self) -> dict[str, dict]:
+        """The rows written so far, by case name (the last one of a name wins)."""
+        out: dict[str, dict] = {}
+        try:
+            text = self.path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            return out
+        for line in text.splitlines():
+            try:
+                row = json.loads(line)
+            except ValueError:
+                continue                 # the last line of a study killed while writing it
+            if isinstance(row, dict) and isinstance(row.get("case"), str):
+                out[row["case"]] = row
+        return out
+
+    def append(self, row: dict) -> None:
+        from .results import jsonable
+
+        if self._file is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(self.path, "a", encoding="utf-8")   # noqa: SIM115
+        self._file.write(json.dumps(jsonable(row)) + "\n")
+        self._file.flush()
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
