@@ -62,20 +62,29 @@ def tdbs_loop(duration, backend, engine="pinocchio"):
     return result.summary["wall_time_s"], result.summary["max_error_m"]
 
 
+def _mujoco_model(robot, period):
+    """The elbow's URDF in MuJoCo with its RK4 at the control period and tdbs's drives as
+    armature (J_m/r²) and damping (B + F_d); no contact."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_path(str(robot.urdf))
+    model.opt.timestep = period
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    model.opt.gravity[:] = robot.gravity
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    model.dof_armature[:] = robot.drives.armature
+    model.dof_damping[:] = robot.drives.damping
+    return model
+
+
 def mujoco_loop(duration, per_stage=True):
     import mujoco
 
     experiment = _experiment(duration, "python")
     robot, controller, path = experiment.plant, experiment.controller, experiment.trajectory
     d_ = robot.drives
-    model = mujoco.MjModel.from_xml_path(str(robot.urdf))
     period = controller.period
-    model.opt.timestep = period
-    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    model.opt.gravity[:] = robot.gravity
-    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-    model.dof_armature[:] = d_.armature
-    model.dof_damping[:] = d_.damping
+    model = _mujoco_model(robot, period)
     data = mujoco.MjData(model)
     data.qpos[:] = experiment.q0
     controller.reset(0.0, data.qpos.copy(), data.qvel.copy())
@@ -114,15 +123,7 @@ def peer_loop(duration, per_stage=True):
     robot, d_ = experiment.plant, experiment.plant.drives
     c = experiment.config.controller
     mu, sigma, rho, lam = c.mu, c.sigma, c.rho, c.period
-    true = mujoco.MjModel.from_xml_path(str(robot.urdf))
-    est = mujoco.MjModel.from_xml_path(str(robot.urdf))
-    for m in (true, est):
-        m.opt.timestep = lam
-        m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-        m.opt.gravity[:] = robot.gravity
-        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-        m.dof_armature[:] = d_.armature
-        m.dof_damping[:] = d_.damping
+    true, est = _mujoco_model(robot, lam), _mujoco_model(robot, lam)
     link2 = mujoco.mj_name2id(true, mujoco.mjtObj.mjOBJ_BODY, "link2")
     est.body_pos[link2] *= 0.9                        # l1, as the paper's estimate
     est.body_mass[:] *= 0.9
