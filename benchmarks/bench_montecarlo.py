@@ -33,9 +33,19 @@ def _time(samples, duration, **kw) -> tuple[float, str]:
         report = run_montecarlo(CONFIG, out, samples=samples, seed=0,
                                 fixed=[("simulation.duration", duration)], force=True, **kw)
         wall = time.perf_counter() - t0
+        if kw.get("jobs") == 1:   # one process: the wall time per sample against its loop's
+            import json
+
+            timing = json.loads((out / "montecarlo.json").read_text())["timing"]
+            _OVERHEAD["wall_per_loop"] = timing["wall_s"] / timing["loops_s"]
+            _OVERHEAD["loop_s_per_sample"] = timing["loops_s"] / samples
         return wall, (out / "montecarlo.csv").read_text() if report else ""
     finally:
         shutil.rmtree(out, ignore_errors=True)
+
+
+#: one process's wall time per sample over its closed loop's (1.0: no overhead at all)
+_OVERHEAD: dict = {}
 
 
 def _dask(samples, duration, workers) -> tuple[float, str]:
@@ -76,6 +86,10 @@ def main(argv=None) -> int:
         figures[f"{engine}_parallel_efficiency"] = one / (2 * two)
         print(f"  {engine}: speed-up {one / two:.2f}, parallel efficiency "
               f"{100 * one / (2 * two):.0f} %")
+    figures.update(_OVERHEAD)
+    if _OVERHEAD:
+        print(f"  one process: {_OVERHEAD['loop_s_per_sample']:.3f} s of closed loop a sample, "
+              f"wall time {_OVERHEAD['wall_per_loop']:.3f} x that")
     figures["same_table"] = len(set(tables.values())) == 1
     print(f"  the four tables are {'identical' if figures['same_table'] else 'NOT identical'}")
     write_results(args.name, figures, args.out)
