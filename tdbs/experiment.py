@@ -32,8 +32,8 @@ from .sim.sensors import Sensors
 from .sim.simulate import track_status
 from .trajectories import Circle, Line, MinimumJerk, Pose, Trajectory
 
-__all__ = ["Experiment", "BuildCache", "build", "build_controller", "build_sensors", "run_experiment",
-           "continue_run", "prepare_output", "CONTROLLER_BUILDERS"]
+__all__ = ["Experiment", "BuildCache", "build", "build_controller", "build_sensors",
+           "run_experiment", "continue_run", "prepare_output", "CONTROLLER_BUILDERS"]
 
 
 @dataclass

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import load_config, parse_overrides, split_values
-from .errors import ConfigError, TdbsError
+from .config import parse_overrides, split_values
+from .errors import ConfigError
 from .results import atomic_write_bytes, atomic_write_text
 
 __all__ = ["Case", "make_cases", "run_cases", "run_sweep", "pending_cases", "progress_bar",

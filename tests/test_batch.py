@@ -4,8 +4,8 @@ between cases changes no run, and an edited robot is loaded again."""
 import shutil
 
 import numpy as np
-
 from conftest import CONFIGS, ELBOW
+
 from tdbs.batch import Journal, batches
 from tdbs.config import load_config
 from tdbs.experiment import BuildCache, build
