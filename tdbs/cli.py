@@ -47,6 +47,8 @@ def _parser() -> argparse.ArgumentParser:
     cont.add_argument("--out", help="write the whole run there instead of back into RUN_DIR")
     cont.add_argument("--force", action="store_true", help="overwrite an earlier run in --out")
     cont.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    cont.add_argument("--allow-model-change", action="store_true",
+                      help="continue although the robot's files changed since the run")
 
     sweep = _command(sub, "sweep", help="run configs over lists of values, in parallel")
     sweep.add_argument("configs", nargs="+", help="one or more run configurations")
@@ -317,7 +319,8 @@ def cmd_continue(args) -> int:
     try:
         result = continue_run(args.run_dir, until=args.until, out=args.out, force=args.force,
                               progress=update, stop=stop,
-                              plots=False if args.no_plots else None)
+                              plots=False if args.no_plots else None,
+                              allow_model_change=args.allow_model_change)
     finally:
         close()
     from .config import RunConfig
@@ -826,8 +829,9 @@ COMMANDS = {"run": cmd_run, "continue": cmd_continue, "sweep": cmd_sweep, "info"
 def _one_line_notices(message, category, filename, lineno, file=None, line=None):
     """tdbs's notices (the compiled backend falling back to Python) as one line each."""
     from .control import BackendNotice
+    from .run_folder import RunFolderNotice
 
-    if issubclass(category, BackendNotice):
+    if issubclass(category, (BackendNotice, RunFolderNotice)):
         return f"tdbs: note: {message}\n"
     return _default_format(message, category, filename, lineno, line)
 

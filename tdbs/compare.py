@@ -22,7 +22,7 @@ from pathlib import Path
 from .config import CONTROLLER_TYPES, load_config, parse_overrides
 from .errors import ConfigError
 from .results import Result
-from .sweep import Case, run_cases, write_table
+from .sweep import Case, locks_study, run_cases, write_table
 
 __all__ = ["PRESETS", "make_cases", "run_compare", "COLUMNS"]
 
@@ -70,6 +70,7 @@ def make_cases(path, controllers, sets=()) -> list[Case]:
                  name) for name in controllers]
 
 
+@locks_study
 def run_compare(path, controllers, out, *, sets=(), jobs=None, force=False, progress=None,
                 scheduler=None) -> list[dict]:
     """Run the entries, write ``compare.csv``, ``compare.json`` and the overlays into ``out``.

@@ -327,6 +327,9 @@ class SensorsConfig(Strict):
 class OutputConfig(Strict):
     plots: Flag = True
     plot_format: Literal["png", "svg", "pdf"] = "png"   # the run's plots' file format
+    # [s] of wall time between two saves of the run so far while it runs (a periodic
+    # checkpoint 'tdbs continue' finishes after a kill); 0: none
+    checkpoint_every: NonNegative = 10.0
 
 
 class TaskConfig(Strict):

@@ -21,6 +21,8 @@ __all__ = [
     "ParameterLocked",
     "KernelError",
     "OutputError",
+    "FolderLocked",
+    "IncompleteRun",
     "EXIT_CODES",
 ]
 
@@ -139,6 +141,20 @@ class OutputError(TdbsError):
     exit_code = 14
 
 
+class FolderLocked(OutputError):
+    """Another tdbs process (named by pid, host and start time) is writing the run or study
+    folder: two writers never share one (tdbs.run_folder)."""
+
+    exit_code = 18
+
+
+class IncompleteRun(TdbsError):
+    """A run folder does not hold one whole run: its save was cut short (or a file changed
+    since), so its files do not match its manifest.json (tdbs.run_folder)."""
+
+    exit_code = 19
+
+
 #: Exit codes of the ``tdbs`` command, also listed in docs/troubleshooting.md.
 EXIT_CODES = {
     0: "success (run status 'ok')",
@@ -162,5 +178,9 @@ EXIT_CODES = {
         "the voltage budget, a singular point, ...); tdbs run is not stopped by it",
     17: "tdbs tune: no trial kept the constraints (a period at the voltage limit, or a run "
         "that did not end ok); the table of trials is written",
+    18: "the folder is being written by another tdbs (FolderLocked): the error names its pid "
+        "and host",
+    19: "incomplete run (IncompleteRun): the folder's files do not match its manifest.json "
+        "(a save cut short); re-run it",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -27,6 +28,7 @@ from .errors import (
 from .model import Disturbance, Robot, Uncertainty, estimate, load_robot
 from .model.ik import check_reachable, distance, inverse_kinematics, miss
 from .results import Result, summarize
+from .run_folder import changed_model_files, lock, model_files
 from .sim import simulate
 from .sim.sensors import Sensors
 from .sim.simulate import track_status
@@ -53,9 +55,19 @@ class Experiment:
     #: the backend asked for (auto, python, compiled); the controller was built with it
     backend: str = "auto"
 
-    def simulate(self, progress=None, stop=None, start=None) -> Result:
-        """The closed loop; ``start``: an earlier run's checkpoint to continue."""
+    def simulate(self, progress=None, stop=None, start=None, checkpoint=None) -> Result:
+        """The closed loop; ``start``: an earlier run's checkpoint to continue;
+        ``checkpoint``: called with the run so far every ``output.checkpoint_every`` [s] of
+        wall time (see :func:`tdbs.sim.simulate`)."""
         sim = self.config.simulation
+        every = self.config.output.checkpoint_every
+        if checkpoint is not None and every > 0:
+            so_far = checkpoint
+
+            def checkpoint(partial):
+                so_far(self._described(partial))
+        else:
+            checkpoint = None
         result = simulate(self.plant, self.controller, self.trajectory,
                           duration=sim.duration, substeps=self.config.substeps, q0=self.q0,
                           engine=self.config.plant.engine, engine_options=engine_options(
@@ -64,7 +76,12 @@ class Experiment:
                           max_error=sim.max_error, backend=self.backend,
                           tolerance=sim.tolerance,
                           transient=sim.transient, progress=progress, stop=stop,
-                          sensors=self.sensors, start=start)
+                          sensors=self.sensors, start=start, checkpoint=checkpoint,
+                          checkpoint_every=every)
+        return self._described(result)
+
+    def _described(self, result: Result) -> Result:
+        """``result`` with the start and the config that made it in its summary."""
         result.summary["q0_rad"] = self.q0.tolist()
         result.summary["config"] = self.config.model_dump(exclude={"base_dir"})
         # where the config's relative paths start, for 'tdbs continue'
@@ -335,15 +352,34 @@ def run_experiment(config: RunConfig, out, *, force=False, overrides=(), progres
 
     ``on_built``: called with the :class:`Experiment` before it runs (``tdbs run`` prints
     the verdict of :func:`tdbs.check.check` there)."""
-    out = prepare_output(out, force)
-    experiment = build(config)
-    if on_built is not None:
-        on_built(experiment)
-    result = experiment.simulate(progress=progress, stop=stop)
-    result.summary["overrides"] = [f"{k}={json.dumps(v)}" for k, v in overrides]
-    result.summary["label"] = run_label(config.name, result.summary["overrides"])
-    _save(result, experiment, out, plots)
+    with _writing(out, force) as out:
+        experiment = build(config)
+        if on_built is not None:
+            on_built(experiment)
+        overrides = [f"{k}={json.dumps(v)}" for k, v in overrides]
+        recorded = {"overrides": overrides, "label": run_label(config.name, overrides),
+                    "model_files": model_files(config.robot_path, config.source)}
+
+        def save_so_far(partial: Result) -> None:
+            partial.summary.update(recorded)
+            partial.save(out)
+
+        result = experiment.simulate(progress=progress, stop=stop, checkpoint=save_so_far)
+        result.summary.update(recorded)
+        _save(result, experiment, out, plots)
     return result
+
+
+@contextmanager
+def _writing(folder, force: bool):
+    """:func:`prepare_output` under the folder's lock (:mod:`tdbs.run_folder`), held until
+    the block ends: a second writer meets :class:`~tdbs.errors.FolderLocked`, and a run
+    that ended in the folder meanwhile is not overwritten without ``force``."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        prepare_output(folder, force)          # a file, an unwritable parent: refused here
+    with lock(folder):
+        yield prepare_output(folder, force)
 
 
 def run_label(name, overrides) -> str:
@@ -352,33 +388,50 @@ def run_label(name, overrides) -> str:
 
 
 def _save(result: Result, experiment: Experiment, out, plots) -> None:
+    """The run and its plots into ``out``, as one whole (:meth:`Result.save`)."""
     config = experiment.config
-    result.save(out)
+    derived = None
     if config.output.plots if plots is None else plots:
         from .plots import plot_run
 
-        plot_run(result, out, u_max=experiment.plant.u_max,
-                 title=result.summary.get("label") or config.name,
-                 format=config.output.plot_format)
+        def derived(staging):
+            plot_run(result, staging, u_max=experiment.plant.u_max,
+                     title=result.summary.get("label") or config.name,
+                     format=config.output.plot_format)
+    result.save(out, derived)
 
 
 def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, stop=None,
-                 plots=None) -> Result:
+                 plots=None, allow_model_change=False) -> Result:
     """Continue the run in ``run_dir`` from its last sample to ``until`` [s] (default: the
     duration it was configured with) and save the whole run, earlier samples and new ones,
-    into ``out`` (default: ``run_dir`` itself, replaced file by file, atomically).
+    into ``out`` (default: ``run_dir`` itself, replaced as one whole).
 
     The result equals one run of the same config to ``until``, sample for sample (the
     plant's state, the held voltages and the controller's and sensors' memory come from the
-    run's ``checkpoint.json``); the figures of the summary cover the whole run.
+    run's ``checkpoint.json``); the figures of the summary cover the whole run. ``run_dir``
+    (and ``out``) stay locked until it is saved; the run so far is saved every
+    ``output.checkpoint_every`` [s] of wall time, as by :func:`run_experiment`.
 
     Raises:
-        ContinueError: no result or checkpoint in ``run_dir``, or nothing left to run.
+        ContinueError: no result or checkpoint in ``run_dir``, nothing left to run, or the
+            robot's files (or the config file) changed since the run, unless
+            ``allow_model_change``.
     """
     run_dir = Path(run_dir)
     if not (run_dir / "result.npz").exists():
         raise ContinueError("no result.npz here: not a run folder", file=run_dir,
                             hint="give the folder a 'tdbs run' wrote")
+    with lock(run_dir):
+        if out is not None and Path(out).resolve() != run_dir.resolve():
+            with _writing(out, force) as out:
+                return _continue(run_dir, until, out, progress, stop, plots,
+                                 allow_model_change)
+        return _continue(run_dir, until, run_dir, progress, stop, plots, allow_model_change)
+
+
+def _continue(run_dir: Path, until, out: Path, progress, stop, plots,
+              allow_model_change: bool) -> Result:
     try:
         earlier = Result.load(run_dir)
     except (OSError, ValueError) as exc:
@@ -399,17 +452,38 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
         raise ContinueError(f"the run already reached t = {t_last:g} s; nothing to run to "
                             f"t = {until:g} s", file=run_dir,
                             hint=f"pass --until a time after {t_last:g} s to extend it")
-    if out is not None and Path(out).resolve() != run_dir.resolve():
-        out = prepare_output(out, force)
-    out = run_dir if out is None else Path(out)
+    recorded = earlier.summary.get("model_files")
+    changed = changed_model_files(recorded) if isinstance(recorded, dict) else []
+    if changed and not allow_model_change:
+        more = f" (and {len(changed) - 1} more)" if len(changed) > 1 else ""
+        raise ContinueError(f"the model changed since this run: {changed[0]}{more}",
+                            file=run_dir, hint="start a new run with 'tdbs run', or pass "
+                            "--allow-model-change to go on with the robot's files as they "
+                            "are now (the run's own config is used either way)")
     config = config.model_copy(update={"simulation": config.simulation.model_copy(
         update={"duration": until})})
     experiment = build(config)
+    files = model_files(config.robot_path, config.source)
+
+    def joined(piece: Result) -> Result:
+        result = _joined(earlier, piece, experiment)
+        result.summary["model_files"] = files
+        return result
+
     try:
-        piece = experiment.simulate(progress=progress, stop=stop, start=earlier.checkpoint)
+        piece = experiment.simulate(progress=progress, stop=stop, start=earlier.checkpoint,
+                                    checkpoint=lambda partial: joined(partial).save(out))
     except ValueError as exc:          # the checkpoint does not fit this config
         raise ContinueError(f"the checkpoint does not fit the run's config: {exc}",
                             file=run_dir) from None
+    result = joined(piece)
+    _save(result, experiment, out, plots)
+    return result
+
+
+def _joined(earlier: Result, piece: Result, experiment: Experiment) -> Result:
+    """The run ``earlier`` with its continuation ``piece`` appended, summarised as one."""
+    config = experiment.config
     result = Result.concatenate(earlier, piece)
     pieces = earlier.summary.get("pieces") or [_piece(earlier.summary, earlier.arrays)]
     pieces = [*pieces, _piece(piece.summary, piece.arrays)]
@@ -435,7 +509,6 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
             summary[key] = piece.summary[key]
     summary["pieces"] = pieces
     result.summary = summary
-    _save(result, experiment, out, plots)
     return result
 
 

@@ -3,7 +3,8 @@ which MATLAB and Octave load) and CSV with a header row of names and units.
 
 Both name each column by :func:`tdbs.results.column_labels`: the joints by their URDF names,
 the task axes by ``x``, ``y``, ``z`` (``qx``...``qw``, ``vx``..., ``wx``... for pose tasks),
-and give its SI unit.
+and give its SI unit. A file written into the run's own folder is added to its manifest
+(:func:`tdbs.run_folder.attach`): the next run there removes it with the rest.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .results import Result, atomic_write, column_labels
+from .run_folder import attach
 
 __all__ = ["export_mat", "export_csv", "FORMATS"]
 
@@ -36,6 +38,7 @@ def export_mat(result: Result, path) -> Path:
                        if isinstance(v, (int, float, str)) and not isinstance(v, bool)}
     path = Path(path)
     atomic_write(path, lambda f: savemat(f, data, do_compression=True, oned_as="column"))
+    attach(path, result)
     return path
 
 
@@ -59,6 +62,7 @@ def export_csv(result: Result, path) -> Path:
     writer.writerows(table.tolist())  # repr of each float: exact round trip
     path = Path(path)
     atomic_write(path, lambda f: f.write(text.getvalue().encode("utf-8")))
+    attach(path, result)
     return path
 
 

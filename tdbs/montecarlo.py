@@ -31,7 +31,7 @@ import numpy as np
 from .config import MonteCarloConfig, RunConfig, load_config
 from .errors import ConfigError, OutputExists
 from .results import atomic_write_text, jsonable
-from .sweep import Case, run_cases, scheduler_address
+from .sweep import Case, locks_study, run_cases, scheduler_address
 
 __all__ = ["sample_values", "make_samples", "run_montecarlo", "statistics",
            "METRICS"]
@@ -261,6 +261,7 @@ def plot_montecarlo(table: list[dict], stats: dict, out: Path, title: str = "") 
     save_png(fig, out / "influence.png")
 
 
+@locks_study
 def run_montecarlo(path, out, *, samples: int, seed: int, fixed=(), jobs=None, force=False,
                    scheduler=None, progress=None, plots: bool | None = None) -> dict:
     """Run a Monte Carlo and write its table, statistics and plots into ``out``.

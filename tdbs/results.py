@@ -3,9 +3,9 @@
 A run folder holds ``result.npz`` (the arrays below), ``summary.json`` and, when the run can be
 continued (it ended ``ok`` or was interrupted between two periods), ``checkpoint.json``: the
 plant's state, the last voltages and the controller's and sensors' memory at the last sample,
-exact floats in JSON (``tdbs continue``). Each is written to a temporary file and renamed, so a
-killed run never leaves a half-written file that looks complete; the checkpoint is written
-last and removed first, so it never belongs to other arrays.
+exact floats in JSON (``tdbs continue``). They are saved as one whole with ``manifest.json``
+(their sizes and hashes), under the folder's lock (:mod:`tdbs.run_folder`): a killed save
+leaves the earlier run, or a folder that every reader refuses as incomplete, never a mix.
 
 Arrays (sample k at time t[k]; ``u[k]`` is the voltage applied from t[k] to t[k+1]):
 
@@ -120,49 +120,63 @@ class Result:
         return (f"<table><caption>tdbs Result</caption>{body}</table>"
                 f"<p><small>arrays: {html.escape(arrays)}</small></p>")
 
-    def save(self, folder) -> Path:
-        """Write ``result.npz``, ``summary.json`` and, for a run that can go on,
-        ``checkpoint.json`` into ``folder`` (created).
+    def save(self, folder, derived=None) -> Path:
+        """Write the run into ``folder`` (created) as one whole (:class:`tdbs.run_folder.
+        RunWriter`): ``result.npz``, ``summary.json``, ``config.yaml`` (when the summary
+        records a config), ``checkpoint.json`` for a run that can go on, the files
+        ``derived(staging_folder)`` writes (the plots), and ``manifest.json`` listing them.
+        The files of an earlier run there that this one does not have are removed.
 
-        Every file is written to a temporary file first; only when all are written are they
-        put in place, the checkpoint last (so it never sits beside other arrays). A write
-        that fails (disk full, a file-size limit, a read-only folder) raises
+        Holds the folder's lock while it writes (taken here unless this process holds it).
+        A write that fails (disk full, a file-size limit, a read-only folder) raises
         :class:`~tdbs.errors.OutputError` and leaves an earlier run in the folder as it was.
         """
         from .errors import OutputError
+        from .run_folder import RunWriter, lock
 
         folder = Path(folder)
-        columns = np.array(json.dumps(column_labels(self.arrays, self.summary)))
-        files = [("result.npz", lambda f: np.savez_compressed(f, **self.arrays,
-                                                              columns=columns)),
-                 ("summary.json", _text(json.dumps(jsonable(self.summary), indent=2) + "\n"))]
-        config = run_config_text(self.summary)
-        if config is not None:
-            files.append((CONFIG, _text(config)))
-        if self.checkpoint is not None:   # json writes floats by repr: they read back exact
-            files.append((CHECKPOINT, _text(json.dumps(self.checkpoint) + "\n")))
-        staged = []
         try:
-            folder.mkdir(parents=True, exist_ok=True)
-            for name, write in files:
-                staged.append((_stage(folder / name, write), folder / name))
-            (folder / CHECKPOINT).unlink(missing_ok=True)
-            for tmp, path in staged:
-                os.replace(tmp, path)
+            with lock(folder):
+                writer = RunWriter(folder).open()
+                try:
+                    self._stage(writer, derived)
+                    writer.commit()
+                finally:
+                    writer.discard()
         except OSError as exc:
-            for tmp, _ in staged:
-                Path(tmp).unlink(missing_ok=True)
             raise OutputError(f"cannot write the results: {exc.strerror or exc}", file=folder,
                               hint="free some space, or write elsewhere with --out; an "
                                    "earlier run there is unchanged") from None
         return folder
 
+    def _stage(self, writer, derived) -> None:
+        self.summary["run_id"] = writer.run_id
+        columns = np.array(json.dumps(column_labels(self.arrays, self.summary)))
+        writer.stage("result.npz", lambda f: np.savez_compressed(f, **self.arrays,
+                                                                 columns=columns))
+        writer.stage("summary.json", _text(json.dumps(jsonable(self.summary), indent=2)
+                                           + "\n"))
+        config = run_config_text(self.summary)
+        if config is not None:
+            writer.stage(CONFIG, _text(config))
+        if self.checkpoint is not None:   # json writes floats by repr: they read back exact
+            self.checkpoint["run_id"] = writer.run_id
+            writer.stage(CHECKPOINT, _text(json.dumps(self.checkpoint) + "\n"))
+        if derived is not None:
+            derived(writer.staging)
+
     @classmethod
     def load(cls, folder) -> Result:
         """Read a run folder, checking each file: a truncated or foreign ``result.npz``, a
         summary or checkpoint that is not the JSON tdbs writes (a list, a missing key, a
-        NaN in the state) raise ValueError naming the file and what is wrong."""
+        NaN in the state) raise ValueError naming the file and what is wrong; files that
+        do not match the folder's ``manifest.json`` raise :class:`~tdbs.errors.IncompleteRun`
+        (:func:`tdbs.run_folder.verify`)."""
+        from .run_folder import verify
+
         folder = Path(folder)
+        if (folder / "result.npz").exists() or (folder / "manifest.json").exists():
+            verify(folder)
         try:
             with np.load(folder / "result.npz") as data:
                 arrays = {k: data[k] for k in data.files}
@@ -269,7 +283,7 @@ def summarize(arrays, u_max, *, transient: float = 1.0) -> dict:
 
 
 #: the files that make a folder a run folder
-RUN_MARKERS = ("result.npz", "summary.json")
+RUN_MARKERS = ("result.npz", "summary.json", "manifest.json")
 
 
 def output_file(path, force: bool = False, *, replaceable=(".html",)) -> Path:

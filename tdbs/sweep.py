@@ -1,17 +1,20 @@
 """Sweeps: many runs of one or more configs over override values, in parallel, resumable.
 
 Each case runs in its own folder under the sweep folder. A case whose folder already holds a
-finished run is skipped (resume; an interrupted one is run again); a failing case is recorded
-in the table with its message and the others go on. Cases run on local processes (all cores
-by default) or, given a scheduler address (``scheduler=`` or ``$TDBS_SCHEDULER``), on a Dask
-distributed cluster: the same function runs each case, so the results are the same. The
-table is written as ``sweep.csv`` and ``sweep.json``, and the error norms of the cases are
-overlaid in ``errors.png``.
+finished run is skipped (resume; an interrupted one, or one cut short while it saved, is run
+again); the sweep folder and each case folder are locked while written (tdbs.run_folder). A
+failing case is recorded in the table with its message and the others go on. Cases run on
+local processes (all cores by default) or, given a scheduler address (``scheduler=`` or
+``$TDBS_SCHEDULER``), on a Dask distributed cluster: the same function runs each case, so
+the results are the same. The table is written as ``sweep.csv`` and ``sweep.json``, and the
+error norms of the cases are overlaid in ``errors.png``.
 """
 
 from __future__ import annotations
 
 import csv
+import functools
+import inspect
 import io
 import itertools
 import json
@@ -28,11 +31,11 @@ import numpy as np
 
 from .config import load_config, parse_overrides, split_values
 from .errors import ConfigError, TdbsError
-from .results import atomic_write_bytes, atomic_write_text
+from .results import atomic_write_text
 
 __all__ = ["Case", "make_cases", "run_cases", "run_sweep", "pending_cases", "progress_bar",
            "interrupted",
-           "scheduler_address", "TABLE_COLUMNS", "FINISHED"]
+           "scheduler_address", "locks_study", "TABLE_COLUMNS", "FINISHED"]
 
 TABLE_COLUMNS = ("case", "status", "max_error_m", "max_error_after_transient_m", "rms_error_m",
                  "max_abs_u_V", "saturation_fraction", "wall_time_s", "real_time_factor",
@@ -126,10 +129,23 @@ def _run_case_remote(case: Case, plots: bool | None) -> tuple[dict, dict[str, by
 
 
 def _save_files(folder: Path, files: dict[str, bytes]) -> None:
-    """Write a case's files atomically, ``summary.json`` last (it marks the case as done)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    for name in sorted(files, key=lambda n: n == "summary.json"):
-        atomic_write_bytes(folder / name, files[name])
+    """Write a case's files as one run (:class:`tdbs.run_folder.RunWriter`, under the case
+    folder's lock), with the run id of the manifest the worker wrote."""
+    from .run_folder import MANIFEST, RunWriter, lock
+
+    try:
+        run_id = json.loads(files.get(MANIFEST, b"{}")).get("run_id")
+    except ValueError:
+        run_id = None
+    with lock(folder):
+        writer = RunWriter(folder, run_id).open()
+        try:
+            for name, data in files.items():
+                if name != MANIFEST:
+                    writer.stage(name, lambda f, data=data: f.write(data))
+            writer.commit()
+        finally:
+            writer.discard()
 
 
 def scheduler_address(scheduler: str | None = None) -> str | None:
@@ -158,13 +174,20 @@ def progress_bar(total: int, desc: str, unit: str = "case"):
 
 def pending_cases(cases, out: Path, force: bool = False) -> tuple[list[Case], dict[str, dict]]:
     """Split ``cases`` into those to run and the rows of those already done in ``out``."""
+    from .errors import IncompleteRun
+    from .run_folder import verify
+
     rows: dict[str, dict] = {}
     todo = []
     for case in cases:
         summary = out / case.name / "summary.json"
         if summary.exists() and not force:
             try:
+                verify(summary.parent)
                 done = json.loads(summary.read_text())
+            except IncompleteRun:        # a case killed while it saved: run it again
+                todo.append(case)
+                continue
             except (OSError, ValueError):
                 done = {}
             if done.get("overrides") != _override_strings(case):
@@ -193,8 +216,45 @@ def run_cases(cases, out, *, jobs: int | None = None, force: bool = False, progr
     Returns:
         The rows (each case's summary, or its error), one dict per case, in case order.
     """
+    from .run_folder import lock
+
+    out = _study_folder(out)
+    with lock(out, "study"):
+        return _run_cases(cases, out, jobs, force, progress, scheduler, plots)
+
+
+def locks_study(func):
+    """A decorator: ``func`` runs holding the lock of its study folder, its argument ``out``
+    (:mod:`tdbs.run_folder`), so that its cases, tables and plots have one writer."""
+    signature = inspect.signature(func)
+
+    @functools.wraps(func)
+    def locked(*args, **kwargs):
+        from .run_folder import lock
+
+        with lock(_study_folder(signature.bind(*args, **kwargs).arguments["out"]), "study"):
+            return func(*args, **kwargs)
+
+    return locked
+
+
+def _study_folder(out) -> Path:
+    """``out``, made: a file there is an OutputExists (not a FileExistsError)."""
+    from .errors import OutputError, OutputExists
+
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise OutputExists("is a file, not a folder for the study", file=out,
+                           hint="give --out a folder (new, or of this study to resume it)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot make the study folder: {exc.strerror or exc}",
+                          file=out) from None
+    return out
+
+
+def _run_cases(cases, out: Path, jobs, force, progress, scheduler, plots) -> list[dict]:
     todo, rows = pending_cases(cases, out, force)
     address = scheduler_address(scheduler)
     try:
@@ -312,6 +372,7 @@ def _run_on_dask(todo, out: Path, address: str, plots, progress, rows: dict) -> 
         client.close()
 
 
+@locks_study
 def run_sweep(cases, out, *, jobs: int | None = None, force: bool = False, progress=None,
               scheduler: str | None = None):
     """Run ``cases`` into ``out`` (see :func:`run_cases`), then write the table and overlay.

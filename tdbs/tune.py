@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError
+from .sweep import locks_study
 
 __all__ = ["tune", "GAINS", "DEFAULT_RANGES"]
 
@@ -113,6 +114,7 @@ def _score(index: int, gains: dict, runs: list[dict], objective: str = "late") -
             "feasible": feasible, "objective": objective}
 
 
+@locks_study
 def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
          robust: int = 0, objective: str = "late", jobs: int | None = None,
          scheduler: str | None = None, force: bool = False, progress=None) -> dict:

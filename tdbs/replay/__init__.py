@@ -139,6 +139,9 @@ def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
     page = replay_page(run_dir_or_result, robot, fps, speed=speed, geometry=geometry,
                        max_faces=max_faces)
     atomic_write_text(html_path, page)
+    from ..run_folder import attach
+
+    attach(html_path, run_dir_or_result)   # into the run's folder: listed in its manifest
     return html_path
 
 

@@ -19,6 +19,8 @@ __all__ = ["simulate", "default_tolerance", "CHECKPOINT_FORMAT"]
 
 #: version of the checkpoint a result carries (see :func:`simulate`'s ``start``)
 CHECKPOINT_FORMAT = 1
+#: periods between two reads of the wall clock for a periodic checkpoint
+CHECK_PERIODS = 256
 
 
 def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, duration: float,
@@ -27,7 +29,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
              progress=None, stop=None, sensors: Sensors | None = None,
              start: dict | None = None, backend: str = "auto",
              tolerance: float | None = None, engine: str = "pinocchio",
-             engine_options: dict | None = None) -> Result:
+             engine_options: dict | None = None, checkpoint=None,
+             checkpoint_every: float = 10.0) -> Result:
     """Run the controller on the true plant ``robot`` along ``trajectory``.
 
     Each period λ (the controller's ``period`` [s]) the controller reads q, q̇ (encoders), X
@@ -70,6 +73,11 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         start: the :attr:`Result.checkpoint` of an earlier run of the same setup, to continue
             it from its last sample (q0, dq0 are then ignored): the samples after it equal
             those of one uninterrupted run.
+        checkpoint: a callable given the run so far (a :class:`Result` with status
+            ``interrupted`` and a checkpoint, as a stop would leave it) every
+            ``checkpoint_every`` seconds of wall time [s] (at least ten times the time the
+            last call took, so saving costs under a tenth of the run), or None. The clock
+            is read every :data:`CHECK_PERIODS` periods, not every period.
 
     Returns:
         A :class:`Result` whose summary has ``status`` (ok, off_track, singular, diverged,
@@ -145,7 +153,44 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     every = max(N // 100, 1)
     k = k0
     clean = False                  # the loop left between two periods: a checkpoint is valid
+    if tolerance is None:
+        tolerance = default_tolerance(trajectory, duration)
+
+    def result(k, status, message, wall, clean) -> Result:
+        """The run's samples before sample k."""
+        count = k - k0
+        resume = None
+        if clean and count > 0:
+            resume = {"format": CHECKPOINT_FORMAT, "k": k, "t": float(t_log[count - 1]),
+                      "period": period, "state": state_log[count - 1].tolist(),
+                      "u": log_u[count - 1].tolist(), "controller": controller.state(),
+                      "sensors": None if sensors is None else sensors.state()}
+        arrays = {"q": state_log[:count, n:], "dq": state_log[:count, :n]}
+        arrays.update((name, value[:count]) for name, value in log.items())
+        arrays["t"] = t_log[:count]
+        # ‖p − p_d‖ row by row, with one (k, 3) temporary
+        error = np.subtract(arrays["x"][:, :3], arrays["x_des"][:, :3])
+        error *= error
+        arrays["error_norm"] = np.sqrt(error.sum(axis=1))
+        del error
+        if robot.task.kind == "pose":
+            arrays["orientation_error"] = _rotation_angle(arrays["x"][:, 3:7],
+                                                          arrays["x_des"][:, 3:7])
+        figures = summarize(arrays, robot.u_max, transient=transient)
+        status, message = track_status(status, message, figures, tolerance)
+        summary = {"status": status, "message": message, "tolerance_m": tolerance}
+        summary.update(figures)
+        summary["wall_time_s"] = wall
+        summary["backend"] = {"controller": getattr(controller, "backend", "python"),
+                              "plant": plant.backend}
+        summary["real_time_factor"] = (
+            float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
+            if count > 1 and wall > 0 else None)
+        summary.update(_what_ran(robot))
+        return Result(arrays, summary, resume)
+
     wall = time.perf_counter()
+    due = wall + checkpoint_every
     try:
         for k in range(k0, N):
             i = k - k0
@@ -193,44 +238,21 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                 advance(u, substeps)
             if progress is not None and k % every == 0:
                 progress(k, N)
+            if checkpoint is not None and k % CHECK_PERIODS == 0 and k < N - 1 \
+                    and time.perf_counter() >= due:
+                saving = time.perf_counter()
+                checkpoint(result(k + 1, "interrupted", (
+                    f"saved at t = {t:.4f} s while the run went on (output.checkpoint_every):"
+                    " if it was killed, 'tdbs continue' finishes it"), saving - wall, True))
+                now = time.perf_counter()
+                due = now + max(checkpoint_every, 10.0 * (now - saving))
         else:
             k = N
             clean = True
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted at t = {k * period:.4f} s"
     wall = time.perf_counter() - wall
-    count = k - k0
-    checkpoint = None
-    if clean and count > 0:
-        checkpoint = {"format": CHECKPOINT_FORMAT, "k": k, "t": float(t_log[count - 1]),
-                      "period": period, "state": state_log[count - 1].tolist(),
-                      "u": log_u[count - 1].tolist(), "controller": controller.state(),
-                      "sensors": None if sensors is None else sensors.state()}
-    arrays = {"q": state_log[:count, n:], "dq": state_log[:count, :n]}
-    arrays.update((name, value[:count]) for name, value in log.items())
-    arrays["t"] = t_log[:count]
-    # ‖p − p_d‖ row by row, with one (k, 3) temporary
-    error = np.subtract(arrays["x"][:, :3], arrays["x_des"][:, :3])
-    error *= error
-    arrays["error_norm"] = np.sqrt(error.sum(axis=1))
-    del error
-    if robot.task.kind == "pose":
-        arrays["orientation_error"] = _rotation_angle(arrays["x"][:, 3:7],
-                                                      arrays["x_des"][:, 3:7])
-    figures = summarize(arrays, robot.u_max, transient=transient)
-    if tolerance is None:
-        tolerance = default_tolerance(trajectory, duration)
-    status, message = track_status(status, message, figures, tolerance)
-    summary = {"status": status, "message": message, "tolerance_m": tolerance}
-    summary.update(figures)
-    summary["wall_time_s"] = wall
-    summary["backend"] = {"controller": getattr(controller, "backend", "python"),
-                          "plant": plant.backend}
-    summary["real_time_factor"] = (
-        float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
-        if count > 1 and wall > 0 else None)
-    summary.update(_what_ran(robot))
-    return Result(arrays, summary, checkpoint)
+    return result(k, status, message, wall, clean)
 
 
 def _what_ran(robot: Robot) -> dict:

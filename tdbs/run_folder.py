@@ -1,0 +1,422 @@
+"""Run folders: one writer at a time (a lock), one whole run or none (a manifest).
+
+**The lock.** A writer (``tdbs run``, ``tdbs continue``, a sweep and each of its cases)
+holds ``.tdbs.lock`` in the folder it writes, from before anything is simulated until the
+run is saved: an exclusive ``fcntl.flock`` on a file holding the writer's pid, host, start
+time and command. A second writer meets :class:`~tdbs.errors.FolderLocked` naming them. The
+kernel drops a flock when its process dies, so a lock file left by a killed writer is free:
+the next writer takes it over and says so in one line (:class:`RunFolderNotice`). One left
+by a process of another host is not taken over (a shared file system may not pass flocks
+between hosts): the error says which host holds it and how to remove it.
+
+**The manifest.** A run is saved by :class:`RunWriter`: every file (arrays, summary, config,
+checkpoint, plots) is staged in a hidden folder ``.tdbs-staging-<id>/`` inside the run
+folder, then
+
+1. ``manifest.json`` is written (atomically) saying ``"complete": false``;
+2. the files of the earlier run that the new one does not have are removed (the earlier
+   manifest's list; a folder an older tdbs wrote: the files tdbs writes, by name);
+3. the staged files are renamed into place, one by one;
+4. ``manifest.json`` is written again, ``"complete": true``, with each file's size and
+   sha256 and the run id that ``summary.json`` and ``checkpoint.json`` also carry.
+
+A reader (:func:`verify`, called by :meth:`tdbs.Result.load` and so by ``tdbs replay``,
+``export``, ``continue`` and a resuming sweep) that finds the manifest incomplete, a file of
+another size or hash, a run file missing or one not listed raises
+:class:`~tdbs.errors.IncompleteRun` (exit 19): a folder is read as one run or not at all,
+never as a mix of two. A run folder without ``manifest.json`` (written by tdbs 0.x before
+the manifest) is read as before, with a one-line note.
+
+Files written into a run folder later (``tdbs run --html``, ``tdbs export``) are added to its
+manifest by :func:`attach`, so the next run in the folder removes them with the rest.
+
+For tests, ``TDBS_TEST_KILL=ops:K`` makes a process SIGKILL itself right after its K-th file
+operation of a save (each staged file, the manifest, each removal and rename), and
+``TDBS_TEST_KILL=saves:K`` after its K-th whole save: what a power cut or ``kill -9`` does.
+"""
+
+from __future__ import annotations
+
+import datetime
+import fcntl
+import hashlib
+import json
+import os
+import shutil
+import signal
+import socket
+import uuid
+import warnings
+from pathlib import Path
+
+from .errors import FolderLocked, IncompleteRun
+
+__all__ = ["RunFolderNotice", "FolderLock", "lock", "RunWriter", "verify", "attach",
+           "model_files", "changed_model_files", "LOCK", "MANIFEST", "RUN_FILES"]
+
+LOCK = ".tdbs.lock"
+MANIFEST = "manifest.json"
+MANIFEST_FORMAT = 1
+_STAGING = ".tdbs-staging-"
+#: the files a reader of a run reads; each must be listed in the manifest
+RUN_FILES = ("result.npz", "summary.json", "config.yaml", "checkpoint.json")
+#: what tdbs writes into a run folder besides RUN_FILES (plots in each format, the replay,
+#: exports): removed with an earlier run that an older tdbs wrote without a manifest
+_DERIVED = tuple(f"{plot}.{fmt}" for plot in ("path", "voltages", "error")
+                 for fmt in ("png", "svg", "pdf")) + ("replay.html", "result.mat", "result.csv")
+
+
+class RunFolderNotice(UserWarning):
+    """A one-line note about a run folder: a stale lock taken over, a run read without a
+    manifest (the command line prints it as ``tdbs: note: ...``)."""
+
+
+# --- the lock -----------------------------------------------------------------------------
+
+#: folders this process holds locked: resolved path → [FolderLock, depth]
+_HELD: dict[str, list] = {}
+
+
+class FolderLock:
+    """The exclusive lock of one folder (see the module docstring); ``what`` names the
+    writer in the error a second one meets (``run``, ``study``)."""
+
+    def __init__(self, folder, what: str = "run"):
+        self.folder = Path(folder)
+        self.path = self.folder / LOCK
+        self.what = what
+        self._fd = None
+
+    def acquire(self) -> FolderLock:
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = _read_holder(fd)
+                os.close(fd)
+                raise _locked_error(self.folder, holder) from None
+            try:   # its holder may have removed the file between our open and our flock
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        previous = _read_holder(fd)
+        if previous:
+            if previous.get("host") not in (None, socket.gethostname()):
+                os.close(fd)
+                raise _locked_error(self.folder, previous, other_host=True)
+            warnings.warn(RunFolderNotice(
+                f"{self.folder}: took over the lock of {_who(previous)}, which is gone "
+                "(killed before it finished: its run there may be incomplete)"), stacklevel=3)
+        holder = {"pid": os.getpid(), "host": socket.gethostname(),
+                  "started": datetime.datetime.now(datetime.timezone.utc).isoformat(
+                      timespec="seconds"), "what": self.what,
+                  "command": _command()}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, (json.dumps(holder) + "\n").encode(), 0)
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd is None:
+            return
+        try:
+            self.path.unlink(missing_ok=True)   # while held: a waiting opener retries
+        finally:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+class lock:  # noqa: N801 - used as a context manager, like open()
+    """``with lock(folder):`` holds the folder's :class:`FolderLock`; nested in the same
+    process (a sweep's study lock around ``run_cases``, a ``Result.save`` inside a run) it
+    is taken once."""
+
+    def __init__(self, folder, what: str = "run"):
+        self.folder = Path(folder)
+        self.what = what
+        self.key = None
+
+    def __enter__(self):
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.key = f"{os.getpid()}:{self.folder.resolve()}"
+        held = _HELD.get(self.key)
+        if held is not None:
+            held[1] += 1
+        else:
+            _HELD[self.key] = [FolderLock(self.folder, self.what).acquire(), 1]
+        return self
+
+    def __exit__(self, *exc):
+        held = _HELD[self.key]
+        held[1] -= 1
+        if held[1] == 0:
+            del _HELD[self.key]
+            held[0].release()
+
+
+def _held(folder: Path) -> bool:
+    return f"{os.getpid()}:{Path(folder).resolve()}" in _HELD
+
+
+def _read_holder(fd) -> dict | None:
+    try:
+        text = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip()
+        if not text:
+            return None
+        value = json.loads(text)
+    except (OSError, ValueError):
+        value = None
+    return value if isinstance(value, dict) else {"pid": "?"}
+
+
+def _who(holder: dict | None) -> str:
+    if not holder:
+        return "another process (starting)"
+    text = f"pid {holder.get('pid', '?')} on host {holder.get('host', '?')}"
+    if holder.get("started"):
+        text += f", since {holder['started']}"
+    if holder.get("command"):
+        text += f": {' '.join(map(str, holder['command']))[:120]}"
+    return text
+
+
+def _locked_error(folder: Path, holder, other_host: bool = False) -> FolderLocked:
+    what = (holder or {}).get("what", "run")
+    if other_host:
+        return FolderLocked(
+            f"its lock is held by {_who(holder)}, another host: tdbs cannot tell from here "
+            "whether that process still runs", file=folder,
+            hint=f"if it does not, delete {folder / LOCK} and run again")
+    return FolderLocked(f"another tdbs is writing a {what} here ({_who(holder)})",
+                        file=folder, hint="wait for it to finish, or write elsewhere with "
+                                          "--out")
+
+
+def _command():
+    from .provenance import COMMAND_VARIABLE
+
+    try:
+        return json.loads(os.environ.get(COMMAND_VARIABLE, "null"))
+    except ValueError:
+        return None
+
+
+# --- the manifest -------------------------------------------------------------------------
+
+_ops = {"ops": 0, "saves": 0}
+
+
+def _did(kind: str) -> None:
+    """Count a file operation (``ops``) or a whole save (``saves``) for ``TDBS_TEST_KILL``."""
+    _ops[kind] += 1
+    spec = os.environ.get("TDBS_TEST_KILL", "")
+    if spec.startswith(kind + ":") and _ops[kind] == int(spec.split(":")[1]):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+class RunWriter:
+    """Writes one run into ``folder`` as a whole (see the module docstring): :meth:`stage`
+    each file (or write files into :attr:`staging`), then :meth:`commit`. Raises OSError
+    as the file system does; the folder keeps the earlier run until the commit starts."""
+
+    def __init__(self, folder, run_id: str | None = None):
+        self.folder = Path(folder)
+        self.run_id = run_id or uuid.uuid4().hex
+        self.staging = self.folder / f"{_STAGING}{self.run_id}"
+
+    def open(self) -> RunWriter:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        for left in self.folder.glob(_STAGING + "*"):   # of saves killed before their commit
+            shutil.rmtree(left, ignore_errors=True)
+        self.staging.mkdir()
+        return self
+
+    def stage(self, name: str, write) -> None:
+        """``write(file)`` into the staged ``name``, synced."""
+        with open(self.staging / name, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        _did("ops")
+
+    def discard(self) -> None:
+        shutil.rmtree(self.staging, ignore_errors=True)
+
+    def commit(self) -> dict:
+        """Put the staged files in place of the earlier run's; the manifest."""
+        names = sorted(p.name for p in self.staging.iterdir() if p.is_file())
+        for name in names:   # a file a derived writer (matplotlib) left unsynced
+            _fsync(self.staging / name)
+        files = {name: _entry(self.staging / name) for name in names}
+        earlier = _listed(self.folder)
+        _write_manifest(self.folder, self.run_id, files, complete=False)
+        for name in sorted(earlier - set(files)):
+            (self.folder / name).unlink(missing_ok=True)
+            _did("ops")
+        for name in names:
+            os.replace(self.staging / name, self.folder / name)
+            _did("ops")
+        manifest = _write_manifest(self.folder, self.run_id, files, complete=True)
+        self.discard()
+        _did("saves")
+        return manifest
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _entry(path: Path) -> dict:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return {"size": path.stat().st_size, "sha256": digest.hexdigest()}
+
+
+def _listed(folder: Path) -> set[str]:
+    """The files of the run now in ``folder``: its manifest's, or (no readable manifest) the
+    files tdbs writes that are there."""
+    files = _manifest(folder).get("files")
+    if isinstance(files, dict):
+        return {name for name in files if "/" not in name and name not in ("..", ".")}
+    return {name for name in (*RUN_FILES, *_DERIVED) if (folder / name).exists()}
+
+
+def _write_manifest(folder: Path, run_id: str, files: dict, complete: bool) -> dict:
+    from .results import atomic_write_text
+
+    manifest = {"format": MANIFEST_FORMAT, "run_id": run_id, "complete": complete,
+                "files": files}
+    atomic_write_text(folder / MANIFEST, json.dumps(manifest, indent=1) + "\n")
+    _did("ops")
+    return manifest
+
+
+def _incomplete(folder: Path, why: str) -> IncompleteRun:
+    return IncompleteRun(f"incomplete run: {why}; its save was cut short (or a file was "
+                         "changed since)", file=folder, hint="re-run it")
+
+
+def verify(folder) -> dict | None:
+    """Check that ``folder`` holds one whole run: its manifest (None for a run an older tdbs
+    wrote without one, read with a one-line note).
+
+    Raises:
+        IncompleteRun: the manifest says the save did not finish, or is not valid JSON, or a
+            file differs from it in size or sha256, or a run file (result.npz, summary.json,
+            config.yaml, checkpoint.json) is missing or not listed.
+    """
+    folder = Path(folder)
+    path = folder / MANIFEST
+    if not path.exists():
+        if any((folder / name).exists() for name in RUN_FILES):
+            warnings.warn(RunFolderNotice(
+                f"{folder}: no {MANIFEST} (a run folder of tdbs before 0.9): read without "
+                "the check that its files are of one run"), stacklevel=3)
+        return None
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+        files = manifest["files"]
+        complete = manifest["complete"] is True
+        if not isinstance(files, dict):
+            raise TypeError
+    except (OSError, ValueError, KeyError, TypeError):
+        raise _incomplete(folder, f"{MANIFEST} cannot be read") from None
+    if not complete:
+        raise _incomplete(folder, f"{MANIFEST} says its files were still being written")
+    for name in RUN_FILES:
+        if (folder / name).exists() and name not in files:
+            raise _incomplete(folder, f"{name} is not of the run {MANIFEST} lists")
+    for name, entry in files.items():
+        file = folder / name
+        if not file.is_file():
+            if name in RUN_FILES:
+                raise _incomplete(folder, f"{name} is missing")
+            continue                            # a plot deleted by hand: the run is whole
+        if not isinstance(entry, dict) or _entry(file) != {k: entry.get(k) for k in
+                                                           ("size", "sha256")}:
+            raise _incomplete(folder, f"{name} is not the file {MANIFEST} lists (another "
+                                      "size or sha256)")
+    return manifest
+
+
+def attach(path, source) -> None:
+    """Add ``path``, a file just written into a run folder (a replay, an export), to the
+    folder's manifest when it was made from the run there: ``source`` is that
+    :class:`~tdbs.Result` or its folder, of the same run id. Nothing otherwise."""
+    path = Path(path)
+    folder = path.parent
+    if isinstance(source, (str, Path)):
+        run_id = _manifest(Path(source)).get("run_id")
+    else:
+        run_id = (getattr(source, "summary", None) or {}).get("run_id")
+    manifest = _manifest(folder)
+    if not run_id or manifest.get("run_id") != run_id or manifest.get("complete") is not True:
+        return
+    with lock(folder):
+        manifest = _manifest(folder)
+        if manifest.get("run_id") == run_id and isinstance(manifest.get("files"), dict):
+            files = {**manifest["files"], path.name: _entry(path)}
+            _write_manifest(folder, run_id, files, complete=True)
+
+
+def _manifest(folder: Path) -> dict:
+    """The manifest of ``folder`` as written ({} if none can be read)."""
+    try:
+        value = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return value if isinstance(value, dict) else {}
+
+
+# --- the model a run was made with --------------------------------------------------------
+
+def model_files(robot_path, config_source=None) -> dict[str, str]:
+    """``{absolute path: sha256}`` of the files a run's model comes from: robot.yaml, the
+    URDF or MJCF and the actuator file it names, and the run's config file (if any)."""
+    import yaml
+
+    robot_path = Path(robot_path)
+    robot_yaml = robot_path / "robot.yaml" if robot_path.is_dir() else robot_path
+    paths = [robot_yaml]
+    try:
+        spec = yaml.safe_load(robot_yaml.read_text(encoding="utf-8")) or {}
+    except (OSError, ValueError, yaml.YAMLError):
+        spec = {}
+    if isinstance(spec, dict):
+        for key in ("urdf", "mjcf", "actuators"):
+            value = spec.get(key, "actuators.yaml" if key == "actuators" else None)
+            if isinstance(value, str):
+                paths.append(robot_yaml.parent / value)
+    if config_source:
+        paths.append(Path(config_source))
+    out = {}
+    for path in paths:
+        if path.is_file():
+            out[str(path.resolve())] = _entry(path)["sha256"]
+    return out
+
+
+def changed_model_files(recorded: dict) -> list[str]:
+    """The files of ``recorded`` (:func:`model_files` of a run) changed or gone since."""
+    changed = []
+    for name, digest in recorded.items():
+        path = Path(name)
+        if not path.is_file() or _entry(path)["sha256"] != digest:
+            changed.append(name)
+    return changed
