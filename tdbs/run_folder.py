@@ -30,7 +30,8 @@ the manifest) is read as before, with a one-line note.
 Files written into a run folder later (``tdbs run --html``, ``tdbs export``) are added to its
 manifest by :func:`attach`, so the next run in the folder removes them with the rest.
 
-For tests, ``TDBS_TEST_KILL=ops:K`` makes a process SIGKILL itself right after its K-th file
+For tests, ``TDBS_TEST_HOLD_LOCK=FILE`` makes a writer hold each lock it takes until FILE
+exists, ``TDBS_TEST_KILL=ops:K`` makes a process SIGKILL itself right after its K-th file
 operation of a save (each staged file, the manifest, each removal and rename), and
 ``TDBS_TEST_KILL=saves:K`` after its K-th whole save: what a power cut or ``kill -9`` does.
 """
@@ -118,6 +119,7 @@ class FolderLock:
         os.ftruncate(fd, 0)
         os.pwrite(fd, (json.dumps(holder) + "\n").encode(), 0)
         self._fd = fd
+        _hold_for_test()
         return self
 
     def release(self) -> None:
@@ -147,13 +149,19 @@ class lock:  # noqa: N801 - used as a context manager, like open()
         self.key = None
 
     def __enter__(self):
-        self.folder.mkdir(parents=True, exist_ok=True)
+        from .errors import OutputError
+
         self.key = f"{os.getpid()}:{self.folder.resolve()}"
         held = _HELD.get(self.key)
         if held is not None:
             held[1] += 1
-        else:
+            return self
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
             _HELD[self.key] = [FolderLock(self.folder, self.what).acquire(), 1]
+        except OSError as exc:
+            raise OutputError(f"cannot lock the folder: {exc.strerror or exc}",
+                              file=self.folder, hint="write elsewhere with --out") from None
         return self
 
     def __exit__(self, *exc):
@@ -164,8 +172,15 @@ class lock:  # noqa: N801 - used as a context manager, like open()
             held[0].release()
 
 
-def _held(folder: Path) -> bool:
-    return f"{os.getpid()}:{Path(folder).resolve()}" in _HELD
+def _hold_for_test() -> None:
+    """With ``TDBS_TEST_HOLD_LOCK=FILE``, hold each lock taken until FILE exists (at most a
+    minute): a test's two writers then meet whatever the machine's speed."""
+    import time
+
+    release = os.environ.get("TDBS_TEST_HOLD_LOCK")
+    deadline = time.monotonic() + 60.0
+    while release and not os.path.exists(release) and time.monotonic() < deadline:
+        time.sleep(0.01)
 
 
 def _read_holder(fd) -> dict | None:
