@@ -238,7 +238,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                 advance(u, substeps)
             if progress is not None and k % every == 0:
                 progress(k, N)
-            if checkpoint is not None and k % CHECK_PERIODS == 0 and k < N - 1 \
+            if checkpoint is not None and (k + 1 - k0) % CHECK_PERIODS == 0 and k < N - 1 \
                     and time.perf_counter() >= due:
                 saving = time.perf_counter()
                 checkpoint(result(k + 1, "interrupted", (

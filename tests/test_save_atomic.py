@@ -1,0 +1,219 @@
+"""A run folder holds one whole run or none: a save killed (SIGKILL) after any of its file
+operations leaves the earlier run whole, the new one whole, or a folder every reader refuses
+as incomplete (IncompleteRun, exit 19), never a mix of two runs."""
+
+import json
+import os
+import shutil
+import signal
+
+import numpy as np
+import pytest
+from conftest import CONFIGS
+
+from tdbs import Result, build, load_config
+from tdbs.cli import main
+from tdbs.errors import EXIT_CODES, IncompleteRun
+from tdbs.experiment import continue_run
+from tdbs.replay import load_run
+from tdbs.run_folder import LOCK, MANIFEST, RunFolderNotice, verify
+from tdbs.sweep import Case, pending_cases
+
+
+def _run(duration):
+    result = build(load_config(CONFIGS / "elbow.yaml",
+                               [("simulation.duration", duration)])).simulate()
+    result.summary["overrides"] = []           # as a sweep's case records them
+    return result
+
+
+def _plots(tag):
+    """A derived writer standing for the plots: files that name the run they belong to."""
+    def derived(staging):
+        for name in ("path.png", "error.png"):
+            (staging / name).write_text(tag)
+    return derived
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return _run(0.1), _run(0.15)
+
+
+def _visible(folder):
+    return {p.name for p in folder.iterdir() if not p.name.startswith(".")} - {MANIFEST}
+
+
+def _same(got, run) -> bool:
+    """``got`` is ``run``: the same arrays, checkpoint and summary (but for the run id)."""
+    if got.arrays.keys() != run.arrays.keys() or any(
+            not np.array_equal(got.arrays[k], v, equal_nan=True) for k, v in run.arrays.items()):
+        return False
+    strip = lambda d: {k: v for k, v in (d or {}).items() if k != "run_id"}  # noqa: E731
+    return (strip(got.checkpoint) == strip(run.checkpoint)
+            and json.dumps(strip(got.summary), sort_keys=True, default=str)
+            == json.dumps(strip(run.summary), sort_keys=True, default=str))
+
+
+def _which(folder, old, new, old_files, new_files):
+    """'old' or 'new' (the run each reader reads, whole), or 'incomplete' (each refuses)."""
+    answers = set()
+    for read in (Result.load, load_run):
+        try:
+            got = read(folder)
+        except IncompleteRun as exc:
+            assert str(exc).startswith(f"{folder}: incomplete run: ")
+            answers.add("incomplete")
+            continue
+        matches = [name for name, run in (("old", old), ("new", new)) if _same(got, run)]
+        assert len(matches) == 1, f"a mix of two runs was read in {folder}"
+        if (folder / MANIFEST).exists():        # every file carries the manifest's run id
+            run_id = json.loads((folder / MANIFEST).read_text())["run_id"]
+            assert got.summary["run_id"] == got.checkpoint["run_id"] == run_id
+        answers.add(matches[0])
+    assert len(answers) == 1, answers
+    answer = answers.pop()
+    if answer != "incomplete":               # no file of the other run is left beside it
+        assert _visible(folder) == (old_files if answer == "old" else new_files)
+        for plot in ("path.png", "error.png"):
+            if (folder / plot).exists():
+                assert (folder / plot).read_text() == answer
+    return answer
+
+
+def _killed_save(result, folder, derived, k) -> bool:
+    """Save ``result`` into ``folder`` in a child that SIGKILLs itself after its k-th file
+    operation; True if it was killed (False: the save has fewer operations)."""
+    pid = os.fork()
+    if pid == 0:                                        # the child
+        try:
+            import tdbs.run_folder as rf
+
+            rf._ops.update(ops=0, saves=0)
+            os.environ["TDBS_TEST_KILL"] = f"ops:{k}"
+            result.save(folder, derived)
+        finally:
+            os._exit(0)
+    _, status = os.waitpid(pid, 0)
+    if os.WIFSIGNALED(status):
+        assert os.WTERMSIG(status) == signal.SIGKILL
+        return True
+    assert os.WEXITSTATUS(status) == 0
+    return False
+
+
+@pytest.mark.parametrize("earlier", ["with its manifest and plots", "of an older tdbs"])
+def test_a_save_killed_after_any_file_operation_is_never_read_as_a_mix(runs, tmp_path,
+                                                                         earlier, capsys):
+    old, new = (Result(dict(r.arrays), dict(r.summary), dict(r.checkpoint)) for r in runs)
+    base = tmp_path / "base"
+    old.save(base, _plots("old"))                   # a run with plots ...
+    (base / "replay.html").write_text("old")
+    old_files = _visible(base)
+    if earlier == "of an older tdbs":
+        (base / MANIFEST).unlink()
+    else:
+        from tdbs.run_folder import attach
+
+        attach(base / "replay.html", base)          # ... and a replay written into it
+    new_files = {"result.npz", "summary.json", "config.yaml", "checkpoint.json"}
+    seen, k = [], 0
+    while True:                                     # --force --no-plots over it, killed
+        k += 1
+        folder = tmp_path / f"k{k}"
+        shutil.copytree(base, folder)
+        killed = _killed_save(new, folder, None, k)
+        answer = _which(folder, old, new, old_files, new_files)
+        assert not (folder / LOCK).exists() or killed
+        seen.append(answer)
+        # the other readers agree: export, a resuming sweep, continue
+        code = main(["export", str(folder), "--format", "csv", "--out",
+                     str(tmp_path / f"k{k}.csv")])
+        assert code == (19 if answer == "incomplete" else 0)
+        if answer == "incomplete":
+            assert "incomplete run" in capsys.readouterr().err
+        todo, rows = pending_cases([Case(str(CONFIGS / "elbow.yaml"), (), folder.name)],
+                                   tmp_path)
+        assert (len(todo) == 1) == (answer == "incomplete")
+        if answer != "incomplete":
+            assert rows[folder.name]["steps"] == (old if answer == "old" else new).t.size
+        if not killed:
+            break
+    # the first operations are invisible, the last one puts the new run whole in place
+    assert seen[0] == "old" and seen[-1] == "new" and "incomplete" in seen, seen
+    assert seen == sorted(seen, key=["old", "incomplete", "new"].index), seen
+    assert k >= 8                          # staged files, manifest, removals, renames
+
+
+def test_continue_reads_an_incomplete_folder_as_incomplete(runs, tmp_path):
+    folder = tmp_path / "F"
+    runs[0].save(folder)
+    assert _killed_save(runs[1], folder, None, 6)      # after the first rename
+    with pytest.raises(IncompleteRun):
+        continue_run(folder, until=0.2, out=tmp_path / "G")
+    assert not (tmp_path / "G" / "result.npz").exists()
+
+
+def test_force_no_plots_leaves_no_plot_or_replay_of_the_earlier_run(tmp_path):
+    out = tmp_path / "F"
+    run = ["run", str(CONFIGS / "elbow.yaml"), "--out", str(out), "--set",
+           "simulation.duration=0.2"]
+    assert main([*run]) == 0
+    assert main(["export", str(out), "--format", "csv"]) == 0
+    assert {"path.png", "error.png", "voltages.png", "result.csv"} <= _visible(out)
+    assert main([*run, "--force", "--no-plots", "--set", "simulation.duration=0.3"]) == 0
+    assert _visible(out) == {"result.npz", "summary.json", "config.yaml", "checkpoint.json"}
+    assert verify(out)["files"].keys() == _visible(out)
+
+
+def test_a_file_swapped_for_another_runs_is_refused_in_one_line(runs, tmp_path, capsys):
+    one, two = tmp_path / "one", tmp_path / "two"
+    runs[0].save(one)
+    runs[1].save(two)
+    shutil.copy(two / "summary.json", one / "summary.json")
+    assert main(["export", str(one), "--format", "csv"]) == IncompleteRun.exit_code == 19
+    assert 19 in EXIT_CODES
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines == [f"tdbs: error: {one}: incomplete run: summary.json is not the file "
+                     "manifest.json lists (another size or sha256); its save was cut short "
+                     "(or a file was changed since) (re-run it)"]
+    assert main(["replay", str(one), "--html", str(tmp_path / "r.html")]) == 19
+
+
+def test_a_run_folder_of_an_older_tdbs_is_read_with_a_note(runs, tmp_path):
+    folder = tmp_path / "F"
+    runs[0].save(folder)
+    (folder / MANIFEST).unlink()
+    with pytest.warns(RunFolderNotice, match="no manifest.json"):
+        result = Result.load(folder)
+    assert np.array_equal(result.t, runs[0].t)
+
+
+def test_a_killed_long_run_keeps_its_periodic_checkpoint_and_continue_finishes_it(tmp_path):
+    """The run saves itself every output.checkpoint_every [s]; killed right after its first
+    such save (by the test hook, not by a timer), 'tdbs continue' gives the arrays of the
+    run made in one piece, bit for bit."""
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    out = tmp_path / "F"
+    sets = [("simulation.duration", 1.0), ("output.checkpoint_every", 1e-9)]
+    args = ["run", str(CONFIGS / "elbow.yaml"), "--out", str(out), "--no-plots"]
+    for key, value in sets:
+        args += ["--set", f"{key}={value}"]
+    child = subprocess.run([sys.executable, "-m", "tdbs", *args], cwd=REPO,
+                           env={**os.environ, "TDBS_TEST_KILL": "saves:1"},
+                           capture_output=True, text=True, timeout=300)
+    assert child.returncode == -signal.SIGKILL, child.stderr
+    cut = Result.load(out)
+    assert cut.status == "interrupted" and "checkpoint_every" in cut.summary["message"]
+    assert cut.checkpoint["k"] == cut.t.size == 256      # the clock is read every 256 periods
+    assert main(["continue", str(out), "--no-plots"]) == 0
+    whole = build(load_config(CONFIGS / "elbow.yaml", sets)).simulate()
+    joined = Result.load(out)
+    assert joined.arrays.keys() == whole.arrays.keys() and joined.t.size == 1001
+    for name, value in whole.arrays.items():
+        assert np.array_equal(value, joined.arrays[name], equal_nan=True), name
+    assert joined.status == "ok"
