@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import tempfile
-from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -20,15 +18,13 @@ from .control.transpose_pd import JacobianTransposePD
 from .errors import (
     ConfigError,
     ContinueError,
-    OutputError,
-    OutputExists,
     RobotModelError,
     TaskError,
 )
 from .model import Disturbance, Robot, Uncertainty, estimate, load_robot
 from .model.ik import check_reachable, distance, inverse_kinematics, miss
 from .results import Result, summarize
-from .run_folder import changed_model_files, lock, model_files
+from .run_folder import changed_model_files, lock, model_files, prepare_output, writing
 from .sim import simulate
 from .sim.sensors import Sensors
 from .sim.simulate import track_status
@@ -325,34 +321,13 @@ def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajector
     return q0
 
 
-def prepare_output(folder, force: bool = False) -> Path:
-    """Create the run folder, before anything runs; refuse an earlier run's folder unless
-    ``force``, and a path that cannot hold a run (a file, a read-only folder) at once."""
-    folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise OutputError("is a file, not a folder for the run", file=folder,
-                          hint="give --out a folder (new or empty)")
-    if (folder / "summary.json").exists() or (folder / "result.npz").exists():
-        if not force:
-            raise OutputExists("an earlier run is in this folder", file=folder,
-                               hint="pass --force to overwrite it, or --out another folder")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = tempfile.NamedTemporaryFile(dir=folder, prefix=".tdbs-write-test-")
-        probe.close()
-    except OSError as exc:
-        raise OutputError(f"cannot write here: {exc.strerror or exc}", file=folder,
-                          hint="choose a folder you can write to with --out") from None
-    return folder
-
-
 def run_experiment(config: RunConfig, out, *, force=False, overrides=(), progress=None,
                    stop=None, plots=None, on_built=None) -> Result:
     """Build, simulate, save ``result.npz``/``summary.json`` and the plots into ``out``.
 
     ``on_built``: called with the :class:`Experiment` before it runs (``tdbs run`` prints
     the verdict of :func:`tdbs.check.check` there)."""
-    with _writing(out, force) as out:
+    with writing(out, force) as out:
         experiment = build(config)
         if on_built is not None:
             on_built(experiment)
@@ -368,18 +343,6 @@ def run_experiment(config: RunConfig, out, *, force=False, overrides=(), progres
         result.summary.update(recorded)
         _save(result, experiment, out, plots)
     return result
-
-
-@contextmanager
-def _writing(folder, force: bool):
-    """:func:`prepare_output` under the folder's lock (:mod:`tdbs.run_folder`), held until
-    the block ends: a second writer meets :class:`~tdbs.errors.FolderLocked`, and a run
-    that ended in the folder meanwhile is not overwritten without ``force``."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        prepare_output(folder, force)          # a file, an unwritable parent: refused here
-    with lock(folder):
-        yield prepare_output(folder, force)
 
 
 def run_label(name, overrides) -> str:
@@ -424,7 +387,7 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
                             hint="give the folder a 'tdbs run' wrote")
     with lock(run_dir):
         if out is not None and Path(out).resolve() != run_dir.resolve():
-            with _writing(out, force) as out:
+            with writing(out, force) as out:
                 return _continue(run_dir, until, out, progress, stop, plots,
                                  allow_model_change)
         return _continue(run_dir, until, run_dir, progress, stop, plots, allow_model_change)

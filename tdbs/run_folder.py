@@ -46,14 +46,17 @@ import os
 import shutil
 import signal
 import socket
+import tempfile
 import uuid
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import FolderLocked, IncompleteRun
+from .errors import FolderLocked, IncompleteRun, OutputError, OutputExists
 
 __all__ = ["RunFolderNotice", "FolderLock", "lock", "RunWriter", "verify", "attach",
-           "model_files", "changed_model_files", "LOCK", "MANIFEST", "RUN_FILES"]
+           "prepare_output", "writing", "model_files", "changed_model_files", "LOCK",
+           "MANIFEST", "RUN_FILES"]
 
 LOCK = ".tdbs.lock"
 MANIFEST = "manifest.json"
@@ -149,8 +152,6 @@ class lock:  # noqa: N801 - used as a context manager, like open()
         self.key = None
 
     def __enter__(self):
-        from .errors import OutputError
-
         self.key = f"{os.getpid()}:{self.folder.resolve()}"
         held = _HELD.get(self.key)
         if held is not None:
@@ -397,6 +398,41 @@ def _manifest(folder: Path) -> dict:
     except (OSError, ValueError):
         return {}
     return value if isinstance(value, dict) else {}
+
+
+# --- the folder a run is written into ----------------------------------------------------
+
+def prepare_output(folder, force: bool = False) -> Path:
+    """Create the run folder, before anything runs; refuse an earlier run's folder unless
+    ``force``, and a path that cannot hold a run (a file, a read-only folder) at once."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError("is a file, not a folder for the run", file=folder,
+                          hint="give --out a folder (new or empty)")
+    if any((folder / name).exists() for name in ("summary.json", "result.npz", MANIFEST)):
+        if not force:
+            raise OutputExists("an earlier run is in this folder", file=folder,
+                               hint="pass --force to overwrite it, or --out another folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=folder, prefix=".tdbs-write-test-")
+        probe.close()
+    except OSError as exc:
+        raise OutputError(f"cannot write here: {exc.strerror or exc}", file=folder,
+                          hint="choose a folder you can write to with --out") from None
+    return folder
+
+
+@contextmanager
+def writing(folder, force: bool):
+    """:func:`prepare_output` under the folder's lock (:class:`lock`), held until
+    the block ends: a second writer meets :class:`~tdbs.errors.FolderLocked`, and a run
+    that ended in the folder meanwhile is not overwritten without ``force``."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        prepare_output(folder, force)          # a file, an unwritable parent: refused here
+    with lock(folder):
+        yield prepare_output(folder, force)
 
 
 # --- the model a run was made with --------------------------------------------------------
