@@ -14,8 +14,8 @@ checkpoint, plots) is staged in a hidden folder ``.tdbs-staging-<id>/`` inside t
 folder, then
 
 1. ``manifest.json`` is written (atomically) saying ``"complete": false``;
-2. the files of the earlier run that the new one does not have are removed (the earlier
-   manifest's list; a folder an older tdbs wrote: the files tdbs writes, by name);
+2. the files of the earlier run that the new one does not have are removed (those of the
+   earlier manifest, and the files tdbs writes, by name: plots, ``replay.html``, exports);
 3. the staged files are renamed into place, one by one;
 4. ``manifest.json`` is written again, ``"complete": true``, with each file's size and
    sha256 and the run id that ``summary.json`` and ``checkpoint.json`` also carry.
@@ -305,12 +305,12 @@ def _entry(path: Path) -> dict:
 
 
 def _listed(folder: Path) -> set[str]:
-    """The files of the run now in ``folder``: its manifest's, or (no readable manifest) the
-    files tdbs writes that are there."""
+    """The files of the run now in ``folder``: its manifest's, and the files tdbs writes
+    that are there (an older tdbs's, a replay written while the folder was locked)."""
     files = _manifest(folder).get("files")
-    if isinstance(files, dict):
-        return {name for name in files if "/" not in name and name not in ("..", ".")}
-    return {name for name in (*RUN_FILES, *_DERIVED) if (folder / name).exists()}
+    listed = {name for name in files if "/" not in name and name not in ("..", ".")} \
+        if isinstance(files, dict) else set()
+    return listed | {name for name in (*RUN_FILES, *_DERIVED) if (folder / name).exists()}
 
 
 def _write_manifest(folder: Path, run_id: str, files: dict, complete: bool) -> dict:

@@ -161,3 +161,27 @@ def test_whatever_a_stale_lock_file_holds_it_is_taken_over_or_refused_clearly(tm
     assert holder["pid"] == os.getpid() and holder["host"] == socket.gethostname()
     lock.release()
     assert not (folder / LOCK).exists()
+
+
+@pytest.mark.parametrize("command", [
+    ["sweep", str(CONFIGS / "elbow.yaml"), "--set", "controller.rho=1,2"],
+    ["montecarlo", str(CONFIGS / "elbow_montecarlo.yaml"), "--samples", "2"],
+    ["compare", str(CONFIGS / "elbow.yaml"), "--controllers", "tdc_backstepping",
+     "computed_torque"],
+    ["tune", str(CONFIGS / "elbow.yaml"), "--trials", "2"],
+], ids=lambda c: c[0])
+def test_every_study_locks_its_folder_before_it_runs_a_case(tmp_path, capsys, command):
+    out = tmp_path / "S"
+    out.mkdir()
+    with FolderLock(out, "study"):
+        assert main([*command, "--out", str(out), "--jobs", "1"]) == 18
+    assert f"pid {os.getpid()}" in capsys.readouterr().err
+    assert [p.name for p in out.iterdir()] == []        # no case folder, no table
+
+
+def test_a_study_out_that_is_a_file_is_an_output_error(tmp_path, capsys):
+    out = tmp_path / "S"
+    out.write_text("not a folder")
+    code = main(["sweep", str(CONFIGS / "elbow.yaml"), "--set", "controller.rho=1,2",
+                 "--out", str(out)])
+    assert code == 6 and "is a file, not a folder for the study" in capsys.readouterr().err
