@@ -24,8 +24,8 @@ A reader (:func:`verify`, called by :meth:`tdbs.Result.load` and so by ``tdbs re
 ``export``, ``continue`` and a resuming sweep) that finds the manifest incomplete, a file of
 another size or hash, a run file missing or one not listed raises
 :class:`~tdbs.errors.IncompleteRun` (exit 19): a folder is read as one run or not at all,
-never as a mix of two. A run folder without ``manifest.json`` (written by tdbs 0.x before
-the manifest) is read as before, with a one-line note.
+never as a mix of two. A run folder without ``manifest.json`` (written by an older tdbs,
+before run manifests) is read as before, with a one-line note.
 
 Files written into a run folder later (``tdbs run --html``, ``tdbs export``) are added to its
 manifest by :func:`attach`, so the next run in the folder removes them with the rest.
@@ -342,7 +342,7 @@ def verify(folder) -> dict | None:
     if not path.exists():
         if any((folder / name).exists() for name in RUN_FILES):
             warnings.warn(RunFolderNotice(
-                f"{folder}: no {MANIFEST} (a run folder of tdbs before 0.9): read without "
+                f"{folder}: no {MANIFEST} (written by an older tdbs, before run manifests): read without "
                 "the check that its files are of one run"), stacklevel=3)
         return None
     try:
