@@ -109,6 +109,7 @@ def _copy_run(short_run, tmp_path):
 def test_a_damaged_run_folder_is_refused_by_continue_in_one_line(short_run, tmp_path, capsys,
                                                                 damage, text):
     folder = _copy_run(short_run, tmp_path)
+    (folder / "manifest.json").unlink()   # read file by file (with a manifest: exit 19)
     damage(folder)
     assert main(["continue", str(folder), "--until", "0.4"]) == 8
     err = capsys.readouterr().err

@@ -10,6 +10,8 @@ import signal
 import numpy as np
 import pytest
 from conftest import CONFIGS
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from tdbs import Result, build, load_config
 from tdbs.cli import main
@@ -217,3 +219,34 @@ def test_a_killed_long_run_keeps_its_periodic_checkpoint_and_continue_finishes_i
     for name, value in whole.arrays.items():
         assert np.array_equal(value, joined.arrays[name], equal_nan=True), name
     assert joined.status == "ok"
+
+
+@pytest.fixture(scope="module")
+def saved(runs, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("saved") / "run"
+    runs[0].save(folder, _plots("old"))
+    return folder
+
+
+@settings(max_examples=30, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(name=st.sampled_from(["result.npz", "summary.json", "config.yaml", "checkpoint.json",
+                             "path.png"]),
+       where=st.floats(0, 1), byte=st.integers(0, 255), cut=st.booleans())
+def test_any_byte_changed_in_any_file_of_a_run_is_refused_as_incomplete(saved, tmp_path,
+                                                                       name, where, byte,
+                                                                       cut):
+    folder = tmp_path / f"damaged-{name}"
+    shutil.rmtree(folder, ignore_errors=True)
+    shutil.copytree(saved, folder)
+    data = bytearray((folder / name).read_bytes())
+    i = int(where * (len(data) - 1))
+    if cut:
+        data = data[:i]
+    elif data[i] == byte:
+        return                                        # no change
+    else:
+        data[i] = byte
+    (folder / name).write_bytes(bytes(data))
+    with pytest.raises(IncompleteRun, match=f"incomplete run: {name} is not the file"):
+        Result.load(folder)
