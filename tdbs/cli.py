@@ -88,6 +88,8 @@ def _parser() -> argparse.ArgumentParser:
     mc.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
                                         "else local processes)")
     mc.add_argument("--force", action="store_true", help="re-run samples already done")
+    mc.add_argument("--keep-runs", action="store_true", help="also write each sample's run "
+                    "folder (default: only the table and cases.jsonl)")
 
     compare = _command(sub, "compare", help="several controllers on one task")
     compare.add_argument("config", help="run configuration (YAML)")
@@ -101,17 +103,6 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("--force", action="store_true", help="re-run cases already done")
     compare.add_argument("--scheduler", help="Dask scheduler address (default: "
                                              "$TDBS_SCHEDULER, else local processes)")
-
-    kernel = _command(sub, "kernel", help="the optional compiled backend: build it, or say "
-                                           "whether it is built (docs/performance.md)")
-    kernel.add_argument("action", choices=("build", "status"),
-                        help="build: compile it into the cache (needs a C++17 compiler and "
-                             "pip install \"tdbs[kernel]\"); status: where it is, or why not")
-    kernel.add_argument("--jobs", type=_count,
-                        help="compilers run at once (default: all cores)")
-    kernel.add_argument("--memory", type=float, default=2000, metavar="MIB",
-                        help="the compilers' memory budget [MiB] (default 2000; 0: none)")
-    kernel.add_argument("--force", action="store_true", help="rebuild even if cached")
 
     chk = _command(sub, "check", help="before running: the time-delay estimate's stability, "
                                       "the voltage budget and singular margins along the path")
@@ -152,6 +143,8 @@ def _parser() -> argparse.ArgumentParser:
     tn.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
                                         "else local processes)")
     tn.add_argument("--force", action="store_true", help="re-run trials already done")
+    tn.add_argument("--keep-runs", action="store_true", help="also write each trial's run "
+                    "folder (default: only the tables and cases.jsonl)")
 
     export = _command(sub, "export", help="write a run's time series as .mat (MATLAB, "
                                            "Octave) or CSV, columns named with units")
@@ -179,6 +172,12 @@ def _parser() -> argparse.ArgumentParser:
                              "smaller --html file, the shape kept")
     replay.add_argument("--port", type=_port, default=None,
                         help="port of the live viewer (default: the first free one from 7000)")
+    from .commands import commands
+
+    for name, command in commands().items():   # the commands of tdbs/commands/, one module each
+        command.arguments(sub.add_parser(
+            name, help=command.help, epilog=f"example:\n  {command.example}\n\ndocs: "
+            f"{command.docs}", formatter_class=argparse.RawDescriptionHelpFormatter))
     return p
 
 
@@ -196,7 +195,6 @@ _EXAMPLES = {
                    "docs/montecarlo.md"),
     "compare": ("tdbs compare elbow --controllers tdc_backstepping computed_torque",
                 "docs/comparison.md"),
-    "kernel": ("tdbs kernel build", "docs/performance.md"),
     "replay": ("tdbs replay runs/elbow --html elbow.html", "docs/replay.md"),
     "export": ("tdbs export runs/elbow --format csv", "docs/configuration.md"),
     "check": ("tdbs check elbow --plot check.png", "docs/theory.md"),
@@ -644,7 +642,8 @@ def cmd_tune(args) -> int:
         report = tune(config.source, out, trials=args.trials, seed=args.seed, fixed=fixed,
                       ranges=ranges, robust=args.robust, objective=args.objective,
                       jobs=args.jobs,
-                      scheduler=args.scheduler, force=args.force, progress=update)
+                      scheduler=args.scheduler, force=args.force, progress=update,
+                      keep_runs=args.keep_runs)
     except KeyboardInterrupt:
         print(f"tdbs: interrupted: the trials that finished are in {out}/ (run the same "
               "command to resume)", file=sys.stderr)
@@ -743,7 +742,7 @@ def cmd_montecarlo(args) -> int:
     fixed = parse_overrides(args.sets)
     out = Path(args.out) if args.out else Path("runs") / f"montecarlo-{Path(args.config).stem}"
     _, cases, _ = make_samples(args.config, args.samples, args.seed, fixed)
-    todo, _ = pending_cases(cases, out, args.force)
+    todo, _ = pending_cases(cases, out, args.force, args.keep_runs)
     where = scheduler_address(args.scheduler) or f"{args.jobs or 'all'} local cores"
     print(f"{len(cases)} samples (seed {args.seed}) into {out}/, {len(cases) - len(todo)} "
           f"already done; running on {where}")
@@ -751,7 +750,8 @@ def cmd_montecarlo(args) -> int:
     try:
         report = run_montecarlo(args.config, out, samples=args.samples, seed=args.seed,
                                 fixed=fixed, jobs=args.jobs, force=args.force,
-                                scheduler=args.scheduler, progress=update)
+                                scheduler=args.scheduler, progress=update,
+                                keep_runs=args.keep_runs)
     finally:
         close()
     s = report["statistics"]
@@ -807,22 +807,9 @@ def cmd_compare(args) -> int:
     return stopped if stopped else 12 if errors else 0
 
 
-def cmd_kernel(args) -> int:
-    from . import kernel
-
-    if args.action == "status":
-        print(f"compiled backend: {kernel.status()}")
-        print(f"  cache: {kernel.module_path()}")
-        return 0
-    from .kernel.build import build
-
-    build(jobs=args.jobs, memory_mb=args.memory, force=args.force, log=print)
-    return 0
-
-
 COMMANDS = {"run": cmd_run, "continue": cmd_continue, "sweep": cmd_sweep, "info": cmd_info,
             "robots": cmd_robots, "replay": cmd_replay, "montecarlo": cmd_montecarlo,
-            "compare": cmd_compare, "kernel": cmd_kernel, "init": cmd_init,
+            "compare": cmd_compare, "init": cmd_init,
             "export": cmd_export, "check": cmd_check, "tune": cmd_tune}
 
 
@@ -847,7 +834,11 @@ def main(argv=None) -> int:
     os.environ[COMMAND_VARIABLE] = json.dumps(["tdbs", *argv])  # recorded in each run
     warnings.formatwarning = _one_line_notices
     try:
-        return COMMANDS[args.command](args)
+        if args.command in COMMANDS:
+            return COMMANDS[args.command](args)
+        from .commands import commands
+
+        return commands()[args.command].run(args)
     except TdbsError as exc:
         print(f"tdbs: error: {exc}", file=sys.stderr)
         return exc.exit_code

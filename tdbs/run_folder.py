@@ -342,8 +342,8 @@ def verify(folder) -> dict | None:
     if not path.exists():
         if any((folder / name).exists() for name in RUN_FILES):
             warnings.warn(RunFolderNotice(
-                f"{folder}: no {MANIFEST} (written by an older tdbs, before run manifests): read without "
-                "the check that its files are of one run"), stacklevel=3)
+                f"{folder}: no {MANIFEST} (written by an older tdbs, before run manifests): "
+                "read without the check that its files are of one run"), stacklevel=3)
         return None
     try:
         manifest = json.loads(path.read_text(encoding="utf-8"))
