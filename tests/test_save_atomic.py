@@ -160,9 +160,10 @@ def test_force_no_plots_leaves_no_plot_or_replay_of_the_earlier_run(tmp_path):
     out = tmp_path / "F"
     run = ["run", str(CONFIGS / "elbow.yaml"), "--out", str(out), "--set",
            "simulation.duration=0.2"]
-    assert main([*run]) == 0
+    assert main([*run, "--html"]) == 0
     assert main(["export", str(out), "--format", "csv"]) == 0
-    assert {"path.png", "error.png", "voltages.png", "result.csv"} <= _visible(out)
+    assert {"path.png", "error.png", "voltages.png", "result.csv", "replay.html"} <= set(
+        verify(out)["files"])                       # the replay and export are listed
     assert main([*run, "--force", "--no-plots", "--set", "simulation.duration=0.3"]) == 0
     assert _visible(out) == {"result.npz", "summary.json", "config.yaml", "checkpoint.json"}
     assert verify(out)["files"].keys() == _visible(out)
