@@ -194,8 +194,8 @@ def test_a_run_folder_of_an_older_tdbs_is_read_with_a_note(runs, tmp_path):
 
 def test_a_killed_long_run_keeps_its_periodic_checkpoint_and_continue_finishes_it(tmp_path):
     """The run saves itself every output.checkpoint_every [s]; killed right after its first
-    such save (by the test hook, not by a timer), 'tdbs continue' gives the arrays of the
-    run made in one piece, bit for bit."""
+    such save (by the test hook, not by a timer), and its continuation killed in turn,
+    'tdbs continue' gives the arrays of the run made in one piece, bit for bit."""
     import subprocess
     import sys
 
@@ -213,6 +213,11 @@ def test_a_killed_long_run_keeps_its_periodic_checkpoint_and_continue_finishes_i
     cut = Result.load(out)
     assert cut.status == "interrupted" and "checkpoint_every" in cut.summary["message"]
     assert cut.checkpoint["k"] == cut.t.size == 256      # the clock is read every 256 periods
+    child = subprocess.run([sys.executable, "-m", "tdbs", "continue", str(out), "--no-plots"],
+                           cwd=REPO, env={**os.environ, "TDBS_TEST_KILL": "saves:1"},
+                           capture_output=True, text=True, timeout=300)
+    assert child.returncode == -signal.SIGKILL, child.stderr   # a continue killed in turn
+    assert Result.load(out).checkpoint["k"] == 512
     assert main(["continue", str(out), "--no-plots"]) == 0
     whole = build(load_config(CONFIGS / "elbow.yaml", sets)).simulate()
     joined = Result.load(out)
