@@ -359,6 +359,8 @@ def verify(folder) -> dict | None:
         if (folder / name).exists() and name not in files:
             raise _incomplete(folder, f"{name} is not of the run {MANIFEST} lists")
     for name, entry in files.items():
+        if "/" in name or "\\" in name or name in ("", ".", ".."):
+            raise _incomplete(folder, f"{MANIFEST} lists a file outside the folder: {name!r}")
         file = folder / name
         if not file.is_file():
             if name in RUN_FILES:

@@ -256,3 +256,17 @@ def test_any_byte_changed_in_any_file_of_a_run_is_refused_as_incomplete(saved, t
     (folder / name).write_bytes(bytes(data))
     with pytest.raises(IncompleteRun, match=f"incomplete run: {name} is not the file"):
         Result.load(folder)
+
+
+@pytest.mark.parametrize("name", ["../summary.json", "/etc/hostname", ".."])
+def test_a_manifest_naming_a_file_outside_its_folder_is_refused(saved, tmp_path, name):
+    folder = tmp_path / "F"
+    shutil.copytree(saved, folder)
+    manifest = json.loads((folder / MANIFEST).read_text())
+    manifest["files"][name] = {"size": 1, "sha256": "0" * 64}
+    (folder / MANIFEST).write_text(json.dumps(manifest))
+    with pytest.raises(IncompleteRun, match="lists a file outside the folder"):
+        Result.load(folder)
+    from tdbs.run_folder import _listed
+
+    assert name not in _listed(folder)        # and a save there never removes it
