@@ -1,0 +1,274 @@
+// tdbs report: the run page. One time cursor drives the meshcat replay and every plot.
+//
+// window.tdbsReport:
+//   seek(t)  puts the cursor at run time t [s] (clamped to the run); returns a Promise that
+//            resolves once the plots and the 3-D view have been drawn at t.
+//   play(), pause()
+//   time     the cursor's time [s]; ready: true once the page has drawn `time`
+//            (false while a seek is drawing); drawn: how many seeks have been drawn.
+// The URL fragment #t=1.38 opens the page at that time; a change of the fragment seeks.
+"use strict";
+(function () {
+  var DATA = TDBS_DATA, viewer = null;
+  var t0 = DATA.t0, t1 = DATA.t1;
+  var report = window.tdbsReport = {ready: false, time: t0, drawn: 0, playing: false,
+                                    errors: []};
+  var plotDivs = [];
+
+  function clamp(t) { return Math.max(t0, Math.min(t1, t)); }
+
+  // --- the 3-D replay: meshcat's viewer, its animation held and set by hand ---------------
+  function loadScene() {
+    var pane = document.getElementById("meshcat-pane");
+    viewer = new MeshCat.Viewer(pane);
+    // meshcat sizes its canvas to the pane's width and the window's height; here the pane is
+    // one part of the page: its own height.
+    var sizeTo = viewer.set_3d_pane_size;
+    viewer.set_3d_pane_size = function (w, h) {
+      sizeTo.call(viewer, w === undefined ? pane.offsetWidth : w,
+                  h === undefined ? pane.offsetHeight : h);
+    };
+    viewer.set_3d_pane_size();
+    TDBS_COMMANDS.forEach(function (s) {
+      viewer.handle_command_bytearray(Uint8Array.from(atob(s), function (c) {
+        return c.charCodeAt(0);
+      }));
+    });
+    viewer.animator.pause();
+    try { viewer.gui.close(); } catch (e) { console.info("meshcat controls left open:", e); }
+  }
+
+  // meshcat's Animator plays three.js clip actions; its own seek() moves only the actions
+  // the mixer runs. Here every action is run, held (paused) and put at the clip time.
+  function seekArm(t) {
+    var anim = viewer.animator, clip = (t - t0) / DATA.speed;
+    anim.pause();
+    anim.actions.forEach(function (a) {
+      a.play();
+      a.enabled = true;
+      a.paused = true;
+      a.time = Math.max(0, Math.min(a._clip.duration, clip));
+    });
+    anim.mixer.update(0);
+    anim.display_progress(clip);
+    viewer.set_dirty();
+  }
+
+  // --- the plots ---------------------------------------------------------------------------
+  function cursorShape(t) {
+    return {type: "line", xref: "x", yref: "paper", x0: t, x1: t, y0: 0, y1: 1,
+            line: {color: "#e377c2", width: 2}};
+  }
+
+  function timeLayout(plot) {
+    var shapes = [cursorShape(t0)];
+    (plot.spans || []).forEach(function (s) {
+      shapes.push({type: "rect", xref: "x", yref: "paper", x0: s[0], x1: s[1], y0: 0, y1: 1,
+                   fillcolor: "rgba(214, 39, 40, 0.18)", line: {width: 0}, layer: "below"});
+    });
+    (plot.u_max || []).forEach(function (u) {
+      [u, -u].forEach(function (v) {
+        shapes.push({type: "line", xref: "paper", yref: "y", x0: 0, x1: 1, y0: v, y1: v,
+                     line: {color: "#000", width: 1, dash: "dot"}});
+      });
+    });
+    var extra = Object.assign({title: {text: plot.title, font: {size: 12}}, shapes: shapes,
+                               dragmode: false, hovermode: "x"}, plot.layout);
+    if (plot.u_max && plot.u_max.length) {
+      var top = Math.max.apply(null, plot.u_max) * 1.1;
+      var peak = 0;
+      plot.traces.forEach(function (tr) {
+        tr.y.forEach(function (v) { if (v !== null) { peak = Math.max(peak, Math.abs(v)); } });
+      });
+      extra.yaxis = Object.assign({range: [-Math.max(top, peak * 1.05), Math.max(top, peak * 1.05)]},
+                                  extra.yaxis);
+    }
+    return tdbsLayout(extra);
+  }
+
+  function xyLayout(plot) {
+    return tdbsLayout(Object.assign({title: {text: plot.title, font: {size: 12}}, height: 340},
+                                    plot.layout));
+  }
+
+  function interp(ts, ys, t) {
+    var lo = 0, hi = ts.length - 1;
+    if (t <= ts[0]) { return ys[0]; }
+    if (t >= ts[hi]) { return ys[hi]; }
+    while (hi - lo > 1) {
+      var mid = (lo + hi) >> 1;
+      if (ts[mid] <= t) { lo = mid; } else { hi = mid; }
+    }
+    var w = (t - ts[lo]) / (ts[hi] - ts[lo]);
+    return ys[lo] + w * (ys[hi] - ys[lo]);
+  }
+
+  function trackAt(t) {
+    var tr = DATA.track;
+    return {actual: [interp(tr.t, tr.actual[0], t), interp(tr.t, tr.actual[1], t)],
+            desired: [interp(tr.t, tr.desired[0], t), interp(tr.t, tr.desired[1], t)]};
+  }
+
+  function drawPlots() {
+    var box = document.getElementById("plots");
+    var jobs = DATA.plots.map(function (plot) {
+      var div = document.createElement("div");
+      div.className = "plot";
+      div.id = "plot-" + plot.id;
+      box.appendChild(div);
+      plotDivs.push({div: div, plot: plot});
+      if (plot.kind === "xy") {
+        var p = trackAt(t0);
+        var traces = plot.traces.concat([
+          {name: "X(t)", x: [p.actual[0]], y: [p.actual[1]], mode: "markers",
+           marker: {color: "#d62728", size: 11, symbol: "circle"}},
+          {name: "X_d(t)", x: [p.desired[0]], y: [p.desired[1]], mode: "markers",
+           marker: {color: "#1e9e3a", size: 9, symbol: "x"}}]);
+        return Plotly.newPlot(div, traces, xyLayout(plot), TDBS_PLOT_CONFIG).then(function () {
+          div.on("plotly_click", function (ev) {
+            var pt = ev.points[0];
+            if (pt && pt.customdata !== undefined) { seek(pt.customdata, true); }
+          });
+        });
+      }
+      return Plotly.newPlot(div, plot.traces, timeLayout(plot), TDBS_PLOT_CONFIG)
+        .then(function () { scrubbable(div); });
+    });
+    return Promise.all(jobs);
+  }
+
+  // Press and drag on a time plot moves the cursor (plotly's own drag is off there, unless a
+  // zoom or pan button of its mode bar is chosen).
+  function scrubbable(div) {
+    function at(ev) {
+      var full = div._fullLayout;
+      if (!full || full.dragmode) { return; }
+      var xa = full.xaxis, rect = div.getBoundingClientRect();
+      var px = ev.clientX - rect.left - xa._offset;
+      if (px < 0 || px > xa._length) { return; }
+      seek(xa.p2l(px), true);
+    }
+    div.addEventListener("mousedown", function (ev) { if (ev.button === 0) { at(ev); } });
+    div.addEventListener("mousemove", function (ev) { if (ev.buttons & 1) { at(ev); } });
+  }
+
+  function movePlots(t) {
+    return Promise.all(plotDivs.map(function (entry) {
+      if (entry.plot.kind === "xy") {
+        var p = trackAt(t), n = entry.plot.traces.length;
+        return Plotly.restyle(entry.div, {x: [[p.actual[0]], [p.desired[0]]],
+                                          y: [[p.actual[1]], [p.desired[1]]]}, [n, n + 1]);
+      }
+      return Plotly.relayout(entry.div, {"shapes[0].x0": t, "shapes[0].x1": t});
+    }));
+  }
+
+  // --- the cursor --------------------------------------------------------------------------
+  var pending = null, queued = null;
+
+  function frame() {
+    return new Promise(function (resolve) { requestAnimationFrame(function () { resolve(); }); });
+  }
+
+  function seek(t, fromUser) {
+    t = clamp(Number(t));
+    if (!isFinite(t)) { return Promise.resolve(report.time); }
+    if (fromUser && report.playing) { pause(); }
+    if (pending) {              // one drawing at a time; the latest request wins
+      queued = t;
+      return pending;
+    }
+    report.ready = false;
+    report.time = t;
+    document.getElementById("t-now").textContent = "t = " + t.toFixed(3) + " s";
+    var slider = document.getElementById("slider");
+    if (Number(slider.value) !== t) { slider.value = t; }
+    if (fromUser) { setHash(t); }
+    seekArm(t);
+    pending = movePlots(t).then(frame).then(frame).then(function () {
+      pending = null;
+      if (queued !== null) {
+        var next = queued;
+        queued = null;
+        return seek(next, false);
+      }
+      report.drawn += 1;
+      report.ready = true;
+      return t;
+    });
+    return pending;
+  }
+
+  function setHash(t) {
+    try {
+      history.replaceState(null, "", "#t=" + t.toFixed(3));
+    } catch (e) {
+      console.info("the address keeps its fragment:", e);
+    }
+  }
+
+  function hashTime() {
+    var m = /(?:^#|&)t=([-+0-9.eE]+)/.exec(window.location.hash);
+    return m ? Number(m[1]) : null;
+  }
+
+  var lastFrame = null;
+
+  function tick(now) {
+    if (!report.playing) { return; }
+    if (lastFrame !== null && !pending) {
+      var t = report.time + (now - lastFrame) / 1000 * DATA.speed;
+      if (t >= t1) { t = t1; pause(); }
+      seek(t, false);
+    }
+    lastFrame = now;
+    requestAnimationFrame(tick);
+  }
+
+  function play() {
+    if (report.time >= t1) { seek(t0, false); }
+    report.playing = true;
+    lastFrame = null;
+    document.getElementById("play").textContent = "pause";
+    requestAnimationFrame(tick);
+  }
+
+  function pause() {
+    report.playing = false;
+    document.getElementById("play").textContent = "play";
+    setHash(report.time);
+  }
+
+  report.seek = function (t) { return seek(t, false); };
+  report.play = play;
+  report.pause = pause;
+
+  function start() {
+    var slider = document.getElementById("slider");
+    slider.min = t0;
+    slider.max = t1;
+    slider.step = (t1 - t0) / 2000 || 0.001;
+    slider.addEventListener("input", function () { seek(Number(slider.value), true); });
+    document.getElementById("play").addEventListener("click", function () {
+      if (report.playing) { pause(); } else { play(); }
+    });
+    window.addEventListener("hashchange", function () {
+      var t = hashTime();
+      if (t !== null) { seek(t, false); }
+    });
+    loadScene();
+    drawPlots().then(function () {
+      var t = hashTime();
+      return seek(t === null ? t0 : t, false);
+    }).catch(function (e) {
+      report.errors.push(String(e));
+      console.error("tdbs report:", e);
+    });
+  }
+
+  if (document.readyState === "loading") {
+    document.addEventListener("DOMContentLoaded", start);
+  } else {
+    start();
+  }
+})();

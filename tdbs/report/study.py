@@ -1,0 +1,9 @@
+"""Study pages (placeholder)."""
+
+
+def study_kind(folder):
+    return None
+
+
+def study_page(folder, **options):
+    raise NotImplementedError
