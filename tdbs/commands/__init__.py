@@ -45,6 +45,7 @@ class Command:
 #: package that defines ``COMMAND``
 BUILTIN = {
     "kernel": "kernel",
+    "report": "report",
 }
 
 _registered: dict[str, Command] = {}
