@@ -148,8 +148,9 @@
       if (px < 0 || px > xa._length) { return; }
       seek(xa.p2l(px), true);
     }
-    div.addEventListener("mousedown", function (ev) { if (ev.button === 0) { at(ev); } });
-    div.addEventListener("mousemove", function (ev) { if (ev.buttons & 1) { at(ev); } });
+    // in the capture phase: plotly's own drag layer handles the bubbling events
+    div.addEventListener("mousedown", function (ev) { if (ev.button === 0) { at(ev); } }, true);
+    div.addEventListener("mousemove", function (ev) { if (ev.buttons & 1) { at(ev); } }, true);
   }
 
   function movePlots(t) {

@@ -1,0 +1,167 @@
+"""Report pages rendered by headless Chromium (WebGL through SwiftShader), judged from pixels.
+
+The browser is driven over the DevTools protocol (tests/chromium_cdp.py) with the network cut
+off: each test opens a page, waits for the flag the page sets once it has drawn its cursor's
+time (``tdbsReport.ready``), and takes a screenshot. Nothing waits on a clock: a slow machine
+only takes longer.
+
+- Simulation 1's run page renders with no console error and asks for nothing but itself;
+  opened at ``#t=1.0`` and ``#t=5.0`` it shows the arm in two poses and the cursor line of the
+  error plot at two places, and prints the cursor's time.
+- Pressing on a time plot moves the cursor (and the arm) to the time under the mouse; the
+  script's ``seek`` does the same.
+- A study page renders, and a click on a case's row opens that case's run page.
+
+Needs ``chromium`` on PATH (Debian package ``chromium``; CI installs it); skipped otherwise.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from conftest import CONFIGS
+
+CHROMIUM = shutil.which("chromium")
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(CHROMIUM is None, reason="needs headless Chromium: 'chromium' is not on "
+                       "PATH (Debian/Ubuntu: apt-get install chromium)"),
+]
+
+WINDOW = (1280, 800)
+READY = "window.tdbsReport && tdbsReport.ready && tdbsReport.drawn > 0"
+CURSOR = (227, 119, 194)      # the cursor line's colour (#e377c2, run.js)
+
+
+@pytest.fixture(scope="module")
+def elbow_page(tmp_path_factory):
+    """Simulation 1 for 6 s (its first second is the transient; t = 5 s is on the circle)."""
+    from tdbs.config import load_config
+    from tdbs.experiment import run_experiment
+    from tdbs.report import write_report
+
+    folder = tmp_path_factory.mktemp("report-browser") / "elbow"
+    run_experiment(load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 6.0)]),
+                   folder, plots=False)
+    return write_report(folder)
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    from chromium_cdp import Browser
+
+    with Browser(CHROMIUM, WINDOW, profile_dir=tmp_path_factory.mktemp("profiles")) as b:
+        yield b
+
+
+def _box(browser, selector):
+    """(left, top, width, height) of an element, scrolled into the window first, in
+    screenshot pixels."""
+    return browser.evaluate(f"(() => {{ const e = document.querySelector({json.dumps(selector)});"
+                            " e.scrollIntoView({block: 'nearest'}); const r = "
+                            "e.getBoundingClientRect(); return [r.left, r.top, r.width, "
+                            "r.height]; })()")
+
+
+def _crop(image, box):
+    left, top, width, height = (int(round(v)) for v in box)
+    return image[max(top, 0):top + height, max(left, 0):left + width]
+
+
+def _arm(scene):
+    """Pixels of the elbow's blue link 1 and orange link 2 (elbow.urdf colours, lit)."""
+    r, g, b = (scene[..., i] for i in range(3))
+    blue = (b > 150) & (b - r > 90) & (g < 150)
+    orange = (r > 190) & (g > 90) & (g < 190) & (b < 90)
+    return blue, orange
+
+
+def _cursor_column(plot) -> float:
+    """The mean column of the cursor line's pixels in a plot's image."""
+    mask = np.all(np.abs(plot - np.array(CURSOR)) <= 12, axis=2)
+    assert mask.sum() > 50, "no cursor line in the plot"
+    return float(np.nonzero(mask)[1].mean())
+
+
+def _open(browser, page, fragment=""):
+    browser.events.clear()
+    browser.open(page.resolve().as_uri() + fragment)
+    browser.wait_for(READY)
+    return browser.screenshot()
+
+
+def test_run_page_at_two_times_shows_two_poses_and_two_cursors(browser, elbow_page):
+    shots = {}
+    for t in (1.0, 5.0):
+        image = _open(browser, elbow_page, f"#t={t}")
+        assert browser.errors() == []
+        asked = [u for u in browser.requests() if not u.startswith("data:")]
+        assert asked == [elbow_page.resolve().as_uri() + f"#t={t}"] or \
+            set(asked) <= {elbow_page.resolve().as_uri(), elbow_page.resolve().as_uri()
+                           + f"#t={t}"}, asked
+        assert browser.evaluate("tdbsReport.time") == pytest.approx(t)
+        assert browser.evaluate("document.getElementById('t-now').textContent") == \
+            f"t = {t:.3f} s"
+        shots[t] = (_crop(image, _box(browser, "#meshcat-pane")),
+                    _crop(image, _box(browser, "#plot-error")))
+    (scene_1, plot_1), (scene_5, plot_5) = shots[1.0], shots[5.0]
+    (blue_1, orange_1), (blue_5, orange_5) = _arm(scene_1), _arm(scene_5)
+    for mask in (blue_1, orange_1, blue_5, orange_5):
+        assert mask.sum() > 2000                         # both links drawn
+    moved = (blue_1 ^ blue_5) | (orange_1 ^ orange_5)
+    assert moved.sum() > 1000, "t = 1 s and t = 5 s show the same pose"
+    # the error plot spans 0..6 s: the cursor moves right by 4/6 of the axis' width
+    x_1, x_5 = _cursor_column(plot_1), _cursor_column(plot_5)
+    axis = browser.evaluate("document.getElementById('plot-error')._fullLayout.xaxis._length")
+    assert x_5 - x_1 == pytest.approx(axis * 4 / 6, abs=4)
+
+
+def test_pressing_on_a_plot_and_seeking_move_the_cursor(browser, elbow_page):
+    _open(browser, elbow_page)
+    assert browser.evaluate("tdbsReport.time") == 0.0
+    # the pixel of t = 2.5 s on the error plot's time axis, from the axis' own extent
+    left, top, width, height = _box(browser, "#plot-error")
+    offset, length = browser.evaluate(
+        "(() => { const a = document.getElementById('plot-error')._fullLayout.xaxis; "
+        "return [a._offset, a._length]; })()")
+    x = left + offset + length * 2.5 / 6.0
+    y = top + height / 2
+    for kind in ("mousePressed", "mouseReleased"):
+        browser.page("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left",
+                     buttons=1 if kind == "mousePressed" else 0, clickCount=1)
+    browser.wait_for(READY)
+    assert browser.evaluate("tdbsReport.time") == pytest.approx(2.5, abs=6.0 / length * 2)
+    assert browser.evaluate("location.hash").startswith("#t=2.")   # the moment, shareable
+    before = _crop(browser.screenshot(), _box(browser, "#meshcat-pane"))
+    assert browser.evaluate("tdbsReport.seek(4.25).then(() => tdbsReport.ready)") is True
+    assert browser.evaluate("document.getElementById('t-now').textContent") == "t = 4.250 s"
+    after = _crop(browser.screenshot(), _box(browser, "#meshcat-pane"))
+    assert (np.abs(before - after).sum(axis=2) > 60).sum() > 500   # the arm moved
+    assert browser.errors() == []
+
+
+def test_study_page_opens_a_case_on_a_click(browser, tmp_path):
+    from tdbs.report import write_report
+    from tdbs.sweep import make_cases, run_sweep
+
+    cases = make_cases([str(CONFIGS / "elbow.yaml")], ["controller.rho=2,10"],
+                       ["simulation.duration=0.5", "output.plots=false"])
+    run_sweep(cases, tmp_path, jobs=1)
+    page = write_report(tmp_path, check=False)
+    browser.events.clear()
+    browser.open(page.resolve().as_uri())
+    browser.wait_for("window.tdbsReport && tdbsReport.ready")
+    assert browser.errors() == []
+    assert browser.evaluate("document.querySelectorAll('#plots .plot').length") == 2
+    left, top, width, height = _box(browser, "tr[data-case='1']")
+    for kind in ("mousePressed", "mouseReleased"):
+        browser.page("Input.dispatchMouseEvent", type=kind, x=left + 20, y=top + height / 2,
+                     button="left", buttons=1 if kind == "mousePressed" else 0, clickCount=1)
+    browser.wait_for("location.href.endsWith('/rho%3D10/report.html') && "
+                     "window.tdbsReport && tdbsReport.ready")
+    assert browser.evaluate("document.title") == "tdbs report: elbow"
+    assert browser.errors() == []
