@@ -340,3 +340,36 @@ def test_the_command_is_a_plug_in():
     assert BUILTIN["report"] == "report"
     assert commands()["report"].docs == "docs/report.md"
     assert (REPO / "docs" / "report.md").is_file()
+
+
+@pytest.mark.slow
+def test_the_z1_page_with_simplified_meshes_is_within_its_budget(tmp_path):
+    """The Unitree Z1 (example-robot-data, 21 MB of Collada meshes) with --max-faces 5000:
+    its page is under 10 MB."""
+    pytest.importorskip("example_robot_data")
+    from tdbs.model import load_robot
+    from tdbs.report import write_report
+    from tdbs.results import Result
+
+    robot_dir = tmp_path / "z1"
+    robot_dir.mkdir()
+    (robot_dir / "robot.yaml").write_text("example_robot_data: z1\ntask: {frame: gripperStator}"
+                                          "\nlocked_joints: {jointGripper: 0.0}\n")
+    (robot_dir / "actuators.yaml").write_text(
+        "defaults: {r: 0.01, Jm: 1.0e-5, R: 1.0, Km: 0.05, Kb: 0.05, Bm: 1.0e-4, u_max: 48}\n"
+        "joints: {joint1: {}, joint2: {}, joint3: {}, joint4: {}, joint5: {}, joint6: {}}\n")
+    robot = load_robot(robot_dir)
+    t = np.arange(0.0, 5.0 + 1e-9, 0.001)
+    q = np.outer(np.sin(np.pi * t / 5.0), [0.8, 1.0, -1.0, 0.3, 0.4, 0.5])
+    x = np.array([robot.task_position(qk) for qk in q[::10]]).repeat(10, axis=0)[:t.size]
+    u = np.outer(np.cos(t), np.full(6, 20.0))
+    arrays = {"t": t, "q": q, "dq": np.gradient(q, t, axis=0), "x": x, "x_des": x + 1e-4,
+              "u": u, "error_norm": np.full(t.size, 1.7e-4), "h_hat": u}
+    summary = {"status": "ok", "duration_s": 5.0, "joints": list(robot.joint_names),
+               "joint_units": ["rad"] * 6, "robot_path": str(robot_dir),
+               "task": {"frame": "gripperStator", "kind": "position", "axes": ["x", "y", "z"]}}
+    run = tmp_path / "run"
+    Result(arrays, summary).save(run)
+    page = write_report(run, max_faces=5000, check=False)
+    assert_self_contained(page.read_text(encoding="utf-8"))
+    assert page.stat().st_size < 10e6

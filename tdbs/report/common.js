@@ -7,8 +7,8 @@ var TDBS_PLOT_CONFIG = {
 
 function tdbsLayout(extra) {
   var layout = {
-    margin: {l: 64, r: 12, t: 30, b: 44}, height: 260, font: {size: 11},
-    legend: {orientation: "h", y: -0.22, font: {size: 10}},
+    margin: {l: 64, r: 12, t: 30, b: 64}, height: 280, font: {size: 11},
+    legend: {orientation: "h", y: -0.32, font: {size: 10}},
     xaxis: {title: {text: "time [s]"}, zeroline: false},
     yaxis: {zeroline: false},
     hovermode: "closest", paper_bgcolor: "#fff", plot_bgcolor: "#fafafa"
