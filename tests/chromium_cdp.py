@@ -14,10 +14,19 @@ from __future__ import annotations
 import base64
 import json
 import os
+import shutil
 import signal
 import subprocess
 import tempfile
 import time
+
+import pytest
+
+CHROMIUM = shutil.which("chromium")
+#: the marks of a test module that needs the browser: ``pytestmark = BROWSER``
+BROWSER = [pytest.mark.browser,
+           pytest.mark.skipif(CHROMIUM is None, reason="needs headless Chromium: 'chromium' "
+                              "is not on PATH (Debian/Ubuntu: apt-get install chromium)")]
 
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
          "--disable-quic", "--no-first-run", "--disable-background-networking",

@@ -347,17 +347,21 @@ def test_the_z1_page_with_simplified_meshes_is_within_its_budget(tmp_path):
     """The Unitree Z1 (example-robot-data, 21 MB of Collada meshes) with --max-faces 5000:
     its page is under 10 MB."""
     pytest.importorskip("example_robot_data")
+    import yaml
+
     from tdbs.model import load_robot
     from tdbs.report import write_report
     from tdbs.results import Result
 
     robot_dir = tmp_path / "z1"
     robot_dir.mkdir()
-    (robot_dir / "robot.yaml").write_text("example_robot_data: z1\ntask: {frame: gripperStator}"
-                                          "\nlocked_joints: {jointGripper: 0.0}\n")
-    (robot_dir / "actuators.yaml").write_text(
-        "defaults: {r: 0.01, Jm: 1.0e-5, R: 1.0, Km: 0.05, Kb: 0.05, Bm: 1.0e-4, u_max: 48}\n"
-        "joints: {joint1: {}, joint2: {}, joint3: {}, joint4: {}, joint5: {}, joint6: {}}\n")
+    drive = {"r": 0.01, "Jm": 1e-5, "R": 1.0, "Km": 0.05, "Kb": 0.05, "Bm": 1e-4, "u_max": 48}
+    for name, content in (("robot.yaml", {"example_robot_data": "z1",
+                                          "task": {"frame": "gripperStator"},
+                                          "locked_joints": {"jointGripper": 0.0}}),
+                          ("actuators.yaml", {"defaults": drive, "joints": {
+                              f"joint{i}": {} for i in range(1, 7)}})):
+        (robot_dir / name).write_text(yaml.safe_dump(content))
     robot = load_robot(robot_dir)
     t = np.arange(0.0, 5.0 + 1e-9, 0.001)
     q = np.outer(np.sin(np.pi * t / 5.0), [0.8, 1.0, -1.0, 0.3, 0.4, 0.5])

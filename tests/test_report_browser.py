@@ -12,25 +12,19 @@ only takes longer.
   script's ``seek`` does the same.
 - A study page renders, and a click on a case's row opens that case's run page.
 
-Needs ``chromium`` on PATH (Debian package ``chromium``; CI installs it); skipped otherwise.
+Skipped without ``chromium`` on PATH (Debian package ``chromium``, which CI installs).
 """
 
 from __future__ import annotations
 
 import json
-import shutil
 
 import numpy as np
 import pytest
+from chromium_cdp import BROWSER, CHROMIUM
 from conftest import CONFIGS
 
-CHROMIUM = shutil.which("chromium")
-
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(CHROMIUM is None, reason="needs headless Chromium: 'chromium' is not on "
-                       "PATH (Debian/Ubuntu: apt-get install chromium)"),
-]
+pytestmark = BROWSER
 
 WINDOW = (1280, 800)
 READY = "window.tdbsReport && tdbsReport.ready && tdbsReport.drawn > 0"

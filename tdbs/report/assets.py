@@ -12,12 +12,14 @@ kept, as plotly's SVG needs them.
 
 from __future__ import annotations
 
+import html as _html
 import json
 import re
 from functools import cache
 from pathlib import Path
 
-__all__ = ["plotly_script", "page_script", "page_style", "json_script", "PLOTLY_VERSION"]
+__all__ = ["plotly_script", "page_script", "page_style", "json_script", "html_page",
+           "PLOTLY_VERSION"]
 
 HERE = Path(__file__).parent
 #: the vendored plotly.js-basic-dist-min
@@ -44,3 +46,16 @@ def page_style() -> str:
 def json_script(value) -> str:
     """``value`` as JSON that can sit inside a ``<script>`` element (no ``</`` in it)."""
     return json.dumps(value, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+
+
+def html_page(*, title: str, facts: str, generator: str, body: str, scripts) -> str:
+    """A report page: our style, a header with ``title`` and ``facts`` (escaped), ``body``
+    (markup), then each of ``scripts`` (JavaScript text) inline, in order."""
+    head = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
+            f'<meta name="generator" content="{_html.escape(generator)}">',
+            f"<title>{_html.escape(title)}</title>", f"<style>\n{page_style()}</style>",
+            "</head>", "<body>",
+            f'<header><h1>{_html.escape(title)}</h1><span class="facts">'
+            f"{_html.escape(facts)}</span></header>", body]
+    return "\n".join(head + [f"<script>\n{s}\n</script>" for s in scripts]
+                     + ["</body>", "</html>", ""])

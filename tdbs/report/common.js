@@ -29,3 +29,19 @@ function tdbsLayout(extra) {
 function tdbsOpen(target) {
   if (target) { window.location.href = target; }
 }
+
+// Runs start() once the document is parsed; an error of its Promise is kept in
+// report.errors and logged.
+function tdbsStart(report, start) {
+  function run() {
+    Promise.resolve().then(start).catch(function (e) {
+      report.errors.push(String(e));
+      console.error("tdbs report:", e);
+    });
+  }
+  if (document.readyState === "loading") {
+    document.addEventListener("DOMContentLoaded", run);
+  } else {
+    run();
+  }
+}

@@ -18,24 +18,12 @@ import html as _html
 from pathlib import Path
 
 from ..errors import ReplayError
-from .assets import json_script, page_script, page_style, plotly_script
+from .assets import html_page, json_script, page_script, plotly_script
 from .signals import LIMIT, run_plots
 
 __all__ = ["run_page", "load_complete_run", "check_verdict"]
 
-_PAGE = """<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta name="generator" content="tdbs report (meshcat viewer, plotly.js {plotly_version})">
-<title>{title}</title>
-<style>
-{style}
-</style>
-</head>
-<body>
-<header><h1>{title}</h1><span class="facts">{facts}</span></header>
-<div id="main">
+_BODY = """<div id="main">
 <div id="left">
 <div id="scene"><div id="meshcat-pane"></div></div>
 <div id="controls"><button id="play" type="button">play</button>
@@ -43,28 +31,7 @@ _PAGE = """<!DOCTYPE html>
 {sections}
 </div>
 <div id="right"><div id="plots"></div></div>
-</div>
-<script>
-{viewer_js}
-</script>
-<script>
-{plotly_js}
-</script>
-<script>
-var TDBS_COMMANDS = [
-{commands}
-];
-var TDBS_DATA = {data};
-</script>
-<script>
-{common_js}
-</script>
-<script>
-{run_js}
-</script>
-</body>
-</html>
-"""
+</div>"""
 
 
 def load_complete_run(run_dir):
@@ -186,9 +153,9 @@ def run_page(run_dir_or_result, robot=None, *, fps: float = 30.0, geometry: str 
     facts = caption.split("\n", 1)[0]
     commands = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"'
                           for c in window.commands())
-    return _PAGE.format(
-        title=_html.escape(title), facts=_html.escape(facts), t0=data["t0"],
-        sections=_sections(result, run_dir, check), style=page_style(),
-        viewer_js=viewer_script(), plotly_js=plotly_script(), plotly_version=PLOTLY_VERSION,
-        commands=commands, data=json_script(data), common_js=page_script("common.js"),
-        run_js=page_script("run.js"))
+    scripts = [viewer_script(), plotly_script(),
+               f"var TDBS_COMMANDS = [\n{commands}\n];\nvar TDBS_DATA = {json_script(data)};",
+               page_script("common.js"), page_script("run.js")]
+    return html_page(title=title, facts=facts, scripts=scripts,
+                     generator=f"tdbs report (meshcat viewer, plotly.js {PLOTLY_VERSION})",
+                     body=_BODY.format(t0=data["t0"], sections=_sections(result, run_dir, check)))

@@ -258,18 +258,11 @@
       if (t !== null) { seek(t, false); }
     });
     loadScene();
-    drawPlots().then(function () {
+    return drawPlots().then(function () {
       var t = hashTime();
       return seek(t === null ? t0 : t, false);
-    }).catch(function (e) {
-      report.errors.push(String(e));
-      console.error("tdbs report:", e);
     });
   }
 
-  if (document.readyState === "loading") {
-    document.addEventListener("DOMContentLoaded", start);
-  } else {
-    start();
-  }
+  tdbsStart(report, start);
 })();

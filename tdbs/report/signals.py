@@ -109,7 +109,6 @@ def run_plots(result, u_max=None, limit: int = LIMIT) -> dict:
     plots = []
     x, xd = arr["x"], arr.get("x_des")
     task = result.summary.get("task") or {}
-    axes = list(task.get("axes") or [])
     planar = x.shape[1] == 2 and xd is not None and task.get("kind", "position") == "position"
     track = None
     if planar:

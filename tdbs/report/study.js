@@ -31,15 +31,8 @@
     Array.prototype.forEach.call(document.querySelectorAll("tr[data-case]"), function (tr) {
       tr.addEventListener("click", function () { open(Number(tr.dataset.case)); });
     });
-    draw().then(function () { report.ready = true; }).catch(function (e) {
-      report.errors.push(String(e));
-      console.error("tdbs report:", e);
-    });
+    return draw().then(function () { report.ready = true; });
   }
 
-  if (document.readyState === "loading") {
-    document.addEventListener("DOMContentLoaded", start);
-  } else {
-    start();
-  }
+  tdbsStart(report, start);
 })();

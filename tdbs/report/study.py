@@ -29,7 +29,7 @@ from urllib.parse import quote
 import numpy as np
 
 from ..errors import ReplayError
-from .assets import json_script, page_script, page_style, plotly_script
+from .assets import html_page, json_script, page_script, plotly_script
 from .signals import rounded
 
 __all__ = ["study_kind", "study_page", "error_envelope", "pareto_front", "KINDS"]
@@ -41,40 +41,12 @@ CASE_PAGES = 12
 #: time buckets of the Monte Carlo error envelope
 BUCKETS = 1000
 
-_PAGE = """<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta name="generator" content="tdbs report (plotly.js {plotly_version})">
-<title>{title}</title>
-<style>
-{style}
-#study {{ max-width: 1200px; margin: 0 auto; padding: 0 14px; }}
-</style>
-</head>
-<body>
-<header><h1>{title}</h1><span class="facts">{facts}</span></header>
-<div id="study">
+_BODY = """<div id="study">
 <div id="plots"></div>
 <section><h2>{what} (click a row, a curve or a point to open its run)</h2>
 {table}
 </section>
-</div>
-<script>
-{plotly_js}
-</script>
-<script>
-var TDBS_DATA = {data};
-</script>
-<script>
-{common_js}
-</script>
-<script>
-{study_js}
-</script>
-</body>
-</html>
-"""
+</div>"""
 
 
 def study_kind(folder) -> str | None:
@@ -417,8 +389,9 @@ def study_page(folder, *, page=None, cases: bool | int = True, log=None, **run_o
     links = [_target((folder / n).resolve(), page_dir) for n in names]
     data = {"plots": plots, "targets": [link for link, _ in links], "names": names}
     title = f"tdbs report: {kind} {folder.resolve().name}"
-    return _PAGE.format(title=_html.escape(title), facts=_html.escape(facts),
-                        what=_html.escape(what), table=_table(names, rows, columns, links),
-                        style=page_style(), plotly_js=plotly_script(),
-                        plotly_version=PLOTLY_VERSION, data=json_script(data),
-                        common_js=page_script("common.js"), study_js=page_script("study.js"))
+    scripts = [plotly_script(), f"var TDBS_DATA = {json_script(data)};",
+               page_script("common.js"), page_script("study.js")]
+    return html_page(title=title, facts=facts, scripts=scripts,
+                     generator=f"tdbs report (plotly.js {PLOTLY_VERSION})",
+                     body=_BODY.format(what=_html.escape(what),
+                                       table=_table(names, rows, columns, links)))
