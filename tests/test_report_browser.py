@@ -159,3 +159,17 @@ def test_study_page_opens_a_case_on_a_click(browser, tmp_path):
                      "window.tdbsReport && tdbsReport.ready")
     assert browser.evaluate("document.title") == "tdbs report: elbow"
     assert browser.errors() == []
+
+
+def test_a_zoom_of_one_time_plot_zooms_them_all(browser, elbow_page):
+    _open(browser, elbow_page)
+    browser.evaluate("Plotly.relayout(document.getElementById('plot-error'), "
+                     "{'xaxis.range': [1, 2]}).then(() => true)")
+    ranges = browser.wait_for(
+        "(() => { const r = ['voltages', 'q', 'dq'].map(id => document.getElementById("
+        "'plot-' + id)._fullLayout.xaxis.range); return r.every(x => x[0] === 1 && x[1] === 2)"
+        " ? r : null; })()", guard=120)
+    assert ranges == [[1, 2]] * 3
+    assert browser.evaluate("document.getElementById('plot-path')._fullLayout.xaxis.range[0]"
+                            ) != 1                      # the x–y path keeps its own axes
+    assert browser.errors() == []

@@ -132,9 +132,33 @@
         });
       }
       return Plotly.newPlot(div, plot.traces, timeLayout(plot), TDBS_PLOT_CONFIG)
-        .then(function () { scrubbable(div); });
+        .then(function () { scrubbable(div); linkZoom(div); });
     });
     return Promise.all(jobs);
+  }
+
+  // A zoom of one time plot's time axis (or its reset) is applied to the other time plots.
+  var linking = false;
+
+  function linkZoom(div) {
+    div.on("plotly_relayout", function (ev) {
+      if (linking) { return; }
+      var update = {};
+      if (ev["xaxis.autorange"]) {
+        update["xaxis.autorange"] = true;
+      } else if (ev["xaxis.range[0]"] !== undefined) {   // a drag or a button
+        update["xaxis.range"] = [ev["xaxis.range[0]"], ev["xaxis.range[1]"]];
+      } else if (ev["xaxis.range"]) {                      // a script's relayout
+        update["xaxis.range"] = ev["xaxis.range"].slice();
+      } else {
+        return;                     // the cursor's own moves, a y zoom: this plot only
+      }
+      linking = true;
+      Promise.all(plotDivs.filter(function (e) {
+        return e.plot.kind === "time" && e.div !== div;
+      }).map(function (e) { return Plotly.relayout(e.div, update); }))
+        .then(function () { linking = false; }, function () { linking = false; });
+    });
   }
 
   // Press and drag on a time plot moves the cursor (plotly's own drag is off there, unless a
