@@ -164,6 +164,22 @@ def test_saturated_spans_are_the_periods_at_the_limit():
     assert len(merged) == 2 and merged[0][0] == 0.0 and merged[-1][1] == pytest.approx(1.0)
 
 
+def test_a_diverged_run_gets_its_page_with_the_curves_ending_where_it_did(elbow_run, tmp_path):
+    from tdbs.report import write_report
+    from tdbs.results import Result
+
+    run = Result.load(elbow_run)
+    for name, values in run.arrays.items():
+        if name != "t":
+            values[1500:] = np.nan                 # as a run that diverged at t = 1.5 s
+    run.summary["status"] = "diverged"
+    run.save(tmp_path / "diverged")
+    html = write_report(tmp_path / "diverged", check=False).read_text(encoding="utf-8")
+    err = next(p for p in page_data(html)["plots"] if p["id"] == "error")["traces"][0]
+    assert all(v is not None for v in err["y"][:1500])
+    assert all(v is None for v in err["y"][1500:])      # gaps, not zeros, after it
+
+
 # --- incomplete and truncated run folders --------------------------------------------------
 def _damage(folder, how):
     if how == "no summary.json":
