@@ -279,7 +279,7 @@ def test_montecarlo_page_has_the_envelope_influence_and_links(tmp_path):
 
     out = tmp_path / "mc"
     run_montecarlo(CONFIGS / "elbow_montecarlo.yaml", out, samples=4, seed=3, jobs=1,
-                   fixed=[("simulation.duration", 0.5)])
+                   fixed=[("simulation.duration", 0.5)], keep_runs=True)
     html = write_report(out, cases=0).read_text(encoding="utf-8")
     assert_self_contained(html)
     plots = {p["id"]: p for p in page_data(html)["plots"]}
@@ -292,6 +292,31 @@ def test_montecarlo_page_has_the_envelope_influence_and_links(tmp_path):
     table = json.loads((out / "montecarlo.json").read_text())["statistics"]["max_error_m"]
     assert max(band["worst"]["y"]) == pytest.approx(1e3 * table["max"], rel=1e-5)
     assert page_data(html)["targets"][0] == "sample_00000/"   # no page, no figures kept
+
+
+def test_a_montecarlo_without_its_runs_shows_each_samples_figures_and_command(tmp_path):
+    from tdbs.montecarlo import run_montecarlo
+    from tdbs.report import write_report
+
+    out = tmp_path / "mc"
+    run_montecarlo(CONFIGS / "elbow_montecarlo.yaml", out, samples=3, seed=3, jobs=1,
+                   fixed=[("simulation.duration", 0.5)])
+    assert not (out / "sample_00000").exists()         # only the tables and cases.jsonl
+    html = write_report(out).read_text(encoding="utf-8")
+    assert_self_contained(html)
+    data = page_data(html)
+    assert "envelope" not in {p["id"] for p in data["plots"]}
+    assert "no error envelope" in html and "influence" in {p["id"] for p in data["plots"]}
+    assert data["targets"] == [None] * 3
+    journal = [json.loads(line) for line in (out / "cases.jsonl").read_text().splitlines()]
+    first = next(r for r in journal if r["case"] == "sample_00001")
+    info = data["info"][1]
+    assert info["name"] == "sample_00001"
+    assert f"max error {1e3 * first['max_error_m']:.4g} mm" in info["figures"]
+    command = info["command"]
+    assert command.startswith(f"tdbs run {CONFIGS / 'elbow_montecarlo.yaml'} --set ")
+    assert all(f"--set {o}" in command for o in first["overrides"])
+    assert command.endswith("--out runs/sample_00001 && tdbs report runs/sample_00001")
 
 
 def test_error_envelope_against_hand_computed_percentiles():
@@ -336,7 +361,7 @@ def test_tune_page_has_the_pareto_front_and_opens_the_best_trial(tmp_path):
 
     out = tmp_path / "tune"
     report = tune(CONFIGS / "elbow.yaml", out, trials=30, seed=1, jobs=1,
-                  fixed=[("simulation.duration", 1.2)])
+                  fixed=[("simulation.duration", 1.2)], keep_runs=True)
     html = write_report(out, cases=3, check=False).read_text(encoding="utf-8")
     assert_self_contained(html)
     data = page_data(html)

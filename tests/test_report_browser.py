@@ -173,3 +173,25 @@ def test_a_zoom_of_one_time_plot_zooms_them_all(browser, elbow_page):
     assert browser.evaluate("document.getElementById('plot-path')._fullLayout.xaxis.range[0]"
                             ) != 1                      # the x–y path keeps its own axes
     assert browser.errors() == []
+
+
+def test_a_sample_with_no_run_kept_shows_its_figures_and_command(browser, tmp_path):
+    from tdbs.montecarlo import run_montecarlo
+    from tdbs.report import write_report
+
+    run_montecarlo(CONFIGS / "elbow_montecarlo.yaml", tmp_path, samples=3, seed=3, jobs=1,
+                   fixed=[("simulation.duration", 0.5)])
+    page = write_report(tmp_path)
+    browser.events.clear()
+    browser.open(page.resolve().as_uri())
+    browser.wait_for("window.tdbsReport && tdbsReport.ready")
+    assert browser.evaluate("document.getElementById('case-info').hidden") is True
+    left, top, width, height = _box(browser, "tr[data-case='2']")
+    for kind in ("mousePressed", "mouseReleased"):
+        browser.page("Input.dispatchMouseEvent", type=kind, x=left + 20, y=top + height / 2,
+                     button="left", buttons=1 if kind == "mousePressed" else 0, clickCount=1)
+    shown = browser.wait_for("!document.getElementById('case-info').hidden && "
+                             "document.getElementById('case-command').textContent", guard=120)
+    assert "--out runs/sample_00002 && tdbs report runs/sample_00002" in shown
+    assert browser.evaluate("location.href") == page.resolve().as_uri()   # stayed
+    assert browser.errors() == []

@@ -5,8 +5,22 @@
   var DATA = TDBS_DATA;
   var report = window.tdbsReport = {ready: false, errors: []};
 
+  // A case's page, figures or folder; with none kept, its figures and the command that
+  // makes its run, shown above the table.
   function open(index) {
-    if (typeof index === "number" && DATA.targets[index]) { tdbsOpen(DATA.targets[index]); }
+    if (typeof index !== "number") { return; }
+    if (DATA.targets[index]) {
+      tdbsOpen(DATA.targets[index]);
+      return;
+    }
+    var info = DATA.info[index], box = document.getElementById("case-info");
+    if (!info) { return; }
+    document.getElementById("case-name").textContent = info.name;
+    document.getElementById("case-figures").textContent = info.figures;
+    document.getElementById("case-command").textContent = info.command || "";
+    document.getElementById("case-command-line").hidden = !info.command;
+    box.hidden = false;
+    box.scrollIntoView({block: "nearest"});
   }
 
   function draw() {

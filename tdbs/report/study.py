@@ -13,7 +13,9 @@ What each shows (plotly.js, as the run page):
 
 then the table of the cases. A click on a curve, a point or a row opens that case's run page
 (``CASE/report.html``; the ``cases`` worst, best and front ones are written with the study's
-page), else its figures (``error.png``) when the case kept them, else its folder.
+page), else its figures (``error.png``) when the case kept them, else its folder; a case
+the study kept no folder for (a Monte Carlo or tune without ``--keep-runs``) shows its figures
+from ``cases.jsonl`` and the command that makes its run and page.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import html as _html
 import json
 import math
 import os
+import shlex
 from pathlib import Path
 from urllib.parse import quote
 
@@ -43,6 +46,9 @@ BUCKETS = 1000
 
 _BODY = """<div id="study">
 <div id="plots"></div>
+<section id="case-info" hidden><h2 id="case-name"></h2><p id="case-figures"></p>
+<p id="case-command-line">No run folder was kept for it; this makes its run and its page:</p>
+<pre id="case-command"></pre></section>
 <section><h2>{what} (click a row, a curve or a point to open its run)</h2>
 {table}
 </section>
@@ -119,13 +125,52 @@ def pareto_front(points) -> list[int]:
 
 
 # --- the cases and their links -----------------------------------------------------------
-def _target(case_dir: Path, page_dir: Path) -> tuple[str, str]:
+def _target(case_dir: Path, page_dir: Path) -> tuple[str | None, str]:
     """(link relative to the page, what it opens): the case's run page, else its figures,
-    else its folder."""
+    else its folder; (None, ...) when the study kept no folder for it."""
     for name, what in (("report.html", "run page"), ("error.png", "figures")):
         if (case_dir / name).is_file():
             return quote(Path(os.path.relpath(case_dir / name, page_dir)).as_posix()), what
-    return quote(Path(os.path.relpath(case_dir, page_dir)).as_posix()) + "/", "folder"
+    if case_dir.is_dir():
+        return quote(Path(os.path.relpath(case_dir, page_dir)).as_posix()) + "/", "folder"
+    return None, "figures and command (no run kept)"
+
+
+def _journal(folder: Path) -> dict[str, dict]:
+    """The rows of ``cases.jsonl`` (each finished case's summary and overrides), by case; a
+    line cut short is skipped."""
+    rows = {}
+    path = folder / "cases.jsonl"
+    if path.is_file():
+        for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+            try:
+                row = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(row, dict) and "case" in row:
+                rows[row["case"]] = row
+    return rows
+
+
+def _case_info(name: str, row: dict, config: str | None) -> dict:
+    """What a click on a case with no run folder shows: its figures and the command that
+    makes its run and its page."""
+    figures = [f"status {row.get('status', '?')}"]
+    for key, label in (("max_error_m", "max error"),
+                       ("max_error_after_transient_m", "after the transient"),
+                       ("rms_error_m", "rms")):
+        if row.get(key) is not None:
+            figures.append(f"{label} {1e3 * row[key]:.4g} mm")
+    if row.get("max_abs_u_V"):
+        figures.append("max |u| " + ", ".join(f"{v:.1f}" for v in row["max_abs_u_V"]) + " V")
+    if row.get("saturation_fraction") is not None:
+        figures.append(f"at the limit {100 * row['saturation_fraction']:.3g} %")
+    command = None
+    if config and row.get("overrides") is not None:
+        sets = "".join(f" --set {shlex.quote(o)}" for o in row["overrides"])
+        command = (f"tdbs run {shlex.quote(config)}{sets} --out runs/{name} && "
+                   f"tdbs report runs/{name}")
+    return {"name": name, "figures": " · ".join(figures), "command": command}
 
 
 def _write_case_pages(folder: Path, names, options, log) -> None:
@@ -178,7 +223,7 @@ def _sweep(folder: Path):
                ("message", "message", None)]
     worst = sorted(range(len(rows)), key=lambda i: -(rows[i].get("max_error_m") or math.inf))
     facts = f"{len(rows)} cases; " + _statuses(rows)
-    return "sweep", names, rows, columns, plots, worst, facts
+    return "sweep", names, rows, columns, plots, worst, facts, None
 
 
 def _statuses(rows) -> str:
@@ -278,7 +323,9 @@ def _montecarlo(folder: Path):
     rate = stats.get("failure_rate")
     facts = (f"{len(rows)} samples, seed {meta.get('seed')}; failure rate "
              f"{100 * rate:.1f} %" if rate is not None else f"{len(rows)} samples")
-    return "Monte Carlo", names, rows, columns, plots, worst, facts
+    if env is None:
+        facts += "; no sample's run kept (--keep-runs keeps them): no error envelope"
+    return "Monte Carlo", names, rows, columns, plots, worst, facts, meta.get("config")
 
 
 def _tune(folder: Path):
@@ -338,7 +385,7 @@ def _tune(folder: Path):
     pages = list(dict.fromkeys([0, *front, *order]))[:CASE_PAGES]
     facts = (f"{len(rows)} trials, seed {report.get('seed')}; best "
              + ", ".join(f"{g} = {v:.4g}" for g, v in best.items()))
-    return "trials", names, rows, columns, plots, pages, facts
+    return "trials", names, rows, columns, plots, pages, facts, report.get("config")
 
 
 def _g(v):
@@ -357,8 +404,8 @@ def _table(names, rows, columns, links) -> str:
             cells.append(f"<td>{_html.escape('' if value is None else str(value))}</td>")
         what = links[i][1]
         cells.append(f"<td>{_html.escape(what)}</td>")
-        body.append(f"<tr class='link' data-case='{i}' title='{_html.escape(name)}: open its "
-                    f"{what}'>{''.join(cells)}</tr>")
+        body.append(f"<tr class='link' data-case='{i}' title='{_html.escape(name)}: opens its "
+                    f"{_html.escape(what)}'>{''.join(cells)}</tr>")
     return (f"<table class='cases'><tr>{head}<th>opens</th></tr>" + "\n".join(body)
             + "</table>")
 
@@ -380,14 +427,18 @@ def study_page(folder, *, page=None, cases: bool | int = True, log=None, **run_o
     kind = study_kind(folder)
     if kind is None:
         raise ReplayError("not a study folder: no " + ", ".join(KINDS.values()), file=folder)
-    what, names, rows, columns, plots, chosen, facts = {
+    what, names, rows, columns, plots, chosen, facts, config = {
         "sweep": _sweep, "montecarlo": _montecarlo, "tune": _tune}[kind](folder)
     count = CASE_PAGES if cases is True else int(cases or 0)
     if count:
         _write_case_pages(folder, [names[i] for i in chosen[:count]], run_options, log)
     page_dir = (folder / "report.html" if page is None else Path(page)).resolve().parent
     links = [_target((folder / n).resolve(), page_dir) for n in names]
-    data = {"plots": plots, "targets": [link for link, _ in links], "names": names}
+    journal = _journal(folder)
+    info = [None if link else _case_info(n, journal.get(n, {}), config)
+            for n, (link, _) in zip(names, links, strict=True)]
+    data = {"plots": plots, "targets": [link for link, _ in links], "names": names,
+            "info": info}
     title = f"tdbs report: {kind} {folder.resolve().name}"
     scripts = [plotly_script(), f"var TDBS_DATA = {json_script(data)};",
                page_script("common.js"), page_script("study.js")]
