@@ -202,7 +202,12 @@ def test_an_incomplete_run_folder_gets_one_line_and_no_page(elbow_run, tmp_path,
     folder = tmp_path / "run"
     shutil.copytree(elbow_run, folder, ignore=shutil.ignore_patterns("report.html"))
     _damage(folder, how)
-    assert main(["report", str(folder)]) == 7
+    from tdbs.errors import IncompleteRun, ReplayError
+
+    # a file missing: not a run to show; a file changed since its save: the run folder's
+    # manifest says the run is incomplete (tdbs/run_folder.py)
+    expected = IncompleteRun if how.startswith("truncated") else ReplayError
+    assert main(["report", str(folder)]) == expected.exit_code
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("tdbs: error:"), err
     assert ("summary.json" in err) if "summary" in how else ("result.npz" in err)
