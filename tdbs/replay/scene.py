@@ -29,10 +29,7 @@ from __future__ import annotations
 
 import math
 import re
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
-
 import numpy as np
 
 from ..errors import ReplayError
@@ -144,7 +141,8 @@ def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0,
     import meshcat.geometry as mg
     import pinocchio as pin
     from meshcat.animation import Animation
-    from pinocchio.visualize import MeshcatVisualizer
+
+    from .assets import confined_visualizer
 
     if not (math.isfinite(speed) and speed > 0):
         raise ReplayError(f"speed must be > 0, got {speed}", key="speed")
@@ -158,7 +156,7 @@ def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0,
                           f"{robot.model.nq} joints", hint="replay with the run's own robot")
     frames = frames_of(t_all, q_all, fps)
     data = robot.model.createData()
-    visual_model = _visual_model(robot, geometry)
+    visual_model, assets = _drawn_geometry(robot, geometry)
     visual_data = visual_model.createData()
 
     # The measured tip path and X_d (axes outside the task from the tip), at most
@@ -228,15 +226,13 @@ def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0,
         distance = half_d + H / math.tan(_FOV_Y / 2)
     camera.set_property("position", [0.0, 0.0, float(distance)])
 
-    # The arm, drawn by Pinocchio's meshcat viewer under ROOT/robot (which reads each mesh
-    # file as it loads it: simplified meshes live only that long).
-    with tempfile.TemporaryDirectory(prefix="tdbs-meshes-") as folder:
-        if max_faces is not None:
-            _simplify_meshes(visual_model, int(max_faces), Path(folder))
-        viz = MeshcatVisualizer(robot.model, None, visual_model, data=data,
-                                visual_data=visual_data)
-        viz.initViewer(viewer=root)
-        viz.loadViewerModel(rootNodeName="robot")
+    # The arm, drawn by Pinocchio's meshcat viewer under ROOT/robot, from the mesh bytes
+    # checked by tdbs.replay.assets (the viewer reads no file itself).
+    if max_faces is not None:
+        _simplify_meshes(visual_model, assets, int(max_faces))
+    viz = confined_visualizer(robot, robot.model, visual_model, data, visual_data, assets)
+    viz.initViewer(viewer=root)
+    viz.loadViewerModel(rootNodeName="robot")
     viz.display(frames.q[0])  # static transforms carry mesh scales; the animation keeps them
 
     size = float(np.linalg.norm(hi - lo))
@@ -288,8 +284,13 @@ def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0,
 GEOMETRIES = ("visual", "collision")
 
 
-def _visual_model(robot, geometry: str = "visual"):
+def _drawn_geometry(robot, geometry: str = "visual"):
+    """The robot's ``geometry`` model (Pinocchio's) and the checked :class:`~.assets.Asset`
+    of each of its meshes, by geometry name: the description's references are confined
+    before Pinocchio follows them, and the files it found after (:mod:`tdbs.replay.assets`)."""
     import pinocchio as pin
+
+    from .assets import Confinement
 
     if geometry not in GEOMETRIES:
         raise ReplayError(f"geometry is 'visual' or 'collision', not '{geometry}'",
@@ -298,6 +299,8 @@ def _visual_model(robot, geometry: str = "visual"):
     if robot.urdf is None:
         raise ReplayError(f"robot '{robot.name}' has no URDF path: nothing to draw",
                           hint="build the Robot with urdf=... (and package_dirs=... for meshes)")
+    confinement = Confinement(robot)
+    confinement.check_description(geometry)
     try:
         if robot.is_mjcf:  # a robot.yaml 'mjcf:'
             model = pin.buildGeomFromMJCF(robot.model, str(robot.urdf), kind)
@@ -311,14 +314,19 @@ def _visual_model(robot, geometry: str = "visual"):
         raise ReplayError(f"the robot has no {geometry} geometry to draw", file=robot.urdf,
                           hint="replay its " + ("collision" if geometry == "visual" else
                                                 "visual") + " geometry instead")
-    return model
+    return model, confinement.assets(robot, model)
 
 
-def _simplify_meshes(geometry_model, max_faces: int, folder: Path) -> None:
-    """Point each mesh of more than ``max_faces`` triangles at a simplified copy (STL) in
-    ``folder``, drawn in the mesh's main colour. A copy must keep 90 % of the surface area
-    (else it keeps twice as many triangles, and so on); a Collada file in other units than
-    metres is left as it is (its scale is the viewer's to apply)."""
+def _simplify_meshes(geometry_model, assets: dict, max_faces: int) -> None:
+    """Replace the asset of each mesh of more than ``max_faces`` triangles by a simplified
+    copy (binary STL, made here from the checked bytes), drawn in the mesh's main colour. A
+    copy must keep 90 % of the surface area (else it keeps twice as many triangles, and so
+    on); a Collada file in other units than metres is left as it is (its scale is the
+    viewer's to apply)."""
+    import io
+
+    from .assets import Asset
+
     if max_faces < 4:
         raise ReplayError(f"max_faces must be at least 4, got {max_faces}", key="max_faces")
     try:
@@ -328,11 +336,12 @@ def _simplify_meshes(geometry_model, max_faces: int, folder: Path) -> None:
         raise ReplayError(f"simplifying meshes needs {exc.name}",
                           hint="pip install fast-simplification trimesh") from None
     for i, obj in enumerate(geometry_model.geometryObjects):
-        path = Path(obj.meshPath) if obj.meshPath else None
-        if path is None or path.suffix.lower() not in (".dae", ".stl", ".obj") \
-                or not path.is_file() or not _in_metres(path):
+        asset = assets.get(obj.name)
+        if asset is None or not _in_metres(asset):
             continue
-        loaded = trimesh.load(path, force="mesh")
+        # from the checked bytes: no file is read again, and no texture or material file is
+        # followed (trimesh is given no resolver)
+        loaded = trimesh.load(io.BytesIO(asset.data), file_type=asset.kind, force="mesh")
         if len(loaded.faces) <= max_faces:
             continue
         color = getattr(loaded.visual, "main_color", None)  # a coloured mesh's, else its
@@ -349,19 +358,17 @@ def _simplify_meshes(geometry_model, max_faces: int, folder: Path) -> None:
             small = mesh.simplify_quadric_decimation(face_count=faces)
         if small.area < 0.9 * mesh.area:
             continue
-        target = folder / f"{i}-{path.stem}.stl"
-        small.export(target)
-        obj.meshPath = str(target)
-        if color is not None and path.suffix.lower() == ".dae":
+        assets[obj.name] = Asset("stl", small.export(file_type="stl"))
+        if color is not None and asset.kind == "dae":
             obj.meshColor = np.asarray(color, dtype=float) / 255.0
-        geometry_model.geometryObjects[i] = obj
+            geometry_model.geometryObjects[i] = obj
 
 
-def _in_metres(path: Path) -> bool:
-    """A mesh file whose lengths are metres (STL, OBJ; Collada with unit meter="1")."""
-    if path.suffix.lower() != ".dae":
+def _in_metres(asset) -> bool:
+    """A mesh whose lengths are metres (STL, OBJ; Collada with unit meter="1")."""
+    if asset.kind != "dae":
         return True
-    head = path.read_bytes()[:4096].decode("utf-8", "replace")
+    head = asset.data[:4096].decode("utf-8", "replace")
     found = re.search(r'<unit[^>]*meter="([^"]+)"', head)
     return found is None or float(found.group(1)) == 1.0
 
