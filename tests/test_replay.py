@@ -7,6 +7,7 @@ Browser renders are in tests/test_replay_browser.py.
 from __future__ import annotations
 
 import base64
+import io
 import json
 import re
 import signal
@@ -383,7 +384,7 @@ def z1_run(tmp_path_factory):
 
 
 def test_simplified_meshes_make_the_z1_replay_small_and_keep_its_shape(z1_run, tmp_path):
-    from tdbs.replay.scene import _simplify_meshes, _visual_model
+    from tdbs.replay.scene import _drawn_geometry, _simplify_meshes
 
     run, robot = z1_run
     full = export_html(run, tmp_path / "full.html", robot)
@@ -393,14 +394,15 @@ def test_simplified_meshes_make_the_z1_replay_small_and_keep_its_shape(z1_run, t
     # each simplified mesh keeps the surface it had (its triangles' area, within 10 %)
     import trimesh
 
-    model = _visual_model(robot)
-    originals = [obj.meshPath for obj in model.geometryObjects]
-    _simplify_meshes(model, 5000, tmp_path)
+    model, assets = _drawn_geometry(robot)
+    originals = dict(assets)
+    _simplify_meshes(model, assets, 5000)
     changed = 0
-    for before, obj in zip(originals, model.geometryObjects, strict=True):
-        if obj.meshPath != before:
+    for obj in model.geometryObjects:
+        if assets[obj.name] is not originals[obj.name]:
             changed += 1
-            a, b = trimesh.load(before, force="mesh"), trimesh.load(obj.meshPath)
+            a = trimesh.load(obj.meshPath, force="mesh")  # the file, read by trimesh itself
+            b = trimesh.load(io.BytesIO(assets[obj.name].data), file_type="stl")
             assert len(b.faces) <= 5000 * 2 and 0.9 * a.area <= b.area <= 1.1 * a.area
     assert changed >= 8   # the nine links but the small last one
 

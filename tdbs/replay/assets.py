@@ -85,6 +85,7 @@ class Confinement:
         if robot_path:
             folders.insert(0, Path(robot_path))
         self.roots: list[Path] = []
+        self._checked: dict[Path, Asset] = {}  # meshes read and checked, by resolved path
         for folder in folders:
             self._add_root(folder)
 
@@ -142,7 +143,8 @@ class Confinement:
         return any(path.is_relative_to(root) for root in self.roots)
 
     def _outside(self, what, reference, element, file, path) -> ReplayError:
-        where = f" (it resolves to {path})" if path is not None else ""
+        where = f" (it resolves to {path})" if path is not None and str(path) != reference \
+            else ""
         return ReplayError(
             f"{element}: {what} '{reference}' is outside the robot's folders{where}",
             file=file, hint="a replay page holds only files inside the robot's folder or its "
@@ -167,9 +169,15 @@ class Confinement:
         for link in root.iter("link"):
             for mesh in link.findall(f"{geometry}/geometry/mesh"):
                 uri = mesh.get("filename") or ""
-                self.resolve(uri, self.model_file.parent, what="mesh",
-                             element=f"line {mesh.sourceline}: link '{link.get('name')}' "
-                                     f"<{geometry}> <mesh filename>", file=self.model_file)
+                element = (f"line {mesh.sourceline}: link '{link.get('name')}' <{geometry}> "
+                           "<mesh filename>")
+                self._check_file(self.resolve(uri, self.model_file.parent, what="mesh",
+                                              element=element, file=self.model_file), element)
+
+    def _check_file(self, path: Path, element: str) -> None:
+        """Read and check a mesh meshcat would embed, once (before Pinocchio reads it)."""
+        if path.suffix.lower() in _MESH_KINDS and path.is_file() and path not in self._checked:
+            self._checked[path] = self.read_mesh(path, element)
 
     def _check_mjcf(self, root) -> None:
         compiler = root.find("compiler")
@@ -183,9 +191,12 @@ class Confinement:
             for attribute, value in element.attrib.items():
                 if attribute == "file" or attribute.startswith("file"):
                     name = element.get("name") or Path(value).stem
-                    self.resolve(value, folder / sub, what=element.tag,
-                                 element=f"line {element.sourceline}: <{element.tag} "
-                                         f"name='{name}' {attribute}>", file=self.model_file)
+                    where = f"line {element.sourceline}: <{element.tag} name='{name}' " \
+                            f"{attribute}>"
+                    path = self.resolve(value, folder / sub, what=element.tag, element=where,
+                                        file=self.model_file)
+                    if element.tag == "mesh":
+                        self._check_file(path, where)
 
     # --- the files Pinocchio found ----------------------------------------------------------
     def assets(self, robot, geometry_model) -> dict[str, Asset]:
@@ -210,8 +221,9 @@ class Confinement:
             if not self.inside(path):
                 raise self._outside("mesh", str(path), element, self.model_file,
                                     path.resolve())
-            if path.suffix.lower() in _MESH_KINDS and path.is_file():
-                out[obj.name] = self.read_mesh(path.resolve(), element)
+            resolved = path.resolve()
+            if resolved.suffix.lower() in _MESH_KINDS and resolved.is_file():
+                out[obj.name] = self._checked.get(resolved) or self.read_mesh(resolved, element)
         return out
 
     def read_mesh(self, path: Path, element: str) -> Asset:
@@ -309,9 +321,13 @@ def confined_visualizer(robot, model, visual_model, data, visual_data, assets):
                 return None
             if asset.kind == "dae":
                 return CheckedCollada(asset)
-            if asset.kind == "obj":
-                return mg.ObjMeshGeometry(asset.data.decode("utf-8"))
-            return mg.StlMeshGeometry(asset.data)
+            if asset.kind == "obj":  # as meshcat's from_file, from the bytes checked
+                return mg.MeshGeometry(_universal_newlines(asset.data.decode("utf-8")), "obj")
+            _, extcode = mg.threejs_type(np.uint8)
+            return mg.MeshGeometry(umsgpack.Ext(extcode, bytes(asset.data)), "stl")
+
+    import numpy as np
+    import umsgpack
 
     return Confined(model, None, visual_model, data=data, visual_data=visual_data)
 
@@ -402,7 +418,11 @@ def _collada_text(data: bytes) -> str:
     newlines)."""
     match = re.match(rb'\s*<\?xml[^>]*encoding=["\']([A-Za-z0-9._-]+)', data)
     text = data.decode(match.group(1).decode() if match else "utf-8", errors="replace")
-    return text.replace("\r\n", "\n").replace("\r", "\n").lstrip("\ufeff")
+    return _universal_newlines(text).lstrip("\ufeff")
+
+
+def _universal_newlines(text: str) -> str:
+    return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
 def _read(path: Path, element: str, file: Path) -> bytes:
