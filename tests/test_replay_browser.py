@@ -1,9 +1,14 @@
 """Replays rendered by headless Chromium (WebGL through SwiftShader), judged from the pixels.
 
-- The exported HTML of an elbow run: the arm is drawn, and two virtual-time budgets (under
-  virtual time the animation advances, so the budget picks the frame) show two poses. The
-  network is cut off (a dead proxy, no name resolution) and Chromium's network log shows that
-  the page asked for nothing; a page that does ask is caught by the same check.
+Each page is driven to the run times it is judged at, never left to run: it is opened at
+``#t=T`` (the fragment, tdbs.replay.html), moved with ``window.tdbs.seek(T)`` or a new
+fragment, and the screenshot is taken once the page reports that frame drawn
+(``window.tdbs.shown``). So the checks hold on any machine at any load (tests/chromium.py).
+
+- The exported HTML of an elbow run: the arm is drawn, at the pose of the run's q (the links'
+  angles read from the pixels), two times show two poses, the same time twice the same
+  pixels. The network is cut off (a dead proxy, no name resolution) and Chromium's network
+  log shows that the page asked for nothing; a page that does ask is caught by the same check.
 - The same for a mesh arm: example-robot-data's UR5 with a made-up smooth motion.
 - The live viewer: a persistent headless browser on its page, and meshcat's own capture.
 
@@ -13,8 +18,8 @@ Needs ``chromium`` on PATH (Debian package ``chromium``; CI installs it); skippe
 from __future__ import annotations
 
 import json
+import math
 import os
-import shutil
 import signal
 import subprocess
 import tempfile
@@ -22,9 +27,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from chromium import CHROMIUM, FLAGS, WINDOW, Chromium
 from conftest import CONFIGS
 
-CHROMIUM = shutil.which("chromium")
+from tdbs.replay.html import fragment
 
 pytestmark = [
     pytest.mark.browser,
@@ -32,44 +38,20 @@ pytestmark = [
                        "PATH (Debian/Ubuntu: apt-get install chromium)"),
 ]
 
-WINDOW = (1280, 800)
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-         "--disable-quic", "--no-first-run", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync", f"--window-size={WINDOW[0]},{WINDOW[1]}"]
-NO_NETWORK = ["--proxy-server=http://127.0.0.1:9", "--host-resolver-rules=MAP * ~NOTFOUND"]
-EARLY, LATE = 1, 3000  # virtual-time budgets [ms]: near the start, at the end (2 s runs)
+EARLY, LATE = 0.25, 1.75  # run times [s] the 2 s runs are judged at
 
 
-def _render(page: Path, budget_ms: int, tmp_path: Path, netlog: Path | None = None):
-    """Screenshot of ``page`` after ``budget_ms`` of virtual time, as an (H, W, 3) array."""
-    from PIL import Image
-
-    png = tmp_path / f"{page.stem}-{budget_ms}.png"
-    # Headless Chromium takes 4-10 s per page here, but its virtual clock stalls for minutes
-    # on some starts (measured: 3 of 6 starts on the UR5's mesh page, whatever the load),
-    # Chromium's fault, not the page's: a stalled browser is killed after 25 s and a fresh
-    # one tries again, ten times in all (all ten stalling: about 1 in 1000).
-    attempts = 10
-    for attempt in range(1, attempts + 1):
-        # A fresh profile each time: a second Chromium on a profile still in use hands its
-        # command line to the first one instead of running it.
-        profile = tempfile.mkdtemp(prefix="chromium-", dir=tmp_path)
-        cmd = [CHROMIUM, *FLAGS, *NO_NETWORK, f"--user-data-dir={profile}",
-               f"--virtual-time-budget={budget_ms}", f"--screenshot={png}"]
-        if netlog is not None:
-            cmd.append(f"--log-net-log={netlog}")
-        # its own process group, so that a stalled browser goes with all its helpers
-        browser = subprocess.Popen([*cmd, page.resolve().as_uri()], start_new_session=True,
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        try:
-            assert browser.wait(timeout=25) == 0, "chromium failed"
-            break
-        except subprocess.TimeoutExpired:
-            os.killpg(browser.pid, signal.SIGKILL)
-            browser.wait()
-            if attempt == attempts:
-                raise
-    return np.asarray(Image.open(png).convert("RGB")).astype(int)
+def _poses(page: Path, tmp_path: Path, times, netlog: Path | None = None):
+    """Screenshots of ``page`` at run times ``times``: the first by opening the page at its
+    fragment, the others by window.tdbs.seek; each once the page reports that frame drawn."""
+    with Chromium(tmp_path, netlog=netlog) as browser:
+        browser.open(page.resolve().as_uri() + fragment(times[0]))
+        browser.wait_shown(times[0])
+        images = [browser.screenshot()]
+        for t in times[1:]:
+            browser.seek(t)
+            images.append(browser.screenshot())
+    return images
 
 
 def _scene(image) -> np.ndarray:
@@ -109,18 +91,51 @@ def elbow_run(tmp_path_factory):
     return folder
 
 
-def test_elbow_html_draws_the_arm_moving_with_the_network_cut_off(elbow_run, tmp_path):
-    from tdbs.replay import export_html
+def _angle(mask) -> float:
+    """Direction [rad] of a mask's long axis in the image, x right and y up, as a line."""
+    rows, cols = np.nonzero(mask)
+    points = np.column_stack([cols, -rows]).astype(float)
+    points -= points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points, full_matrices=False)
+    return _folded(math.atan2(vt[0, 1], vt[0, 0]))
+
+
+def _folded(angle: float) -> float:
+    """An angle as a line direction, in (-pi/2, pi/2)."""
+    return math.atan(math.tan(angle)) if abs(math.cos(angle)) > 1e-12 else math.pi / 2
+
+
+def test_elbow_html_draws_the_run_at_the_asked_times_with_the_network_cut_off(elbow_run,
+                                                                              tmp_path):
+    from tdbs.replay import export_html, load_run
 
     page = export_html(elbow_run, tmp_path / "elbow.html")
     netlog = tmp_path / "netlog.json"
-    early = _render(page, EARLY, tmp_path, netlog=netlog)
-    late = _render(page, LATE, tmp_path)
+    with Chromium(tmp_path, netlog=netlog) as browser:
+        browser.open(page.resolve().as_uri() + fragment(EARLY))
+        browser.wait_shown(EARLY)
+        early = browser.screenshot()
+        browser.seek(LATE)
+        late = browser.screenshot()
+        browser.evaluate(f"location.hash = '{fragment(EARLY)}'")  # the fragment, changed
+        browser.wait_shown(EARLY)
+        again = browser.screenshot()
     (blue_0, orange_0), (blue_1, orange_1) = _elbow_masks(early), _elbow_masks(late)
     for mask in (blue_0, orange_0, blue_1, orange_1):
         assert mask.sum() > 3000  # both links drawn (each is some 10⁴ pixels)
     moved = (blue_0 ^ blue_1) | (orange_0 ^ orange_1)
-    assert moved.sum() > 1000, "the two virtual times show the same pose"
+    assert moved.sum() > 1000, "the two times show the same pose"
+    # the same time, asked again, draws the same pixels
+    assert (np.abs(early - again).sum(axis=2) > 30).sum() < 50
+    # each link at the angle of the run's q at that time (face-on, x right, y up): link 1 at
+    # q1, link 2 at q1 + q2, to within 1.5° (the links are 1 m long, some 400 pixels)
+    run = load_run(elbow_run)
+    t, q = run.arrays["t"], run.arrays["q"]
+    for when, (blue, orange) in ((EARLY, (blue_0, orange_0)), (LATE, (blue_1, orange_1))):
+        q1, q2 = (np.interp(when, t, q[:, j]) for j in range(2))
+        for mask, angle in ((blue, q1), (orange, q1 + q2)):
+            off = abs(_folded(_angle(mask) - _folded(angle)))
+            assert off < math.radians(1.5), (when, _angle(mask), angle)
     assert _page_requests(netlog) == []
 
 
@@ -130,7 +145,8 @@ def test_request_check_sees_a_page_that_asks(tmp_path):
     page.write_text('<!DOCTYPE html><html><body><img src="https://example.org/x.png">'
                     "</body></html>")
     netlog = tmp_path / "netlog.json"
-    _render(page, 500, tmp_path, netlog=netlog)
+    with Chromium(tmp_path, netlog=netlog) as browser:
+        browser.open(page.resolve().as_uri())
     assert "https://example.org/x.png" in _page_requests(netlog)
 
 
@@ -169,7 +185,7 @@ def test_mesh_arm_html_draws_the_arm_moving(tmp_path):
     robot = _ur5()
     page = export_html(_smooth_run(robot), tmp_path / "ur5.html", robot)
     assert page.stat().st_size > 5e6  # the UR5's meshes, inlined
-    early, late = _render(page, EARLY, tmp_path), _render(page, LATE, tmp_path)
+    early, late = _poses(page, tmp_path, [EARLY, LATE])
 
     def arm(image):  # the UR5's dark housings and its blue-grey caps, on a grey background
         r, g, b = (_scene(image)[..., i] for i in range(3))
@@ -179,7 +195,7 @@ def test_mesh_arm_html_draws_the_arm_moving(tmp_path):
 
     arm_0, arm_1 = arm(early), arm(late)
     assert arm_0.sum() > 2000 and arm_1.sum() > 2000
-    assert (arm_0 ^ arm_1).sum() > 2000, "the two virtual times show the same pose"
+    assert (arm_0 ^ arm_1).sum() > 2000, "the two times show the same pose"
 
 
 def test_live_viewer_renders_in_a_browser(elbow_run, tmp_path):
@@ -201,11 +217,9 @@ def test_live_viewer_renders_in_a_browser(elbow_run, tmp_path):
     assert blue.sum() > 3000 and orange.sum() > 3000
 
 
-def test_the_simplified_z1_replay_renders_within_the_budget(tmp_path):
+def test_the_simplified_z1_replay_draws_the_arm(tmp_path):
     """The Unitree Z1 (21 MB of Collada meshes): with --max-faces 5000 its page is under 5 MB
-    and headless Chromium draws the arm within one try's budget (25 s)."""
-    import time
-
+    and headless Chromium draws the arm from it (at the run's end)."""
     from tdbs.model import load_robot
     from tdbs.replay import export_html
     from tdbs.results import Result
@@ -224,9 +238,7 @@ def test_the_simplified_z1_replay_renders_within_the_budget(tmp_path):
     run = Result({"t": t, "q": q, "x": x, "x_des": x}, {"status": "ok", "duration_s": 2.0})
     page = export_html(run, tmp_path / "z1.html", robot, max_faces=5000)
     assert page.stat().st_size < 5e6
-    start = time.perf_counter()
-    image = _render(page, LATE, tmp_path)
-    assert time.perf_counter() - start < 25 * 10
+    (image,) = _poses(page, tmp_path, [2.0])
     r, g, b = (_scene(image)[..., i] for i in range(3))
     arm = (b - r > 30) & (b > 110) & (r < 160)        # the Z1's blue-grey (114, 134, 171)
     assert arm.sum() > 1500, arm.sum()

@@ -144,7 +144,9 @@ def export_html(run_dir_or_result, html_path, robot=None, fps: float = 30.0, *,
 
 def replay_page(run_dir_or_result, robot=None, fps: float = 30.0, *, speed: float = 1.0,
                 geometry: str = "visual", max_faces: int | None = None) -> str:
-    """The self-contained HTML page of :func:`export_html`, as text."""
+    """The self-contained HTML page of :func:`export_html`, as text. Opened with the
+    fragment ``#t=T`` (:func:`tdbs.replay.html.fragment`) it shows run time T [s], paused;
+    ``window.tdbs.seek(T)`` moves it from a script (:mod:`tdbs.replay.html`)."""
     from .html import RecordingWindow
 
     _require_viewer()
@@ -152,10 +154,12 @@ def replay_page(run_dir_or_result, robot=None, fps: float = 30.0, *, speed: floa
 
     result, robot = _result_and_robot(run_dir_or_result, robot)
     window = RecordingWindow()
-    build_scene(meshcat.Visualizer(window=window), result, robot, fps=fps, speed=speed,
-                geometry=geometry, max_faces=max_faces)
+    facts = build_scene(meshcat.Visualizer(window=window), result, robot, fps=fps, speed=speed,
+                        geometry=geometry, max_faces=max_faces)
     title, caption = _caption(result, robot)
-    return window.page(title=title, caption=caption)
+    clock = {"start": facts["start_s"], "end": facts["start_s"] + facts["duration_s"],
+             "speed": facts["speed"]}
+    return window.page(title=title, caption=caption, clock=clock)
 
 
 class InlineReplay:

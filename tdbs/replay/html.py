@@ -9,16 +9,27 @@ write, with two differences: the commands are decoded in order from base64 strin
 panel opens on the animation controls (play, pause, time scrubber, speed).
 
 The page holds meshcat's viewer script (three.js, about 0.85 MB) and every geometry; mesh files
-go in as they are, in base64 (4/3 of their size).
+go in as they are, in base64 (4/3 of their size), once :mod:`tdbs.replay.assets` has checked
+them.
+
+**Time from outside** (:func:`seek_script`). A page opened at ``replay.html#t=1.38`` shows the
+run at t = 1.38 s of run time, paused, instead of playing from the start; changing the fragment
+moves it, and ``window.tdbs.seek(t)`` does the same from a script and returns a Promise
+resolved once that frame is drawn (the address's fragment then names that time). ``window.tdbs.shown`` is the run time of the frame drawn
+(null while a seek is drawing or the animation plays); the page's ``<html>`` element carries it
+as ``data-tdbs-shown``. Nothing here depends on the browser's clock: a test or another page
+(``tdbs report``) asks for a time and waits for ``shown``, on any machine at any load.
 """
 
 from __future__ import annotations
 
 import base64
 import html as _html
+import json
+import math
 from pathlib import Path
 
-__all__ = ["RecordingWindow", "page"]
+__all__ = ["RecordingWindow", "page", "seek_script", "fragment"]
 
 _COMMANDS = ("set_transform", "set_object", "delete", "set_property", "set_animation")
 
@@ -42,6 +53,9 @@ body {{ margin: 0; }}
 {viewer_js}
 </script>
 <script>
+{seek_js}
+</script>
+<script>
 var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 (function () {{
   var commands = [
@@ -53,16 +67,17 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
     for (var j = 0; j < text.length; j++) {{ bytes[j] = text.charCodeAt(j); }}
     viewer.handle_command_bytearray(bytes);
   }}
-  if (viewer.animator.playing) {{
+  try {{
+    viewer.gui.open();
+    viewer.gui.__folders["Scene"].close();
+  }} catch (e) {{ console.info("meshcat controls left closed:", e); }}
+  var asked = tdbsInstallSeek(viewer, {clock});
+  if (asked === null && viewer.animator.playing) {{
     // The clock started when the animation command was decoded: start it again now that the
     // whole scene is in, so that playing starts at time 0 however long the loading took.
     viewer.animator.reset();
     viewer.animator.play();
   }}
-  try {{
-    viewer.gui.open();
-    viewer.gui.__folders["Scene"].close();
-  }} catch (e) {{ console.info("meshcat controls left closed:", e); }}
 }})();
 </script>
 </body>
@@ -129,8 +144,8 @@ class RecordingWindow:
                 animations.append(node.animation)
         return out + animations
 
-    def page(self, title: str = "tdbs replay", caption: str = "") -> str:
-        return page(self.commands(), title=title, caption=caption)
+    def page(self, title: str = "tdbs replay", caption: str = "", clock=None) -> str:
+        return page(self.commands(), title=title, caption=caption, clock=clock)
 
     # meshcat's Visualizer forwards these to its window; a recording has no browser.
     def open(self):
@@ -155,9 +170,98 @@ def viewer_script() -> str:
         encoding="utf-8")
 
 
-def page(commands, *, title: str, caption: str) -> str:
-    """The HTML page that plays meshcat ``commands`` (msgpack bytes) with no server."""
+def page(commands, *, title: str, caption: str, clock=None) -> str:
+    """The HTML page that plays meshcat ``commands`` (msgpack bytes) with no server.
+
+    ``clock``: ``{"start": t0, "end": t1, "speed": s}``, the run times [s] of the animation's
+    first and last keys and its playback speed (:func:`seek_script`); None: a page whose
+    animation starts at run time 0 and plays at real speed (``#t=`` is then animation time).
+    """
     encoded = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in commands)
     return _PAGE.format(title=_html.escape(title), caption=_html.escape(caption),
-                        viewer_js=viewer_script(), commands=encoded)
+                        viewer_js=viewer_script(), seek_js=seek_script(),
+                        clock=_clock_json(clock), commands=encoded)
+
+
+def fragment(t: float) -> str:
+    """The URL fragment that opens a replay page at run time ``t`` [s]: ``#t=1.38``."""
+    if not math.isfinite(t):
+        raise ValueError(f"a replay is opened at a finite time, not {t}")
+    return f"#t={float(t):.6g}"
+
+
+def _clock_json(clock) -> str:
+    clock = dict(clock or {})
+    start = float(clock.get("start", 0.0))
+    out = {"start": start, "end": float(clock.get("end", math.inf)),
+           "speed": float(clock.get("speed", 1.0))}
+    if not (math.isfinite(out["start"]) and out["speed"] > 0 and out["end"] >= start):
+        raise ValueError(f"a replay's clock needs start <= end and speed > 0, got {clock}")
+    return json.dumps({k: (v if math.isfinite(v) else None) for k, v in out.items()})
+
+
+def seek_script() -> str:
+    """The page's time control, as JavaScript: ``tdbsInstallSeek(viewer, clock)`` (a meshcat
+    viewer with its animation loaded; ``clock`` as in :func:`page`) makes ``window.tdbs``
+    (``seek(t)``, ``shown``, ``start``, ``end``, ``speed``), follows the URL's ``#t=``
+    (now and on every change) and returns the time asked by the URL, or null. A page that
+    embeds a replay (``tdbs report``) includes this script and calls the function the same
+    way."""
+    return _SEEK_JS
+
+
+_SEEK_JS = r"""
+function tdbsTimeOfHash(hash) {
+  // '#t=1.38' or '#...&t=1.38&...': run time [s]; null when the fragment names none
+  var found = /(?:^#|&)t=([^&]*)/.exec(hash || "");
+  if (!found) return null;
+  var t = Number(decodeURIComponent(found[1]));
+  return isFinite(t) ? t : null;
+}
+function tdbsInstallSeek(viewer, clock) {
+  var state = {start: clock.start, end: clock.end, speed: clock.speed, shown: null};
+  var root = document.documentElement;
+  var drawing = 0;
+  state.seek = function (t) {
+    t = Number(t);
+    if (!isFinite(t)) return Promise.reject(new Error("tdbs.seek(t): t is a time in seconds"));
+    var end = (state.end === null) ? Infinity : state.end;
+    var shown = Math.min(Math.max(t, state.start), end);
+    var time = (shown - state.start) / state.speed;  // the animation's time [s]
+    var animator = viewer.animator, ticket = ++drawing;
+    state.shown = null;
+    root.removeAttribute("data-tdbs-shown");
+    animator.pause();
+    animator.actions.forEach(function (action) {
+      action.reset();   // a clip played to its end is disabled: enabled again, at rest
+      action.play();
+      action.time = Math.min(time, action.getClip().duration);
+    });
+    animator.mixer.update(0);
+    animator.display_progress(time);
+    viewer.render();
+    try {  // the address names the time shown (no hashchange: replaceState fires none)
+      history.replaceState(null, "", "#t=" + shown);
+    } catch (e) { console.info("tdbs: the address keeps its fragment:", e); }
+    return new Promise(function (resolve) {
+      // two animation frames: the frame rendered above has been presented
+      requestAnimationFrame(function () { requestAnimationFrame(function () {
+        if (ticket === drawing) {  // not overtaken by a later seek
+          state.shown = shown;
+          root.setAttribute("data-tdbs-shown", String(shown));
+        }
+        resolve(shown);
+      }); });
+    });
+  };
+  window.tdbs = state;
+  window.addEventListener("hashchange", function () {
+    var t = tdbsTimeOfHash(location.hash);
+    if (t !== null) state.seek(t);
+  });
+  var asked = tdbsTimeOfHash(location.hash);
+  if (asked !== null) state.seek(asked);
+  return asked;
+}
+"""
 

@@ -135,7 +135,8 @@ def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0,
             shape kept, the meshes' own colours replaced by their main one; None: as is.
 
     Returns:
-        Facts for reports: ``frames``, ``duration_s`` (run time), ``fps``, ``speed``,
+        Facts for reports: ``frames``, ``start_s`` (run time of the first frame),
+        ``duration_s`` (run time), ``fps``, ``speed``,
         ``camera`` ("orthographic" or "perspective").
     """
     import meshcat.geometry as mg
@@ -274,7 +275,8 @@ def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0,
         for key, visible in ((0.0, False), (keys[k], True), (keys[-1], True)):
             anim.at_frame(node, key).set_property("visible", "boolean", visible)
     vis.set_animation(anim, play=True, repetitions=1)
-    return {"frames": len(frames.t), "duration_s": float(frames.t[-1] - frames.t[0]),
+    return {"frames": len(frames.t), "start_s": float(frames.t[0]),
+            "duration_s": float(frames.t[-1] - frames.t[0]),
             "fps": frames.fps, "speed": float(speed),
             "camera": "orthographic" if planar else "perspective"}
 
