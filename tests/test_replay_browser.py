@@ -139,6 +139,21 @@ def test_elbow_html_draws_the_run_at_the_asked_times_with_the_network_cut_off(el
     assert _page_requests(netlog) == []
 
 
+def test_the_asked_time_is_run_time_whatever_the_speed_and_start(elbow_run, tmp_path):
+    """The same run 1 s later in time (a continued run's t) played at half speed: #t=T + 1
+    draws what the first page draws at T (the page turns run time into its animation's)."""
+    from tdbs.replay import export_html, load_run
+    from tdbs.results import Result
+
+    run = load_run(elbow_run)
+    later = Result({**run.arrays, "t": run.arrays["t"] + 1.0}, run.summary)
+    first = export_html(run, tmp_path / "first.html")
+    second = export_html(later, tmp_path / "second.html", speed=0.5)
+    (a,) = _poses(first, tmp_path, [LATE])
+    (b,) = _poses(second, tmp_path, [LATE + 1.0])
+    assert (np.abs(_scene(a) - _scene(b)).sum(axis=2) > 30).sum() < 50
+
+
 def test_request_check_sees_a_page_that_asks(tmp_path):
     """The network-log check above can fail: a page that loads an image is caught."""
     page = tmp_path / "asks.html"

@@ -44,6 +44,7 @@ __all__ = ["Asset", "Confinement", "confined_visualizer", "image_type", "check_m
 
 _COLLADA_NS = "{http://www.collada.org/2005/11/COLLADASchema}"
 _MESH_KINDS = (".stl", ".dae", ".obj")  # what meshcat (through Pinocchio's viewer) embeds
+_KIND_NAMES = {"stl": "an STL", "dae": "a Collada", "obj": "an OBJ"}
 _MAX_STL_TRIANGLES = 1 << 24
 _OBJ_KEYWORDS = frozenset(
     "v vt vn vp f l p o g s usemtl mtllib cstype deg bmat step curv curv2 surf parm trim hole "
@@ -232,7 +233,7 @@ class Confinement:
         kind = path.suffix.lower().lstrip(".")
         fault = check_mesh_bytes(kind, data)
         if fault:
-            raise ReplayError(f"{element}: mesh '{path}' is not a {kind.upper()} file "
+            raise ReplayError(f"{element}: mesh '{path}' is not {_KIND_NAMES[kind]} file "
                               f"({fault})", file=self.model_file,
                               hint="give the link a mesh file of its type (STL, Collada .dae "
                               "or OBJ)")
