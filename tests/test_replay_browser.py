@@ -117,9 +117,13 @@ def test_elbow_html_draws_the_run_at_the_asked_times_with_the_network_cut_off(el
         early = browser.screenshot()
         browser.seek(LATE)
         late = browser.screenshot()
+        assert browser.evaluate("location.hash") == fragment(LATE)  # the address follows
         browser.evaluate(f"location.hash = '{fragment(EARLY)}'")  # the fragment, changed
         browser.wait_shown(EARLY)
         again = browser.screenshot()
+        # times outside the run are drawn at its ends
+        assert browser.evaluate("window.tdbs.seek(-5)") == 0.0
+        assert browser.evaluate("window.tdbs.seek(1e9)") == browser.evaluate("tdbs.end") == 2.0
     (blue_0, orange_0), (blue_1, orange_1) = _elbow_masks(early), _elbow_masks(late)
     for mask in (blue_0, orange_0, blue_1, orange_1):
         assert mask.sum() > 3000  # both links drawn (each is some 10⁴ pixels)

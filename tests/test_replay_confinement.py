@@ -253,6 +253,25 @@ def test_the_same_file_inside_the_robot_is_in_the_page(route, how, marker):
         assert _holds(replay_page(_run(robot), robot), secret, marker)
 
 
+def test_package_dirs_cannot_open_the_home_folder_or_the_disk(tmp_path, monkeypatch):
+    """robot.yaml 'package_dirs: [/]' with package://tmp/...: the package folder /tmp holds
+    the home folder, so it is not one of the robot's folders."""
+    from tdbs.replay import replay_page
+
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    (tmp_path / "home").mkdir()
+    secret = tmp_path / "home" / "secret.stl"
+    secret.write_bytes(_stl("0123456789abcdef"))
+    uri = "package://" + str(secret.resolve()).lstrip("/")
+    robot = _robot(tmp_path / "home" / "robot", uri, package_dirs=["/"])
+    with pytest.raises(ReplayError, match="package '[^']+' is in none of the robot's package"):
+        replay_page(_run(robot), robot)
+    # the home folder itself as the robot's folder: its files are not the robot's either
+    robot = _robot(tmp_path / "home", "secret.stl")
+    with pytest.raises(ReplayError, match="outside the robot's folders"):
+        replay_page(_run(robot), robot)
+
+
 def test_an_mjcf_mesh_outside_the_folder_is_refused(tmp_path):
     from tdbs.model import load_robot
     from tdbs.replay import replay_page

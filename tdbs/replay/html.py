@@ -187,7 +187,7 @@ def fragment(t: float) -> str:
     """The URL fragment that opens a replay page at run time ``t`` [s]: ``#t=1.38``."""
     if not math.isfinite(t):
         raise ValueError(f"a replay is opened at a finite time, not {t}")
-    return f"#t={float(t):.6g}"
+    return f"#t={float(t)!r}"  # the shortest text that reads back as the same double
 
 
 def _clock_json(clock) -> str:
