@@ -2,8 +2,9 @@
 
 A robot folder whose URDF points at a secret file outside it, by every route a reader follows
 (an absolute path, ``file://``, ``../``, a symbolic link out, ``package://`` escaping its
-package, a Collada ``<init_from>`` image, an OBJ ``mtllib``, an MJCF ``<mesh file>``), is refused
-with one error naming the link and the reference, and no page holds any byte of the secret:
+package, a Collada ``<init_from>`` image, an OBJ ``mtllib``, a glTF buffer, an MJCF ``<mesh
+file>``), is refused with one error naming the link and the reference, and no page holds any
+byte of the secret:
 the page is searched for the secret raw, in base64 at its three alignments, and inside every
 meshcat command and every ``data:`` URI decoded. The same robots with the file inside their
 folder do get it into the page (so the search can fail). A file that is not what its name
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import base64
 import io
+import json
 import os
 import re
 import struct
@@ -127,7 +129,8 @@ def _written(target: Path, base: Path, how: str) -> str:
 
 # --- the routes -----------------------------------------------------------------------------
 ROUTES = ("absolute", "file", "dotdot", "symlink_file", "symlink_folder", "package_up",
-          "package_sibling", "collada", "obj_mtllib")
+          "package_sibling", "collada", "obj_mtllib", "gltf_buffer")
+_NOT_EMBEDDED_AS_BYTES = ("package_up", "obj_mtllib", "gltf_buffer")  # see the control test
 
 
 def _build(case: Path, route: str, how: str, marker: str, inside: bool):
@@ -153,6 +156,18 @@ def _build(case: Path, route: str, how: str, marker: str, inside: bool):
         if inside:  # nothing of an MTL file reaches the page: its texture does not exist
             return _robot(robot_dir, "meshes/link.obj"), None, "mtllib"
         return _robot(robot_dir, "meshes/link.obj"), secret, "mtllib"
+    if route == "gltf_buffer":  # assimp reads a glTF's buffers; meshcat gets its triangles
+        secret = f"secret {marker}".encode().ljust(36, b" ")
+        (outside / "secret.bin").write_bytes(secret)
+        buffer = _written(outside / "secret.bin", robot_dir / "meshes", how)
+        (robot_dir / "meshes" / "link.gltf").write_text(json.dumps({
+            "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+            "nodes": [{"mesh": 0}], "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+            "buffers": [{"uri": buffer, "byteLength": 36}],
+            "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36}],
+            "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                           "min": [0, 0, 0], "max": [1, 1, 1]}]}))
+        return _robot(robot_dir, "meshes/link.gltf"), secret, "uri #0"
     secret = _stl(marker)
     (outside / "secret.stl").write_bytes(secret)
     if route in ("absolute", "file", "dotdot"):
@@ -237,11 +252,13 @@ def test_no_byte_of_a_file_outside_the_robot_reaches_a_page(route, how, marker):
 
 
 @_SETTINGS
-@given(route=st.sampled_from([r for r in ROUTES if r not in ("package_up", "obj_mtllib")]),
+@given(route=st.sampled_from([r for r in ROUTES if r not in _NOT_EMBEDDED_AS_BYTES]),
        how=st.sampled_from(("absolute", "relative")),
        marker=st.text("0123456789abcdef", min_size=16, max_size=16))
 def test_the_same_file_inside_the_robot_is_in_the_page(route, how, marker):
-    """The control: the search finds the file when it is the robot's own."""
+    """The control: the search finds the file when it is the robot's own (routes whose file
+    reaches the page as its bytes: not an MTL file, which meshcat never reads, nor a glTF
+    buffer, which goes in as the triangles assimp made of it)."""
     from tdbs.replay import replay_page
 
     with tempfile.TemporaryDirectory(prefix="tdbs-confine-") as tmp:
@@ -328,9 +345,9 @@ def test_a_file_that_is_not_what_it_claims_is_refused(case, tmp_path):
     assert "hunter2" not in text and not (tmp_path / "x.html").exists()
 
 
-def test_an_ascii_stl_and_a_textured_collada_are_drawn(tmp_path):
+def test_an_ascii_stl_a_textured_collada_and_a_gltf_are_drawn(tmp_path):
     """What the checks accept: an ASCII STL; a Collada file whose PNG texture goes into the
-    page as a data: URI of the right type."""
+    page as a data: URI of the right type; a glTF file with its own buffer."""
     from tdbs.replay import replay_page
 
     folder = tmp_path / "robot"
@@ -346,6 +363,18 @@ def test_an_ascii_stl_and_a_textured_collada_are_drawn(tmp_path):
     page = replay_page(_run(robot), robot)
     assert _holds(page, _png("0123456789abcdef"), "0123456789abcdef")
     assert any(b"data:image/png;base64," in c for c in _commands(page))
+    # a glTF mesh with its buffer beside it: drawn (from the triangles assimp read)
+    (folder / "meshes" / "c.bin").write_bytes(struct.pack("<9f", 0, 0, 0, 0.1, 0, 0, 0, 0.1, 0))
+    (folder / "meshes" / "c.gltf").write_text(json.dumps({
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}], "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+        "buffers": [{"uri": "c.bin", "byteLength": 36}],
+        "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                       "min": [0, 0, 0], "max": [0.1, 0.1, 0]}]}))
+    robot = _robot(folder, "meshes/c.gltf")
+    assert any(b"TriangularMeshGeometry" in c or b"BufferGeometry" in c
+               for c in _commands(replay_page(_run(robot), robot)))
 
 
 def test_a_mesh_pinocchio_found_outside_the_folders_is_refused(tmp_path):

@@ -6,9 +6,10 @@ goes through one gate, :class:`Confinement`, before anything is read for the pag
 
 1. **Where.** A reference (a URDF ``<mesh filename>``, an MJCF ``<mesh file>`` or ``<texture
    file>``, a Collada ``<init_from>`` image, an OBJ ``mtllib`` and the ``map_*`` images of its
-   material file) is resolved as the readers resolve it (``package://NAME/...`` in the package
-   folders, ``file://``, relative to the referring file, absolute), symbolic links followed to
-   the end, and must lie in one of the robot's **roots**: the robot's folder (the one holding
+   material file, the buffers and images of a glTF mesh, which assimp follows) is resolved as
+   the readers resolve it (``package://NAME/...`` in the package folders, ``file://``,
+   relative to the referring file, absolute), symbolic links followed to the end, and must
+   lie in one of the robot's **roots**: the robot's folder (the one holding
    robot.yaml), the URDF's or MJCF's own folder, and the folder ``D/NAME`` of each package
    ``package://NAME`` is found in (``D`` one of ``package_dirs``; for example-robot-data arms
    that is example-robot-data's package folder). A root that is ``/``, the home folder or a
@@ -31,6 +32,7 @@ the element (link, or MJCF asset, with its line) and the reference as written.
 from __future__ import annotations
 
 import base64
+import json
 import os
 import re
 import struct
@@ -87,6 +89,7 @@ class Confinement:
             folders.insert(0, Path(robot_path))
         self.roots: list[Path] = []
         self._checked: dict[Path, Asset] = {}  # meshes read and checked, by resolved path
+        self._gltf: set[Path] = set()  # glTF files whose references were checked
         for folder in folders:
             self._add_root(folder)
 
@@ -176,9 +179,35 @@ class Confinement:
                                               element=element, file=self.model_file), element)
 
     def _check_file(self, path: Path, element: str) -> None:
-        """Read and check a mesh meshcat would embed, once (before Pinocchio reads it)."""
-        if path.suffix.lower() in _MESH_KINDS and path.is_file() and path not in self._checked:
+        """Read and check a mesh meshcat would embed, once (before Pinocchio reads it); of a
+        glTF file (whose triangles Pinocchio loads through assimp and meshcat embeds), the
+        buffers and images it names."""
+        suffix = path.suffix.lower()
+        if not path.is_file() or path in self._checked or path in self._gltf:
+            return
+        if suffix in _MESH_KINDS:
             self._checked[path] = self.read_mesh(path, element)
+        elif suffix in (".gltf", ".glb"):
+            self._check_gltf(path, element)
+            self._gltf.add(path)
+
+    def _check_gltf(self, path: Path, element: str) -> None:
+        data = _read(path, element, self.model_file)
+        try:
+            if data[:4] == b"glTF":  # binary glTF: header, then the JSON chunk
+                (length,) = struct.unpack_from("<I", data, 12)
+                data = data[20:20 + length]
+            document = json.loads(data.decode("utf-8"))
+            entries = list(document.get("buffers") or []) + list(document.get("images") or [])
+        except (ValueError, struct.error, AttributeError, TypeError) as exc:
+            raise ReplayError(f"{element}: mesh '{path}' is not a glTF file ({exc})",
+                              file=self.model_file) from None
+        for number, entry in enumerate(entries):
+            uri = entry.get("uri") if isinstance(entry, dict) else None
+            if isinstance(uri, str) and not uri.startswith("data:"):
+                self.resolve(unquote(uri), path.parent, what="glTF buffer or image",
+                             element=f"{element}, {path.name} uri #{number}",
+                             file=self.model_file)
 
     def _check_mjcf(self, root) -> None:
         compiler = root.find("compiler")
@@ -223,8 +252,9 @@ class Confinement:
                 raise self._outside("mesh", str(path), element, self.model_file,
                                     path.resolve())
             resolved = path.resolve()
-            if resolved.suffix.lower() in _MESH_KINDS and resolved.is_file():
-                out[obj.name] = self._checked.get(resolved) or self.read_mesh(resolved, element)
+            self._check_file(resolved, element)
+            if resolved in self._checked:
+                out[obj.name] = self._checked[resolved]
         return out
 
     def read_mesh(self, path: Path, element: str) -> Asset:
