@@ -289,6 +289,24 @@ def test_package_dirs_cannot_open_the_home_folder_or_the_disk(tmp_path, monkeypa
         replay_page(_run(robot), robot)
 
 
+def test_a_urdf_texture_outside_the_folder_is_refused(tmp_path):
+    """meshcat draws no URDF <texture>, but the description may not point outside either."""
+    from tdbs.replay import replay_page
+
+    (tmp_path / "secret.png").write_bytes(_png("0123456789abcdef"))
+    folder = tmp_path / "robot"
+    (folder / "meshes").mkdir(parents=True)
+    (folder / "meshes" / "a.stl").write_bytes(_stl("harmless"))
+    robot = _robot(folder, "meshes/a.stl")
+    urdf = folder / "arm.urdf"
+    urdf.write_text(urdf.read_text().replace(
+        "</visual>", f'<material name="skin"><texture filename="{tmp_path / "secret.png"}"/>'
+        "</material></visual>"))
+    with pytest.raises(ReplayError, match=r"<material name='skin'> <texture filename>: "
+                                          r"texture .* is outside the robot's folders"):
+        replay_page(_run(robot), robot)
+
+
 def test_an_mjcf_mesh_outside_the_folder_is_refused(tmp_path):
     from tdbs.model import load_robot
     from tdbs.replay import replay_page

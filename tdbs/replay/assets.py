@@ -4,18 +4,18 @@ A replay page (``tdbs replay --html``, ``tdbs run --html``, a notebook's inline 
 viewer) embeds mesh and texture files byte for byte. Every file a robot description points at
 goes through one gate, :class:`Confinement`, before anything is read for the page:
 
-1. **Where.** A reference (a URDF ``<mesh filename>``, an MJCF ``<mesh file>`` or ``<texture
-   file>``, a Collada ``<init_from>`` image, an OBJ ``mtllib`` and the ``map_*`` images of its
-   material file, the buffers and images of a glTF mesh, which assimp follows) is resolved as
-   the readers resolve it (``package://NAME/...`` in the package folders, ``file://``,
-   relative to the referring file, absolute), symbolic links followed to the end, and must
-   lie in one of the robot's **roots**: the robot's folder (the one holding
+1. **Where.** A reference (a URDF ``<mesh filename>`` or ``<texture filename>``, an MJCF
+   ``<mesh file>`` or ``<texture file>``, a Collada ``<init_from>`` image, an OBJ ``mtllib``
+   and the ``map_*`` images of its material file, the buffers and images of a glTF mesh, which
+   assimp follows) is resolved as the readers resolve it (``package://NAME/...`` in the package
+   folders, ``file://``, relative to the referring file, absolute), symbolic links followed to
+   the end, and must lie in one of the robot's **roots**: the robot's folder (the one holding
    robot.yaml), the URDF's or MJCF's own folder, and the folder ``D/NAME`` of each package
    ``package://NAME`` is found in (``D`` one of ``package_dirs``; for example-robot-data arms
    that is example-robot-data's package folder). A root that is ``/``, the home folder or a
-   folder above it is not one (a robot.yaml cannot open the whole disk). Pinocchio's reading
-   of the model is checked the same way afterwards: the files it found (``meshPath``, which
-   may come from ``ROS_PACKAGE_PATH``) must lie in the roots too.
+   folder above it is not one (a robot.yaml cannot open the whole disk). Pinocchio's reading of
+   the model is checked the same way afterwards: the files it found (``meshPath``, which may
+   come from ``ROS_PACKAGE_PATH``) must lie in the roots too.
 2. **What.** A file embedded must be what its name says: an STL is binary (84 + 50 n bytes, a
    count of fewer than 2^24 triangles, finite numbers) or ASCII (``solid``/``facet``/...
    lines); a Collada file is XML with a ``<COLLADA>`` root and no DOCTYPE; an OBJ and an MTL
@@ -157,8 +157,9 @@ class Confinement:
 
     # --- the description's own references ---------------------------------------------------
     def check_description(self, geometry: str = "visual") -> None:
-        """Resolve every mesh (and MJCF texture) reference of the URDF or MJCF before any
-        reader follows it; ``geometry``: the URDF elements drawn (``visual``/``collision``)."""
+        """Resolve every mesh and texture reference of the URDF or MJCF before any reader
+        follows it, and read and check the meshes meshcat would embed; ``geometry``: the URDF
+        elements drawn (``visual``/``collision``)."""
         from lxml import etree
 
         try:
@@ -177,6 +178,12 @@ class Confinement:
                            "<mesh filename>")
                 self._check_file(self.resolve(uri, self.model_file.parent, what="mesh",
                                               element=element, file=self.model_file), element)
+        for texture in root.iter("texture"):  # not drawn by meshcat, but never outside
+            material = texture.getparent()
+            name = material.get("name") if material is not None else None
+            self.resolve(texture.get("filename") or "", self.model_file.parent,
+                         what="texture", element=f"line {texture.sourceline}: <material "
+                         f"name='{name}'> <texture filename>", file=self.model_file)
 
     def _check_file(self, path: Path, element: str) -> None:
         """Read and check a mesh meshcat would embed, once (before Pinocchio reads it); of a

@@ -15,10 +15,11 @@ them.
 **Time from outside** (:func:`seek_script`). A page opened at ``replay.html#t=1.38`` shows the
 run at t = 1.38 s of run time, paused, instead of playing from the start; changing the fragment
 moves it, and ``window.tdbs.seek(t)`` does the same from a script and returns a Promise
-resolved once that frame is drawn (the address's fragment then names that time). ``window.tdbs.shown`` is the run time of the frame drawn
-(null while a seek is drawing or the animation plays); the page's ``<html>`` element carries it
-as ``data-tdbs-shown``. Nothing here depends on the browser's clock: a test or another page
-(``tdbs report``) asks for a time and waits for ``shown``, on any machine at any load.
+resolved once that frame is drawn (the address's fragment then names that time).
+``window.tdbs.shown`` is the run time of the frame drawn (null while a seek is drawing or the
+animation plays); the page's ``<html>`` element carries it as ``data-tdbs-shown``. Nothing here
+depends on the browser's clock: a test or another page (``tdbs report``) asks for a time and
+waits for ``shown``, on any machine at any load.
 """
 
 from __future__ import annotations

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+
 import numpy as np
 
 from ..errors import ReplayError
