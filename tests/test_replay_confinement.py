@@ -289,6 +289,21 @@ def test_package_dirs_cannot_open_the_home_folder_or_the_disk(tmp_path, monkeypa
         replay_page(_run(robot), robot)
 
 
+@pytest.mark.parametrize("prefix", ["package://..", "package://.", "package://"])
+def test_a_package_name_that_is_no_name_opens_nothing(prefix, tmp_path):
+    """package://../x and package:///x name no package: not the package folder's parent."""
+    from tdbs.replay import replay_page
+
+    (tmp_path / "outside").mkdir()
+    (tmp_path / "outside" / "secret.stl").write_bytes(_stl("0123456789abcdef"))
+    target = tmp_path / "outside" / "secret.stl"
+    rest = os.path.relpath(target, tmp_path / "robot" / prefix[len("package://"):]) \
+        if prefix != "package://" else str(target).lstrip("/")
+    robot = _robot(tmp_path / "robot", f"{prefix}/{rest}", package_dirs=["."])
+    with pytest.raises(ReplayError, match="is in none of the robot's package folders"):
+        replay_page(_run(robot), robot)
+
+
 def test_a_urdf_texture_outside_the_folder_is_refused(tmp_path):
     """meshcat draws no URDF <texture>, but the description may not point outside either."""
     from tdbs.replay import replay_page

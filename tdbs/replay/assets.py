@@ -105,6 +105,8 @@ class Confinement:
     def _package_folders(self, name: str) -> list[Path]:
         """The folders of package ``name``: ``D/name`` for each package folder D holding it,
         and a folder ``name`` above the model file (ROS's own layout)."""
+        if name in ("", ".", ".."):  # package://../x, package:///x: not a package's name
+            return []
         found = [d / name for d in self.package_dirs if (d / name).is_dir()]
         found += [a for a in self.model_file.parents if a.name == name]
         return [f for f in (self._add_root(f) for f in found) if f is not None]
