@@ -249,6 +249,12 @@ def test_no_byte_of_a_file_outside_the_robot_reaches_a_page(route, how, marker):
         assert not target.exists()
         # what the error says does not quote the secret either
         assert marker not in text
+        # the same error before any drawing (for a command to say it before a long run)
+        from tdbs.replay.assets import check_robot_files
+
+        with pytest.raises(ReplayError) as early:
+            check_robot_files(robot)
+        assert str(early.value) == text
 
 
 @_SETTINGS

@@ -42,7 +42,8 @@ from urllib.parse import unquote
 
 from ..errors import ReplayError
 
-__all__ = ["Asset", "Confinement", "confined_visualizer", "image_type", "check_mesh_bytes"]
+__all__ = ["Asset", "Confinement", "check_robot_files", "confined_visualizer", "image_type",
+           "check_mesh_bytes"]
 
 _COLLADA_NS = "{http://www.collada.org/2005/11/COLLADASchema}"
 _MESH_KINDS = (".stl", ".dae", ".obj")  # what meshcat (through Pinocchio's viewer) embeds
@@ -336,6 +337,13 @@ class Confinement:
                               "WebP or BMP file by its first bytes)", file=self.model_file,
                               hint="give the texture an image file")
         return f"data:{kind};base64,{base64.b64encode(data).decode('ascii')}"
+
+
+def check_robot_files(robot, geometry: str = "visual") -> None:
+    """Raise the :class:`~tdbs.errors.ReplayError` a replay of ``robot`` would meet over its
+    files (outside its folders, or not what they claim), without drawing anything: for a
+    command that will replay after a long run (``tdbs run --html``) to say so first."""
+    Confinement(robot).check_description(geometry)
 
 
 def confined_visualizer(robot, model, visual_model, data, visual_data, assets):
