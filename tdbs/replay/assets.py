@@ -346,7 +346,7 @@ def check_robot_files(robot, geometry: str = "visual") -> None:
     Confinement(robot).check_description(geometry)
 
 
-def confined_visualizer(robot, model, visual_model, data, visual_data, assets):
+def confined_visualizer(model, visual_model, data, visual_data, assets):
     """Pinocchio's ``MeshcatVisualizer`` that draws meshes from ``assets`` (geometry name →
     :class:`Asset`) and reads no file: a mesh without an asset is left out."""
     import meshcat.geometry as mg

@@ -232,7 +232,7 @@ def build_scene(vis, result, robot, *, fps: float = 30.0, speed: float = 1.0,
     # checked by tdbs.replay.assets (the viewer reads no file itself).
     if max_faces is not None:
         _simplify_meshes(visual_model, assets, int(max_faces))
-    viz = confined_visualizer(robot, robot.model, visual_model, data, visual_data, assets)
+    viz = confined_visualizer(robot.model, visual_model, data, visual_data, assets)
     viz.initViewer(viewer=root)
     viz.loadViewerModel(rootNodeName="robot")
     viz.display(frames.q[0])  # static transforms carry mesh scales; the animation keeps them
