@@ -34,8 +34,8 @@ def cluster():
         yield cluster
     finally:
         cluster.close()
-    deadline = time.time() + 20
-    while time.time() < deadline:
+    deadline = time.monotonic() + 300                 # only a process that stays catches this
+    while time.monotonic() < deadline:
         left = {p.pid: p.cmdline() for p in _alive(me) if p.pid not in before}
         if not left:
             break

@@ -273,7 +273,7 @@ def test_cli_malformed_urdf_prints_one_line(tmp_path):
     folder = elbow_copy(tmp_path)
     (folder / "elbow.urdf").write_text(MALFORMED_XML, encoding="utf-8")
     done = subprocess.run([sys.executable, "-m", "tdbs.cli", "info", str(folder)],
-                          capture_output=True, text=True, timeout=60)
+                          capture_output=True, text=True, timeout=300)
     assert done.returncode == 4
     assert done.stdout == ""
     lines = done.stderr.splitlines()

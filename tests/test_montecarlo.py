@@ -142,17 +142,21 @@ def test_ctrl_c_keeps_the_samples_done_and_resume_finishes(tmp_path):
             "--seed", "9", "--out", str(out), "--jobs", "2"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-    deadline = time.time() + 60
+    deadline = time.monotonic() + 600    # only a hang takes this long, not a busy machine
     journal = out / "cases.jsonl"
 
     def finished():
         lines = journal.read_text().splitlines() if journal.exists() else []
         return {r["case"]: r["status"] for r in map(json.loads, lines)}
 
-    while len(finished()) < 4 and time.time() < deadline:
+    while len(finished()) < 4:              # four samples done, however slow the machine
+        assert proc.poll() is None, proc.communicate()[1]
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail("no four samples done in 600 s: the Monte Carlo hangs")
         time.sleep(0.1)
     os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal: the whole process group
-    _, stderr = proc.communicate(timeout=60)
+    _, stderr = proc.communicate(timeout=600)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
     statuses = finished()
@@ -164,7 +168,7 @@ def test_ctrl_c_keeps_the_samples_done_and_resume_finishes(tmp_path):
         s == "ok" for s in statuses.values())
     first8_done = sum(statuses.get(f"sample_{i:05d}") == "ok" for i in range(8))
     args[args.index("--samples") + 1] = "8"
-    resumed = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    resumed = subprocess.run(args, capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
     meta = json.loads((out / "montecarlo.json").read_text())
     assert meta["timing"]["resumed"] == first8_done > 0

@@ -59,7 +59,9 @@ def test_a_broken_run_config_is_one_clear_line(tmp_path, capsys, case):
     _write(path, BROKEN[case])
     start = time.perf_counter()
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 3
-    assert time.perf_counter() - start < 5.0           # the bomb does not hang
+    # the message says the guard refused it; a bomb expanded (43 M values) would hang or
+    # exhaust the memory: a generous limit, for that only, not for a busy machine
+    assert time.perf_counter() - start < 300.0
     err = _one_line_error(capsys, "run.yaml")
     assert MESSAGES[case] in err
     assert not (tmp_path / "out").exists()

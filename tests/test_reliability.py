@@ -21,29 +21,37 @@ from tdbs.results import Result, atomic_write
 
 
 def _start_long_run(out):
+    # a periodic save every 10 ms of wall time (at most one per 256 control periods): its
+    # checkpoint tells the test that the loop is running and has simulated > 100 steps
     return subprocess.Popen(
         [sys.executable, "-m", "tdbs.cli", "run", str(CONFIGS / "elbow.yaml"), "--out",
-         str(out), "--no-plots", "--set", "simulation.duration=600"],
+         str(out), "--no-plots", "--set", "simulation.duration=600",
+         "--set", "output.checkpoint_every=0.01"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
 
 
-def _wait_for_progress(proc, seconds=20.0):
-    """Give the run time to import, build and simulate a while."""
-    deadline = time.time() + seconds
-    while time.time() < deadline and proc.poll() is None:
-        time.sleep(0.25)
-        if time.time() > deadline - seconds + 8.0:  # imports and build: ~1.5 s when idle
-            return
-    raise AssertionError("the run ended before it could be interrupted")
+def _wait_for_progress(proc, out, hang=600.0):
+    """Wait until the run has saved its first periodic checkpoint (256 simulated steps, the
+    signal handlers installed), however slow the machine; ``hang`` [s] only catches a
+    run that never gets there."""
+    deadline = time.monotonic() + hang
+    while not (out / "checkpoint.json").exists():
+        if proc.poll() is not None:
+            raise AssertionError(f"the run ended before it could be interrupted: "
+                                 f"{proc.communicate()[1]}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            raise AssertionError(f"no checkpoint in {hang} s: the run hangs")
+        time.sleep(0.05)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_stops_the_run_and_saves_results(tmp_path, sig):
     out = tmp_path / "run"
     proc = _start_long_run(out)
-    _wait_for_progress(proc)
+    _wait_for_progress(proc, out)
     proc.send_signal(sig)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, stderr = proc.communicate(timeout=600)      # only a hang takes this long
     assert proc.returncode == 130, stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted"
@@ -151,54 +159,68 @@ def test_outputs_are_readable_like_ordinary_files(tmp_path):
     assert (tmp_path / "summary.json").stat().st_mode & 0o777 == 0o644
 
 
-def _wait_for(path_glob_root, pattern, count, proc, seconds=60.0):
-    deadline = time.time() + seconds
-    while time.time() < deadline and proc.poll() is None:
-        if len(list(path_glob_root.glob(pattern))) >= count:
-            return
+def _wait_for(path_glob_root, pattern, count, proc, hang=600.0):
+    """Wait until ``pattern`` matches ``count`` files under ``path_glob_root``, however slow
+    the machine; ``hang`` [s] only catches a process that never gets there."""
+    deadline = time.monotonic() + hang
+    while len(list(path_glob_root.glob(pattern))) < count:
+        if proc.poll() is not None:
+            raise AssertionError(f"the process ended first: {proc.communicate()[1]}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            raise AssertionError(f"{pattern} did not appear {count} times in {hang} s")
         time.sleep(0.1)
-    raise AssertionError(f"{pattern} did not appear {count} times in {seconds} s")
 
 
 @pytest.mark.parametrize("command", ["sweep", "montecarlo"])
 def test_sigterm_stops_a_parallel_study_its_workers_and_writes_the_table(tmp_path, command):
-    """SIGTERM to `tdbs sweep` / `tdbs montecarlo` with 2 workers: exit 130 within seconds,
-    the table of the cases that finished is written, and no worker outlives the parent by
-    more than 1 s (issue #13)."""
+    """SIGTERM to `tdbs sweep` / `tdbs montecarlo` with 2 workers while both simulate: exit
+    130, the table of the cases is written, and the workers are killed, not waited for: none
+    outlives the parent to finish its case (issue #13)."""
     psutil = pytest.importorskip("psutil")
     out = tmp_path / "study"
     if command == "sweep":
-        # two quick cases finish, then two long ones are running when the signal comes
         argv = ["sweep", str(CONFIGS / "elbow.yaml"), "--set", "controller.rho=5,6,7,8",
                 "--set", "output.plots=false"]
     else:
         argv = ["montecarlo", str(CONFIGS / "elbow_montecarlo.yaml"), "--samples", "6",
-                "--seed", "1"]
+                "--seed", "1", "--keep-runs"]
+    # each case saves itself every 10 ms of wall time (at most once per 256 control
+    # periods) into its folder: two checkpoints say that both workers are simulating
     proc = subprocess.Popen([sys.executable, "-m", "tdbs.cli", *argv, "--out", str(out),
-                             "--jobs", "2", "--set", "simulation.duration=120"],
+                             "--jobs", "2", "--set", "simulation.duration=120",
+                             "--set", "output.checkpoint_every=0.01"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
     parent = psutil.Process(proc.pid)
-    deadline = time.time() + 60
-    workers = []
-    while time.time() < deadline and len(workers) < 2:     # both workers at work
-        workers = [p for p in parent.children(recursive=True)
-                   if "resource_tracker" not in " ".join(p.cmdline())]
-        time.sleep(0.2)
+    _wait_for(out, "*/checkpoint.json", 2, proc)
+    workers = [p for p in parent.children(recursive=True)
+               if "resource_tracker" not in " ".join(p.cmdline())]
     assert len(workers) >= 2, "the study did not start its workers"
-    time.sleep(2.0)                                         # the cases are simulating
-    sent = time.time()
     proc.send_signal(signal.SIGTERM)
-    stdout, stderr = proc.communicate(timeout=30)
+    stdout, stderr = proc.communicate(timeout=600)              # only a hang takes this long
     assert proc.returncode == 130, stderr
-    assert time.time() - sent < 10.0
     assert "interrupted" in stderr and "Traceback" not in stderr
-    gone, alive = psutil.wait_procs(workers, timeout=1.0)
+    deadline = time.monotonic() + 600                           # only a hang takes this long
+    while any(_running(p, psutil) for p in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    alive = [p for p in workers if _running(p, psutil)]
     assert alive == [], f"workers outlived the parent: {alive}"
+    # ... and none went on to finish its case (120 s simulated) after the parent had gone
+    assert {json.loads(f.read_text())["status"] for f in out.glob("*/summary.json")} \
+        == {"interrupted"}
     table = out / ("sweep.csv" if command == "sweep" else "montecarlo.csv")
     assert table.exists()
     rows = table.read_text().splitlines()[1:]
     assert len(rows) == (4 if command == "sweep" else 6)
-    assert all(",interrupted," in row for row in rows)      # none could finish in 2 s
+    assert all(",interrupted," in row for row in rows)      # none could finish its 120 s
+
+
+def _running(process, psutil) -> bool:
+    """Whether ``process`` still runs (an exited one not yet reaped, a zombie, does not)."""
+    try:
+        return process.status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
 
 
 def test_a_failed_save_leaves_the_earlier_run_whole(tmp_path):

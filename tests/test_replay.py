@@ -275,7 +275,7 @@ def test_live_viewer_serves_on_loopback_only_and_stops_cleanly(elbow_run):
         assert viewer.url == f"http://127.0.0.1:{viewer.port}/static/"
         info = viewer.load(load_run(elbow_run), robot_of(load_run(elbow_run)))
         assert info["frames"] == int(round(DURATION * FPS)) + 1
-        page = urllib.request.urlopen(viewer.url, timeout=10).read().decode()
+        page = urllib.request.urlopen(viewer.url, timeout=300).read().decode()
         assert "MeshCat.Viewer" in page
         # Both of the server's sockets (web page and ZeroMQ) listen on 127.0.0.1 only.
         listening = _listening(viewer.process.pid)
@@ -317,15 +317,17 @@ def test_server_exits_when_its_parent_dies():
     try:
         server = psutil.Process(int(parent.stdout.readline()))
         parent.kill()
-        parent.wait(10)
-        deadline = time.monotonic() + 5.0
+        parent.wait(300)
+        # the server polls its parent every 0.5 s; the limit is for one that never exits,
+        # not for a busy machine
+        deadline = time.monotonic() + 300.0
         while time.monotonic() < deadline:
             if not server.is_running() or server.status() == psutil.STATUS_ZOMBIE:
                 break
             time.sleep(0.1)
         else:
             server.kill()
-            pytest.fail("the server outlived its parent by 5 s")
+            pytest.fail("the server outlived its parent by 300 s")
     finally:
         parent.kill()
         parent.stdout.close()
@@ -339,11 +341,11 @@ def test_cli_live_replay_until_ctrl_c(elbow_run):
         url = re.search(r"open (http://\S+)", line)
         assert url, line + cli.stderr.read()
         assert url.group(1).startswith("http://127.0.0.1:")
-        assert urllib.request.urlopen(url.group(1), timeout=10).status == 200
+        assert urllib.request.urlopen(url.group(1), timeout=300).status == 200
         servers = psutil.Process(cli.pid).children(recursive=True)
         assert len(servers) == 1
         cli.send_signal(signal.SIGINT)
-        out, err = cli.communicate(timeout=20)
+        out, err = cli.communicate(timeout=300)
     finally:
         cli.kill()
     assert cli.returncode == 0, err

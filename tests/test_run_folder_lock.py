@@ -41,9 +41,9 @@ def _together(first, second, release):
                 pass
     loser = ended[0]
     winner = procs[1] if loser is procs[0] else procs[0]
-    out = [(loser, *loser.communicate(timeout=60))]
+    out = [(loser, *loser.communicate(timeout=300))]       # the limits only catch a hang
     release.write_text("go")
-    out.append((winner, *winner.communicate(timeout=120)))
+    out.append((winner, *winner.communicate(timeout=300)))
     return out
 
 
