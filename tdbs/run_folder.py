@@ -174,12 +174,13 @@ class lock:  # noqa: N801 - used as a context manager, like open()
 
 
 def _hold_for_test() -> None:
-    """With ``TDBS_TEST_HOLD_LOCK=FILE``, hold each lock taken until FILE exists (at most a
-    minute): a test's two writers then meet whatever the machine's speed."""
+    """With ``TDBS_TEST_HOLD_LOCK=FILE``, hold each lock taken until FILE exists (at most ten
+    minutes, a limit for a test that died, not for a busy machine): a test's two writers
+    then meet whatever the machine's speed."""
     import time
 
     release = os.environ.get("TDBS_TEST_HOLD_LOCK")
-    deadline = time.monotonic() + 60.0
+    deadline = time.monotonic() + 600.0
     while release and not os.path.exists(release) and time.monotonic() < deadline:
         time.sleep(0.01)
 

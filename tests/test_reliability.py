@@ -143,7 +143,10 @@ def test_a_long_sweep_leaks_no_processes_or_files(tmp_path):
     assert code == 0
     table = json.loads((tmp_path / "sweep" / "sweep.json").read_text())
     assert len(table) == 200 and all(row["status"] == "ok" for row in table)
-    time.sleep(0.5)
+    deadline = time.monotonic() + 300      # the workers exit as they are reaped; a limit
+    while len(me.children(recursive=True)) > children_before \
+            and time.monotonic() < deadline:    # only for one that stays
+        time.sleep(0.1)
     assert len(me.children(recursive=True)) == children_before
     assert len(me.open_files()) == files_before
     if fds_before is not None:
@@ -240,7 +243,8 @@ def test_a_failed_save_leaves_the_earlier_run_whole(tmp_path):
 
     done = subprocess.run(
         [sys.executable, "-m", "tdbs.cli", "run", str(CONFIGS / "elbow.yaml"), "--out",
-         str(out), "--no-plots", "--force", "--set", "simulation.duration=20"],
+         str(out), "--no-plots", "--force", "--set", "simulation.duration=20",
+         "--set", "output.checkpoint_every=0"],   # one save, at the end, however slow the run
         capture_output=True, text=True, cwd=REPO, preexec_fn=limit, timeout=120)
     assert done.returncode == 14, done.stderr
     assert "cannot write the results" in done.stderr

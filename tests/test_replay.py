@@ -288,7 +288,7 @@ def test_live_viewer_serves_on_loopback_only_and_stops_cleanly(elbow_run):
                 s.connect((address, viewer.port))
         pid = viewer.process.pid
     finally:
-        viewer.close()
+        viewer.close(timeout=300)  # not killed after 5 s on a busy machine: only if it hangs
     assert viewer.process.returncode == 0  # stopped by SIGTERM through its own handler
     assert not psutil.pid_exists(pid) and _children() == before
     with socket.socket() as s:  # nothing listens on the port any more

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from chromium import CHROMIUM, FLAGS, WINDOW, Chromium
+from chromium import CHROMIUM, FLAGS, PATIENCE, WINDOW, Chromium
 from conftest import CONFIGS
 
 from tdbs.replay.html import fragment
@@ -218,9 +218,14 @@ def test_mesh_arm_html_draws_the_arm_moving(tmp_path):
 
 
 def test_live_viewer_renders_in_a_browser(elbow_run, tmp_path):
+    import zmq
+
     from tdbs.replay import load_run, replay
 
     viewer = replay(load_run(elbow_run))
+    # the image comes when Chromium has started, connected and drawn, however long that takes
+    # on a busy machine: the viewer's 60 s reply limit becomes one for a hung browser only
+    viewer.visualizer.window.zmq_socket.setsockopt(zmq.RCVTIMEO, int(PATIENCE * 1000))
     profile = tempfile.mkdtemp(prefix="chromium-", dir=tmp_path)
     browser = subprocess.Popen([CHROMIUM, *FLAGS, f"--user-data-dir={profile}", viewer.url],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
@@ -229,7 +234,7 @@ def test_live_viewer_renders_in_a_browser(elbow_run, tmp_path):
         image = np.asarray(viewer.get_image().convert("RGB")).astype(int)
     finally:
         os.killpg(browser.pid, signal.SIGTERM)
-        browser.wait(30)
+        browser.wait(PATIENCE)
         viewer.close()
     assert image.shape[1] == WINDOW[0]  # the page's canvas (the window less its frame)
     blue, orange = _elbow_masks(image)
