@@ -30,26 +30,24 @@ def _start_long_run(out):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
 
 
-def _wait_for_progress(proc, out, hang=600.0):
-    """Wait until the run has saved its first periodic checkpoint (256 simulated steps, the
-    signal handlers installed), however slow the machine; ``hang`` [s] only catches a
-    run that never gets there."""
+def _wait_for(path_glob_root, pattern, count, proc, hang=600.0):
+    """Wait until ``pattern`` matches ``count`` files under ``path_glob_root``, however slow
+    the machine; ``hang`` [s] only catches a process that never gets there."""
     deadline = time.monotonic() + hang
-    while not (out / "checkpoint.json").exists():
+    while len(list(path_glob_root.glob(pattern))) < count:
         if proc.poll() is not None:
-            raise AssertionError(f"the run ended before it could be interrupted: "
-                                 f"{proc.communicate()[1]}")
+            raise AssertionError(f"the process ended first: {proc.communicate()[1]}")
         if time.monotonic() > deadline:
             proc.kill()
-            raise AssertionError(f"no checkpoint in {hang} s: the run hangs")
-        time.sleep(0.05)
+            raise AssertionError(f"{pattern} did not appear {count} times in {hang} s")
+        time.sleep(0.1)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_stops_the_run_and_saves_results(tmp_path, sig):
     out = tmp_path / "run"
     proc = _start_long_run(out)
-    _wait_for_progress(proc, out)
+    _wait_for(out, "checkpoint.json", 1, proc)   # 256 steps run, the handlers installed
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=600)      # only a hang takes this long
     assert proc.returncode == 130, stderr
@@ -160,19 +158,6 @@ def test_outputs_are_readable_like_ordinary_files(tmp_path):
     finally:
         os.umask(old)
     assert (tmp_path / "summary.json").stat().st_mode & 0o777 == 0o644
-
-
-def _wait_for(path_glob_root, pattern, count, proc, hang=600.0):
-    """Wait until ``pattern`` matches ``count`` files under ``path_glob_root``, however slow
-    the machine; ``hang`` [s] only catches a process that never gets there."""
-    deadline = time.monotonic() + hang
-    while len(list(path_glob_root.glob(pattern))) < count:
-        if proc.poll() is not None:
-            raise AssertionError(f"the process ended first: {proc.communicate()[1]}")
-        if time.monotonic() > deadline:
-            proc.kill()
-            raise AssertionError(f"{pattern} did not appear {count} times in {hang} s")
-        time.sleep(0.1)
 
 
 @pytest.mark.parametrize("command", ["sweep", "montecarlo"])
