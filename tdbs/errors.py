@@ -21,6 +21,7 @@ __all__ = [
     "ParameterLocked",
     "KernelError",
     "OutputError",
+    "RealtimeError",
     "EXIT_CODES",
 ]
 
@@ -139,6 +140,15 @@ class OutputError(TdbsError):
     exit_code = 14
 
 
+class RealtimeError(TdbsError):
+    """A real-time loop stopped for its link to the arm (``tdbs hil``, ``tdbs serve-plant``):
+    the plant stopped answering or ended the session, its watchdog tripped, or the two ends
+    do not agree (joints, period, address). Zero voltage was sent first; the periods run so
+    far are saved."""
+
+    exit_code = 18
+
+
 #: Exit codes of the ``tdbs`` command, also listed in docs/troubleshooting.md.
 EXIT_CODES = {
     0: "success (run status 'ok')",
@@ -162,5 +172,7 @@ EXIT_CODES = {
         "the voltage budget, a singular point, ...); tdbs run is not stopped by it",
     17: "tdbs tune: no trial kept the constraints (a period at the voltage limit, or a run "
         "that did not end ok); the table of trials is written",
+    18: "real-time loop stopped (RealtimeError): the plant was lost, stale or refused the "
+        "session, or its watchdog tripped; zero voltage sent first, periods so far saved",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

@@ -384,6 +384,11 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
     except (OSError, ValueError) as exc:
         raise ContinueError(f"cannot read the run: {exc}", file=run_dir) from None
     status = earlier.summary.get("status", "?")
+    if "realtime" in earlier.summary:
+        raise ContinueError("a real-time run (tdbs hil) cannot be continued: its plant was "
+                            "another process (or an arm), whose state this folder does not "
+                            "hold", file=run_dir,
+                            hint="run 'tdbs hil' again, or 'tdbs run' the config offline")
     if earlier.checkpoint is None:
         raise ContinueError(f"no checkpoint.json: a run that stopped '{status}' cannot be "
                             "continued (only runs that ended 'ok' or were interrupted)",

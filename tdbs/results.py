@@ -29,6 +29,9 @@ x_meas     (N, s)      absent with exact sensors (then they equal q, dq, x, dx)
 dx_meas    (N, m)
 contact_force (N, 1)   the MuJoCo plant's contact normal force [N], with plant.obstacle
                        only (docs/engines.md)
+rt_*       (N,)        a real-time run's timing per period (tdbs hil, tdbs.realtime.timing):
+                       rt_seq, rt_jitter [s], rt_compute [s], rt_round_trip [s],
+                       rt_missed, rt_overrun (0 or 1); q, x... are then what the arm sent
 ========== =========== ===============================================
 """
 
@@ -49,7 +52,8 @@ __all__ = ["Result", "summarize", "jsonable", "atomic_write_bytes", "atomic_writ
 
 #: ok: ran to the end within the tolerance; off_track: ran to the end, the error after the
 #: transient above simulation.tolerance; the others stopped early
-STATUSES = ("ok", "off_track", "singular", "diverged", "interrupted")
+#: (lost: a real-time run whose plant stopped answering or tripped its watchdog, tdbs hil)
+STATUSES = ("ok", "off_track", "singular", "diverged", "interrupted", "lost")
 CHECKPOINT = "checkpoint.json"
 #: the resolved run configuration, which ``tdbs run RUN/config.yaml`` runs again
 CONFIG = "config.yaml"
@@ -57,7 +61,8 @@ CONFIG = "config.yaml"
 #: unit of each array's values; joint arrays take each joint's unit (rad or m) instead
 UNITS = {"t": "s", "x": "m", "dx": "m/s", "x_des": "m", "dx_des": "m/s", "u": "V",
          "error_norm": "m", "orientation_error": "rad", "h_hat": "N·m", "x_meas": "m",
-         "dx_meas": "m/s", "contact_force": "N"}
+         "dx_meas": "m/s", "contact_force": "N", "rt_seq": "-", "rt_jitter": "s",
+         "rt_compute": "s", "rt_round_trip": "s", "rt_missed": "-", "rt_overrun": "-"}
 _JOINT_ARRAYS = {"q": "", "dq": "/s", "q_meas": "", "dq_meas": "/s"}
 _PER_JOINT = {"u": "V", "h_hat": None}  # h_hat: N·m on revolute joints, N on prismatic
 

@@ -45,6 +45,8 @@ class Command:
 #: package that defines ``COMMAND``
 BUILTIN = {
     "kernel": "kernel",
+    "serve-plant": "serve_plant",
+    "hil": "hil",
 }
 
 _registered: dict[str, Command] = {}

@@ -46,3 +46,12 @@ def add_study(p: argparse.ArgumentParser, out: str) -> None:
     p.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
                                        "else local processes)")
     add_force(p, "re-run cases already done")
+
+
+def add_priority(p: argparse.ArgumentParser) -> None:
+    """--priority of the real-time commands (hil, serve-plant)."""
+    p.add_argument("--priority", type=_argument(int, "a whole number", lambda v: 1 <= v <= 99,
+                                                "a SCHED_FIFO priority is 1 to 99"),
+                   metavar="N", help="run under the real-time scheduler, SCHED_FIFO at "
+                   "priority N (needs the right to, e.g. root or CAP_SYS_NICE; default: "
+                   "the ordinary scheduler)")

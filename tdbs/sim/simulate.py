@@ -15,7 +15,7 @@ from ..trajectories import Trajectory
 from .plant import Plant
 from .sensors import Sensors
 
-__all__ = ["simulate", "default_tolerance", "CHECKPOINT_FORMAT"]
+__all__ = ["simulate", "make_plant", "default_tolerance", "CHECKPOINT_FORMAT"]
 
 #: version of the checkpoint a result carries (see :func:`simulate`'s ``start``)
 CHECKPOINT_FORMAT = 1
@@ -92,14 +92,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     if not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"substeps must be a whole number >= 1, got {substeps!r}")
     N = int(round(duration / period)) + 1       # samples of the whole run, from t = 0
-    if engine == "mujoco":   # the second engine (docs/engines.md)
-        from .mujoco_plant import MujocoPlant
-
-        plant = MujocoPlant(robot, period / substeps, saturation, **(engine_options or {}))
-    elif engine == "pinocchio":
-        plant = Plant(robot, period / substeps, saturation, backend)
-    else:
-        raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
+    plant = make_plant(robot, period / substeps, saturation, backend, engine, engine_options)
     if sensors is not None and sensors.ideal:
         sensors = None
     if start is None:
@@ -231,6 +224,20 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         if count > 1 and wall > 0 else None)
     summary.update(_what_ran(robot))
     return Result(arrays, summary, checkpoint)
+
+
+def make_plant(robot: Robot, dt: float, saturation: bool = True, backend: str = "auto",
+               engine: str = "pinocchio", engine_options: dict | None = None):
+    """The true plant integrated with the step ``dt`` [s]: tdbs's RK4
+    (:class:`~tdbs.sim.plant.Plant`, engine ``pinocchio``) or MuJoCo (engine ``mujoco``,
+    docs/engines.md)."""
+    if engine == "mujoco":   # the second engine (docs/engines.md)
+        from .mujoco_plant import MujocoPlant
+
+        return MujocoPlant(robot, dt, saturation, **(engine_options or {}))
+    if engine == "pinocchio":
+        return Plant(robot, dt, saturation, backend)
+    raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
 
 
 def _what_ran(robot: Robot) -> dict:

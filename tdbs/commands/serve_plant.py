@@ -1,0 +1,54 @@
+"""``tdbs serve-plant CONFIG --port P``: the config's true plant on the wall clock, over UDP
+(docs/realtime.md)."""
+
+from __future__ import annotations
+
+from . import Command
+from .options import add_priority, add_sets, port, seconds
+
+
+def arguments(p) -> None:
+    p.add_argument("config", help="run configuration (YAML), or a shipped config's name")
+    p.add_argument("--port", type=port, required=True, help="UDP port to serve on (0: any "
+                   "free one, printed)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to serve on (default 127.0.0.1, this machine only)")
+    p.add_argument("--watchdog", type=seconds, metavar="S",
+                   help="no new command for S seconds sets the voltages to zero (default: "
+                        "three control periods)")
+    p.add_argument("--sessions", type=int, default=0, metavar="K",
+                   help="exit after K sessions (default 0: serve until SIGINT/SIGTERM)")
+    p.add_argument("--log", metavar="DIR", help="write events.jsonl and each session's "
+                   "per-period log (session-K.npz) into DIR")
+    add_priority(p)
+    add_sets(p)
+
+
+def run(args) -> int:
+    import signal
+    import sys
+
+    from ..config import load_config, parse_overrides
+    from ..experiment import build
+    from ..realtime.loop import set_priority
+    from ..realtime.plant_server import serve_config
+
+    config = load_config(args.config, parse_overrides(args.sets))
+    experiment = build(config)
+    print(f"serve-plant: runs under {set_priority(args.priority)}", file=sys.stderr)
+    stop = {"raised": False}
+
+    def handler(signum, frame):
+        stop["raised"] = True
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+    serve_config(experiment, host=args.host, port=args.port, watchdog=args.watchdog,
+                 sessions=args.sessions, log_dir=args.log, stop=lambda: stop["raised"])
+    return 0
+
+
+COMMAND = Command("serve-plant", help="serve a config's true plant over UDP, paced to the "
+                  "wall clock, for 'tdbs hil' or another controller (docs/realtime.md)",
+                  example="tdbs serve-plant elbow --port 9870", docs="docs/realtime.md",
+                  arguments=arguments, run=run)

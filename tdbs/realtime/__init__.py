@@ -1,0 +1,15 @@
+"""The controller in real time against an arm over the wire (docs/realtime.md).
+
+- :mod:`~tdbs.realtime.protocol`: the UDP wire protocol, byte by byte;
+- :mod:`~tdbs.realtime.io`: the robot I/O interface a loop drives (:class:`RobotIO`);
+- :mod:`~tdbs.realtime.udp`: the UDP adapter (:class:`UdpIO`);
+- :mod:`~tdbs.realtime.loop`: the loop (:func:`run_loop`);
+- :mod:`~tdbs.realtime.timing`: the timing report;
+- :mod:`~tdbs.realtime.plant_server`: ``tdbs serve-plant``'s plant on the wall clock.
+"""
+
+from .io import Measurement, PlantLost, RobotIO
+from .loop import run_loop
+from .udp import UdpIO
+
+__all__ = ["Measurement", "PlantLost", "RobotIO", "UdpIO", "run_loop"]

@@ -1,0 +1,89 @@
+"""A config's controller in real time against a plant over UDP, into a run folder
+(``tdbs hil``): :func:`run_hil`."""
+
+from __future__ import annotations
+
+import json
+
+from ..errors import RealtimeError
+from ..results import Result
+from .udp import UdpIO, parse_address
+
+__all__ = ["run_hil", "compare_offline", "ERROR_FIGURES"]
+
+#: the tracking-error figures compared with the offline run's [m]
+ERROR_FIGURES = ("max_error_m", "rms_error_m", "max_error_after_transient_m")
+
+
+def run_hil(config, plant: str, out, *, force: bool = False, overrides=(), stop=None,
+            on_open=None, offline: bool = True, plots=None, deadline: float = 0.5,
+            timeout: int = 3, priority: int | None = None) -> Result:
+    """Run ``config``'s controller (built as ``tdbs run`` builds it, on the compiled backend
+    when it is built) against the plant at ``plant`` (``udp://HOST:PORT``), save the run
+    folder ``out`` (result.npz, summary.json with its ``realtime`` section, the plots and
+    timing.png) and return the result.
+
+    Args:
+        offline: also simulate the config offline afterwards (``tdbs run``'s loop) and put
+            its error figures beside the run's (``summary["offline"]``).
+        on_open: called with the :class:`UdpIO` before the loop starts (``tdbs hil`` makes
+            SIGINT and SIGTERM send zero voltage through it).
+        deadline, timeout: as for :func:`~tdbs.realtime.run_loop`.
+        priority: run the loop under SCHED_FIFO at this priority
+            (:func:`~tdbs.realtime.loop.set_priority`); None: the ordinary scheduler.
+
+    Raises:
+        RealtimeError: the plant was lost, refused the session or tripped its watchdog
+            (status ``lost``); raised after the periods run so far are saved.
+    """
+    from ..experiment import _save, build, prepare_output, run_label
+    from .loop import run_loop, set_priority
+
+    host, port = parse_address(plant)
+    out = prepare_output(out, force)
+    experiment = build(config)
+    controller = experiment.controller
+    robot = experiment.plant
+    io = UdpIO(host, port, robot.n, robot.task.size, robot.m)
+    if on_open is not None:
+        on_open(io)
+    sim = config.simulation
+    scheduler = set_priority(priority)
+    result = run_loop(controller, io, experiment.trajectory, duration=sim.duration,
+                      robot=experiment.estimated, deadline=deadline, timeout=timeout,
+                      max_error=sim.max_error, transient=sim.transient,
+                      tolerance=sim.tolerance, stop=stop)
+    summary = result.summary
+    summary["plant_address"] = plant
+    summary["realtime"]["scheduler"] = scheduler
+    summary["overrides"] = [f"{k}={json.dumps(v)}" for k, v in overrides]
+    summary["label"] = run_label(config.name, summary["overrides"]) + " (real time)"
+    summary["config"] = config.model_dump(exclude={"base_dir"})
+    summary["config_dir"] = config.base_dir
+    if offline and result.arrays["t"].size:
+        summary["offline"] = compare_offline(experiment, summary)
+    _save(result, experiment, out, plots)
+    if (config.output.plots if plots is None else plots) and result.arrays["t"].size:
+        from .timing import plot_timing
+
+        plot_timing(result.arrays, out / f"timing.{config.output.plot_format}",
+                    period=controller.period, title=summary["label"],
+                    format=config.output.plot_format)
+    if summary["status"] == "lost":
+        raise RealtimeError(f"{summary['message']}; zero voltage was sent, the "
+                            f"{summary['steps']} periods run are saved", file=out,
+                            hint="check that 'tdbs serve-plant' (or the arm) runs and "
+                                 "answers at --plant, and the machine's load")
+    return result
+
+
+def compare_offline(experiment, summary: dict) -> dict:
+    """The offline run's error figures [m] of the same config (``tdbs run``'s loop, a fresh
+    controller) and the ratio of the real-time run's to them."""
+    from ..experiment import build
+
+    offline = build(experiment.config, experiment.backend).simulate()
+    figures = {key: offline.summary.get(key) for key in ERROR_FIGURES}
+    ratios = {key: (summary[key] / figures[key] if figures[key] and summary.get(key)
+                    is not None else None) for key in ERROR_FIGURES}
+    return {"status": offline.summary["status"], **figures, "ratio": ratios}
