@@ -45,6 +45,7 @@ nav:
       - Monte Carlo: montecarlo.md
       - Comparing controllers: comparison.md
       - Replay: replay.md
+      - Real time on an arm: realtime.md
   - Reference:
       - Configuration: configuration.md
       - Models and files: models.md

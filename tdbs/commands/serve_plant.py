@@ -4,12 +4,15 @@
 from __future__ import annotations
 
 from . import Command
-from .options import add_priority, add_sets, port, seconds
+from .options import _argument, add_priority, add_sets, seconds
+
+#: a UDP port, or 0 for any free one
+port0 = _argument(int, "a port number", lambda v: 0 <= v <= 65535, "a port is 0 to 65535")
 
 
 def arguments(p) -> None:
     p.add_argument("config", help="run configuration (YAML), or a shipped config's name")
-    p.add_argument("--port", type=port, required=True, help="UDP port to serve on (0: any "
+    p.add_argument("--port", type=port0, required=True, help="UDP port to serve on (0: any "
                    "free one, printed)")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to serve on (default 127.0.0.1, this machine only)")
@@ -31,7 +34,7 @@ def run(args) -> int:
     from ..config import load_config, parse_overrides
     from ..experiment import build
     from ..realtime.loop import set_priority
-    from ..realtime.plant_server import serve_config
+    from ..realtime.plant_server import plant_server
 
     config = load_config(args.config, parse_overrides(args.sets))
     experiment = build(config)
@@ -43,8 +46,9 @@ def run(args) -> int:
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, handler)
-    serve_config(experiment, host=args.host, port=args.port, watchdog=args.watchdog,
-                 sessions=args.sessions, log_dir=args.log, stop=lambda: stop["raised"])
+    server = plant_server(experiment, host=args.host, port=args.port, watchdog=args.watchdog,
+                          sessions=args.sessions, log_dir=args.log)
+    server.serve(lambda: stop["raised"])
     return 0
 
 

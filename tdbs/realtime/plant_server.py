@@ -35,7 +35,7 @@ from ..errors import RealtimeError
 from . import protocol as p
 from .udp import wait_readable
 
-__all__ = ["PlantServer", "serve_config"]
+__all__ = ["PlantServer", "plant_server"]
 
 
 class PlantServer:
@@ -298,11 +298,11 @@ def _warm_up(plant, robot, substeps: int) -> None:
     plant.reset(t, q, dq)
 
 
-def serve_config(experiment, *, host="127.0.0.1", port=0, watchdog=None, sessions=0,
-                 log_dir=None, stop=lambda: False, out=sys.stderr) -> PlantServer:
-    """Serve an :class:`~tdbs.experiment.Experiment`'s true plant (its engine, amplifier,
-    sensors and start state, as ``tdbs run`` simulates it) until ``stop()`` or ``sessions``
-    are done."""
+def plant_server(experiment, *, host="127.0.0.1", port=0, watchdog=None, sessions=0,
+                 log_dir=None, out=sys.stderr) -> PlantServer:
+    """A server (bound, not serving yet: call :meth:`PlantServer.serve`) of an
+    :class:`~tdbs.experiment.Experiment`'s true plant: its engine, amplifier, sensors and
+    start state, as ``tdbs run`` simulates it."""
     from ..experiment import build_sensors, engine_options
     from ..sim.simulate import make_plant
 
@@ -321,7 +321,5 @@ def serve_config(experiment, *, host="127.0.0.1", port=0, watchdog=None, session
             sensors.reset(plant.q, plant.dq)
         return plant, sensors
 
-    server = PlantServer(make, robot, period, substeps=substeps, host=host, port=port,
-                         watchdog=watchdog, sessions=sessions, log_dir=log_dir, out=out)
-    server.serve(stop)
-    return server
+    return PlantServer(make, robot, period, substeps=substeps, host=host, port=port,
+                       watchdog=watchdog, sessions=sessions, log_dir=log_dir, out=out)

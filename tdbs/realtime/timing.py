@@ -4,7 +4,9 @@ overruns (the ``realtime`` section of summary.json), and its histogram plot.
 Per handled period k (sample k at the loop's monotonic time a_k, its release r_k = t_0 + k λ
 where t_0 is the arrival of the first sample, the command written at w_k):
 
-- ``jitter`` a_k − r_k [s]: how late the sample arrived against the period grid;
+- ``jitter`` a_k − r_k [s]: how late the sample arrived against the period grid (the
+  report's jitter percentiles are of |a_k − r_k − median|: the constant offset of the grid,
+  set by the first sample, left out);
 - ``compute`` w_k − a_k [s]: the loop's own time, reading to writing;
 - ``round_trip`` [s]: the plant's time from sending sample k to receiving its command
   (reported back in sample k + 1);
@@ -63,13 +65,19 @@ def timing_report(arrays: dict, *, period: float, lost: int, wall: float, counte
         "period_s": period,
         "deadline_s": deadline * period,
         "latency": percentiles(arrays["rt_round_trip"]),
-        "jitter": percentiles(np.abs(arrays["rt_jitter"])),
+        "jitter": percentiles(_about_median(arrays["rt_jitter"])),
         "compute": percentiles(arrays["rt_compute"]),
         "wall_s": wall,
         "periods_span_s": span,
         "drift_s": wall - span,
         "dropped_datagrams": dict(counters),
     }
+
+
+def _about_median(values) -> np.ndarray:
+    values = np.asarray(values, dtype=float)
+    finite = values[np.isfinite(values)]
+    return np.abs(values - np.median(finite)) if finite.size else values
 
 
 def plot_timing(arrays: dict, path, *, period: float, title: str = "", format: str = "png"):
@@ -82,9 +90,10 @@ def plot_timing(arrays: dict, path, *, period: float, title: str = "", format: s
 
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
     for ax, (name, label) in zip(axes, (("rt_round_trip", "round-trip latency"),
-                                        ("rt_jitter", "|jitter|"),
+                                        ("rt_jitter", "|jitter − median|"),
                                         ("rt_compute", "loop compute time")), strict=True):
-        values = np.abs(np.asarray(arrays[name], dtype=float))
+        values = (_about_median(arrays[name]) if name == "rt_jitter"
+                  else np.asarray(arrays[name], dtype=float))
         values = values[np.isfinite(values)] * 1e6
         if values.size:
             ax.hist(values, bins=60, log=True, color="C0")

@@ -1,0 +1,216 @@
+"""The real-time loop's logic, without a wall clock: an arm simulated in the process (the same
+plant as ``tdbs run``'s) behind a RobotIO whose clock and faults the test sets, so that every
+count is exact. A fault-free loop gives the offline simulator's run (the independent truth);
+late commands, stalls, lost samples, a lost plant and a tripped watchdog are each counted
+as what they are, and every stop sends zero voltage before it closes the link."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tdbs.config import load_config
+from tdbs.experiment import build
+from tdbs.realtime import Measurement, PlantLost, RobotIO, run_loop
+from tdbs.realtime import protocol as p
+from tdbs.sim.simulate import make_plant
+
+PERIOD = 0.01
+DURATION = 0.4
+
+
+@pytest.fixture(scope="module")
+def config():
+    return load_config("elbow", [("controller.period", PERIOD),
+                                 ("simulation.duration", DURATION)])
+
+
+class FakeArm(RobotIO):
+    """The serve-plant semantics in one process: sample k at the grid time k λ (+ ``delay``
+    on the test's clock), command k applied over period k unless k is ``late`` (then the
+    older command is held and the next sample says LATE), samples in ``lost`` never sent,
+    a write of a seq in ``stall`` taking ``stall[seq]`` seconds, no sample after ``die_at``,
+    the watchdog flag from ``trip_at`` on."""
+
+    def __init__(self, experiment, *, late=(), lost=(), stall=None, die_at=None,
+                 trip_at=None, delay=2e-4):
+        self.e = experiment
+        robot = experiment.plant
+        self.n = robot.n
+        self.substeps = experiment.config.substeps
+        self.plant = make_plant(robot, PERIOD / self.substeps, True, "python")
+        self.plant.reset(0.0, experiment.q0, np.zeros(robot.n))
+        self.late, self.lost, self.stall = set(late), set(lost), dict(stall or {})
+        self.die_at, self.trip_at, self.delay = die_at, trip_at, delay
+        self.now = 0.0
+        self.k = 0
+        self.held, self.held_seq = np.zeros(robot.n), None
+        self.written = {}
+        self.calls = []
+        self.untils = []
+        self.flags = 0
+
+    def clock(self):
+        return self.now
+
+    def _sample(self):
+        q, dq = self.plant.q, self.plant.dq
+        x, dx = self.e.plant.measure(q, dq)
+        flags = self.flags | (p.WATCHDOG if self.trip_at is not None
+                              and self.k >= self.trip_at else 0)
+        self.flags = 0
+        self.now = max(self.now, self.k * PERIOD + self.delay)
+        return Measurement(self.k, self.k * PERIOD, q, dq, x, dx, self.held_seq, 1e-4, flags,
+                           self.now)
+
+    def open(self, period, timeout):
+        assert period == PERIOD
+        self.calls.append("open")
+        return self._sample()
+
+    def _advance(self):
+        k = self.k
+        if k in self.written and k not in self.late:
+            self.held, self.held_seq = self.written[k], k
+        else:
+            self.flags |= p.LATE
+        self.plant.t = k * PERIOD
+        self.plant.step(self.plant.apply(self.held), self.substeps)
+        self.k += 1
+
+    def read(self, until):
+        self.untils.append(until)
+        self._advance()
+        while self.k in self.lost:
+            self._advance()
+        if self.die_at is not None and self.k > self.die_at:
+            self.now = until
+            return None
+        return self._sample()
+
+    def write(self, seq, u):
+        self.calls.append("write")
+        self.written[seq] = np.array(u)
+        self.now += self.stall.get(seq, 1e-5)
+
+    def zero(self):
+        self.calls.append("zero")
+
+    def close(self):
+        self.calls.append("close")
+
+
+def loop(config, **faults):
+    e = build(config)
+    arm = FakeArm(e, **faults)
+    result = run_loop(e.controller, arm, e.trajectory, duration=DURATION, robot=e.estimated,
+                      clock=arm.clock, tolerance=1.0)
+    return result, arm
+
+
+def test_a_loop_without_faults_is_the_offline_run(config):
+    result, arm = loop(config)
+    offline = build(config).simulate()
+    assert result.status == "ok"
+    for name in ("t", "q", "x", "u", "error_norm"):
+        np.testing.assert_allclose(result.arrays[name], offline.arrays[name], rtol=0,
+                                   atol=1e-9, err_msg=name)
+    rt = result.summary["realtime"]
+    assert rt["periods"] == round(DURATION / PERIOD) + 1 and rt["missed"] == 0
+    assert rt["overruns"] == 0 and rt["on_time_fraction"] == 1.0
+    assert abs(rt["drift_s"]) < 1e-9            # samples on the grid: no drift
+    assert rt["latency"]["p50_s"] == pytest.approx(1e-4)
+    assert arm.calls[-2:] == ["zero", "close"]
+
+
+def test_late_commands_are_missed_periods_and_the_law_is_told_what_was_held(config):
+    result, arm = loop(config, late={5, 17, 18})
+    rt = result.summary["realtime"]
+    assert rt["missed"] == 3
+    assert np.flatnonzero(result.arrays["rt_missed"]).tolist() == [5, 17, 18]
+    assert rt["overruns"] == 0
+    # the run differs from the offline one from period 6 on (the plant held command 4)
+    offline = build(config).simulate()
+    np.testing.assert_allclose(result.arrays["u"][:6], offline.arrays["u"][:6], atol=1e-9)
+    assert not np.allclose(result.arrays["u"][6:8], offline.arrays["u"][6:8])
+
+
+def test_a_stalled_loop_counts_its_overruns(config):
+    # writes 0.6 λ and 3 λ after the sample: past the deadline of half a period; the second
+    # stall also makes the loop handle samples 21 and 22 after their deadlines
+    result, _ = loop(config, stall={7: 0.6 * PERIOD, 20: 3 * PERIOD})
+    rt = result.summary["realtime"]
+    assert np.flatnonzero(result.arrays["rt_overrun"]).tolist() == [7, 20, 21, 22]
+    assert rt["overruns"] == 4
+    jitter = result.arrays["rt_jitter"]
+    assert jitter[21] == pytest.approx(2 * PERIOD, abs=1e-4)     # sample 21, 2 λ late
+    assert rt["compute"]["max_s"] == pytest.approx(3 * PERIOD)
+
+
+def test_lost_samples_are_counted_missed(config):
+    result, _ = loop(config, lost={10, 11, 25})
+    rt = result.summary["realtime"]
+    assert rt["lost_samples"] == 3
+    assert 10 not in result.arrays["rt_seq"] and 25 not in result.arrays["rt_seq"]
+    # the lost samples, and the periods before them (their command's fate is not known)
+    assert rt["missed"] == 3 + 2
+    assert rt["periods"] == round(DURATION / PERIOD) + 1
+
+
+@pytest.mark.parametrize("die_at", [0, 12])
+def test_a_lost_plant_stops_the_loop_after_three_periods_with_zero_first(config, die_at):
+    result, arm = loop(config, die_at=die_at)
+    assert result.status == "lost"
+    assert "3 periods" in result.summary["message"]
+    assert result.arrays["t"].size == die_at + 1
+    # it waited three periods past the last sample's arrival, no more
+    last = die_at * PERIOD + arm.delay
+    assert arm.untils[-1] == pytest.approx(last + 3 * PERIOD)
+    assert arm.calls[-2:] == ["zero", "close"]
+    assert "write" not in arm.calls[arm.calls.index("zero"):]
+
+
+def test_a_tripped_watchdog_stops_the_loop(config):
+    result, arm = loop(config, trip_at=9)
+    assert result.status == "lost" and "watchdog" in result.summary["message"]
+    assert result.arrays["t"].size == 9
+    assert arm.calls[-2:] == ["zero", "close"]
+
+
+def test_an_arm_that_ends_the_session_and_a_stop_request(config):
+    e = build(config)
+
+    class Ending(FakeArm):
+        def read(self, until):
+            if self.k == 4:
+                raise PlantLost("the plant ended the session")
+            return super().read(until)
+
+    arm = Ending(e)
+    result = run_loop(e.controller, arm, e.trajectory, duration=DURATION, clock=arm.clock)
+    assert result.status == "lost" and "ended the session" in result.summary["message"]
+    assert arm.calls[-2:] == ["zero", "close"]
+    e = build(config)
+    arm = FakeArm(e)
+    result = run_loop(e.controller, arm, e.trajectory, duration=DURATION, clock=arm.clock,
+                      stop=lambda: arm.k >= 6)
+    assert result.status == "interrupted" and result.arrays["t"].size == 7
+    assert arm.calls[-2:] == ["zero", "close"]
+
+
+def test_measurements_without_x_are_completed_on_the_model(config):
+    e = build(config)
+
+    class JointsOnly(FakeArm):
+        def _sample(self):
+            m = super()._sample()
+            m.x = m.dx = None
+            return m
+
+    arm = JointsOnly(e)
+    result = run_loop(e.controller, arm, e.trajectory, duration=0.1, robot=e.plant,
+                      clock=arm.clock)
+    offline = build(config.model_copy(update={"simulation": config.simulation.model_copy(
+        update={"duration": 0.1})})).simulate()
+    np.testing.assert_allclose(result.arrays["u"], offline.arrays["u"], atol=1e-9)
+    assert math.isfinite(result.summary["max_error_m"])

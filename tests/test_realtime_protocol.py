@@ -1,0 +1,190 @@
+"""The wire protocol: a client built from docs/realtime.md's tables alone drives a served
+plant; every truncated, damaged or random datagram is refused as a ProtocolError (never
+another exception, never a message)."""
+
+import re
+import socket
+import struct
+import threading
+import zlib
+
+import numpy as np
+import pytest
+from conftest import REPO
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tdbs.config import load_config
+from tdbs.experiment import build
+from tdbs.realtime import protocol as p
+from tdbs.realtime.plant_server import plant_server
+
+PERIOD = 0.01
+CODES = {"u8": "B", "u16": "H", "u32": "I", "f64": "d"}
+
+
+def doc_tables() -> dict:
+    """{'Header': [(offset, size, type, field), ...], 'HELLO payload': ..., ...}: the
+    first table under each ### heading of the protocol's section."""
+    text = (REPO / "docs" / "realtime.md").read_text(encoding="utf-8")
+    text = text.split("## The wire protocol", 1)[1].split("\n## ", 1)[0]
+    tables = {}
+    for part in text.split("\n### ")[1:]:
+        title, body = part.split("\n", 1)
+        rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+                for line in body.splitlines() if line.startswith("| ")]
+        if rows and rows[0][0] == "offset":
+            tables[title.strip()] = [tuple(r[:4]) for r in rows[1:]]
+    return tables
+
+
+def _value(expr: str, sizes: dict) -> int:
+    """'12+16n+8s' with n, s, m, L of ``sizes`` → a number."""
+    return eval(re.sub(r"(\d+)([nsmL])", r"\1*\2", expr), {}, dict(sizes))  # noqa: S307
+
+
+def doc_format(rows, **sizes) -> tuple[str, list]:
+    """The struct format of a table for the given n, s, m (and its field names), checking
+    that each row starts where the one before ends."""
+    fmt, names, offset = "<", [], None
+    for off, size, kind, name in rows:
+        off, size = _value(off, sizes), _value(size, sizes)
+        assert offset is None or off == offset, (name, off, offset)
+        offset = off + size
+        count = re.fullmatch(r"(\w+)\[(\w+)\]", kind)
+        if kind == "pad":
+            fmt += f"{size}x"
+            continue
+        if kind.startswith("char"):
+            fmt += f"{size}s"
+        elif count:
+            fmt += f"{size // 8}{CODES[count.group(1)]}"
+            assert size == 8 * sizes[count.group(2)]
+        else:
+            fmt += CODES[kind]
+            assert struct.calcsize("<" + CODES[kind]) == size, name
+        names.append(name)
+    return fmt, names
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    """A plant served in a thread at a 10 ms period (a long watchdog: the doc client is
+    slow), one session; its log folder."""
+    log = tmp_path_factory.mktemp("plant")
+    config = load_config("elbow", [("controller.period", PERIOD)])
+    experiment = build(config)
+    server = plant_server(experiment, watchdog=2.0, sessions=1, log_dir=log, out=None)
+    thread = threading.Thread(target=server.serve, daemon=True)
+    thread.start()
+    yield server, experiment, log, thread
+    thread.join(10)
+
+
+def test_the_documented_header_is_the_codes(served):
+    tables = doc_tables()
+    assert set(tables) >= {"Header", "HELLO payload", "MEASUREMENT payload",
+                           "COMMAND payload", "Trailer"}
+    fmt, names = doc_format(tables["Header"], n=2, s=2, m=2)
+    assert struct.calcsize(fmt) == p.HEADER.size == 28
+    assert names[:2] == ["magic", "version"]
+
+
+def test_a_client_from_the_docs_alone_drives_the_plant(served):
+    server, experiment, log, thread = served
+    n, s, m = 2, 2, 2
+    tables = doc_tables()
+    header, header_names = doc_format(tables["Header"], n=n, s=s, m=m)
+    sample, sample_names = doc_format(tables["MEASUREMENT payload"], n=n, s=s, m=m)
+    hello, _ = doc_format(tables["HELLO payload"])
+    command, _ = doc_format(tables["COMMAND payload"], n=n)
+
+    def datagram(kind, seq, payload, flags=0):
+        size = len(payload)
+        head = struct.pack(header, b"TDBS", 1, kind, flags, seq, 0.0, size, n, s, m)
+        return head + payload + struct.pack("<I", zlib.crc32(head + payload))
+
+    client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    client.settimeout(5.0)
+    client.sendto(datagram(1, 0, struct.pack(hello, PERIOD)), server.address)
+    sent = {}
+    samples = []
+    for _ in range(12):
+        data = client.recv(4096)
+        head = dict(zip(header_names, struct.unpack_from(header, data), strict=True))
+        assert head["magic"] == b"TDBS" and head["type"] == 2
+        assert zlib.crc32(data[:-4]) == struct.unpack_from("<I", data, len(data) - 4)[0]
+        values = struct.unpack_from(sample, data, struct.calcsize(header))
+        body = {"applied_seq": values[0], "round_trip": values[1],
+                "q": np.array(values[2:2 + n]), "x": np.array(values[2 + 2 * n:2 + 2 * n + s])}
+        samples.append((head, body))
+        u = np.array([5.0 + head["seq"], -3.0])
+        sent[head["seq"]] = u
+        client.sendto(datagram(3, head["seq"], struct.pack(command, *u)), server.address)
+    client.sendto(datagram(4, 0, b""), server.address)
+    thread.join(10)
+    first_head, first = samples[0]
+    assert first_head["seq"] == 0 and first["applied_seq"] == 0xFFFFFFFF
+    np.testing.assert_allclose(first["q"], experiment.q0, atol=1e-12)
+    np.testing.assert_allclose(first["x"], experiment.plant.task_position(experiment.q0),
+                               atol=1e-12)
+    # the plant reports the command it applied; its own log says it applied what was sent
+    for head, body in samples[1:]:
+        assert body["applied_seq"] <= head["seq"] - 1
+    session = np.load(log / "session-0.npz")
+    applied = [int(seq) for seq in session["applied_seq"][:-1] if seq >= 0]
+    assert applied and set(applied) <= set(sent)
+    for u, seq in zip(session["u"][:-1], session["applied_seq"][:-1], strict=True):
+        np.testing.assert_array_equal(u, sent[int(seq)] if seq >= 0 else np.zeros(n))
+    np.testing.assert_array_equal(session["u"][-1], np.zeros(n))   # the BYE's period
+
+
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+
+
+@given(seq=st.integers(0, 2**32 - 1), t=finite,
+       values=st.lists(finite, min_size=8, max_size=8))
+def test_a_measurement_reads_back_exactly(seq, t, values):
+    q, dq, x, dx = (np.array(values[i:i + 2]) for i in range(0, 8, 2))
+    msg = p.decode(p.measurement(seq, t, q, dq, x, dx, applied_seq=seq, round_trip=1e-4,
+                                 flags=p.LATE))
+    assert (msg.kind, msg.seq, msg.time, msg.flags, msg.applied_seq) == (
+        p.MEASUREMENT, seq, t, p.LATE, seq)
+    for got, want in ((msg.q, q), (msg.dq, dq), (msg.x, x), (msg.dx, dx)):
+        np.testing.assert_array_equal(got, want)
+
+
+def _valid():
+    return [p.hello(0.001, 2, 2, 2), p.command(7, [1.0, -2.0]), p.bye(),
+            p.measurement(3, 0.003, [1, 2], [3, 4], [5, 6], [7, 8], applied_seq=2)]
+
+
+@given(data=st.data())
+def test_every_truncation_and_every_damaged_byte_is_refused(data):
+    datagram = data.draw(st.sampled_from(_valid()))
+    cut = data.draw(st.integers(0, len(datagram) - 1))
+    with pytest.raises(p.ProtocolError):
+        p.decode(datagram[:cut])
+    where = data.draw(st.integers(0, len(datagram) - 1))
+    flip = data.draw(st.integers(1, 255))
+    damaged = bytearray(datagram)
+    damaged[where] ^= flip
+    with pytest.raises(p.ProtocolError):
+        p.decode(bytes(damaged))
+
+
+@settings(max_examples=300)
+@given(st.binary(max_size=200))
+def test_random_bytes_are_refused_or_a_message_never_a_crash(data):
+    try:
+        msg = p.decode(data)
+    except p.ProtocolError:
+        return
+    assert msg.kind in p.TYPES      # only a datagram with a valid CRC could get here
+
+
+def test_a_command_with_non_finite_voltages_is_refused():
+    with pytest.raises(p.ProtocolError, match="non-finite"):
+        p.decode(p.command(1, [np.nan, 0.0]))
+    with pytest.raises(p.ProtocolError, match="joints"):
+        p.decode(p.command(1, [1.0, 0.0, 0.0]), n=2)
