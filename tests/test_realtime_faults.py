@@ -1,0 +1,154 @@
+"""The two commands in separate processes, killed: the controller killed with SIGKILL (the
+plant's watchdog zeroes the voltages within three periods, read from the plant's own log),
+the plant killed (the controller stops with its exit code), SIGTERM (zero voltage first),
+and the run folder a real-time run writes (replay and export read it, continue refuses it).
+
+Periods of 10 ms and runs of a few tenths of a second, so that they pass on a busy machine;
+nothing here asserts a wall-clock time, only counts of periods and exit codes."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from tdbs.errors import RealtimeError
+from tdbs.realtime import protocol as p
+
+PERIOD = "0.01"
+SETS = ["--set", f"controller.period={PERIOD}"]
+
+
+def _tdbs(*args, **kwargs):
+    return subprocess.Popen([sys.executable, "-m", "tdbs", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kwargs)
+
+
+def _serve(log, *extra):
+    """A serve-plant process on a free port, and its address once it listens."""
+    plant = _tdbs("serve-plant", "elbow", "--port", "0", "--sessions", "1", "--log",
+                  str(log), *SETS, *extra)
+    for line in plant.stderr:
+        if "listening: address " in line:
+            return plant, line.split("listening: address ", 1)[1].split(",", 1)[0]
+    plant.wait(30)
+    pytest.fail(f"serve-plant did not start: {plant.returncode}")
+
+
+def _events(log, kind, wait=60.0):
+    """The events of ``kind`` in the plant's events.jsonl, waiting for the first."""
+    end = time.monotonic() + wait
+    while time.monotonic() < end:
+        path = log / "events.jsonl"
+        if path.exists():
+            found = [e for e in map(json.loads, path.read_text().splitlines())
+                     if e["event"] == kind]
+            if found:
+                return found
+        time.sleep(0.05)
+    pytest.fail(f"no {kind} event in the plant's log")
+
+
+def _hil(address, out, duration="30", *extra):
+    return _tdbs("hil", "elbow", "--plant", address, "--out", str(out), "--no-offline",
+                 "--no-plots", *SETS, "--set", f"simulation.duration={duration}",
+                 "--timeout", "3", *extra)
+
+
+def _running(log, hil):
+    """Wait until the loop has run a few tenths of a second."""
+    _events(log, "session")
+    time.sleep(0.4)
+    assert hil.poll() is None, hil.communicate()
+
+
+def test_a_killed_controller_trips_the_watchdog_within_three_periods(tmp_path):
+    log = tmp_path / "plant"
+    plant, address = _serve(log)
+    hil = _hil(address, tmp_path / "run")
+    _running(log, hil)
+    hil.send_signal(signal.SIGKILL)
+    hil.wait(10)
+    trip = _events(log, "watchdog")[0]
+    assert plant.wait(30) == 0
+    session = np.load(log / "session-0.npz")
+    seq, u = session["applied_seq"], session["u"]
+    periods = np.arange(seq.size)
+    answered = np.flatnonzero(seq == periods)        # periods whose own command was applied
+    last = int(answered[-1])
+    zero_from = last + 1 + int(np.flatnonzero(np.all(u[last + 1:] == 0, axis=1))[0])
+    assert zero_from - last <= 3, (last, zero_from)
+    assert np.all(u[zero_from:] == 0)                  # and zero ever after
+    assert np.all(session["flags"][zero_from:].astype(int) & p.WATCHDOG)
+    assert trip["period"] == zero_from and last > 10
+
+
+def test_a_killed_plant_stops_the_controller_with_its_exit_code(tmp_path):
+    log, out = tmp_path / "plant", tmp_path / "run"
+    plant, address = _serve(log)
+    hil = _hil(address, out)
+    _running(log, hil)
+    plant.send_signal(signal.SIGKILL)
+    plant.wait(10)
+    _, err = hil.communicate(timeout=60)
+    assert hil.returncode == RealtimeError.exit_code, err
+    assert "no sample from the plant for 3 periods" in err
+    assert "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "lost" and summary["steps"] > 10
+    # it waited three periods for the next sample, then stopped: no period after
+    assert summary["realtime"]["handled"] == summary["steps"]
+
+
+def test_sigterm_sends_zero_voltage_and_keeps_the_periods(tmp_path):
+    log, out = tmp_path / "plant", tmp_path / "run"
+    plant, address = _serve(log)
+    hil = _hil(address, out)
+    _running(log, hil)
+    hil.send_signal(signal.SIGTERM)
+    _, err = hil.communicate(timeout=60)
+    assert hil.returncode == 130, err
+    end = _events(log, "session_end")[0]
+    assert end["ending"] == "stop"              # the plant got the STOP: zero voltage
+    assert end["watchdog"] == 0
+    session = np.load(log / "session-0.npz")
+    np.testing.assert_array_equal(session["u"][-1], [0.0, 0.0])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    plant.wait(30)
+
+
+def test_a_real_time_run_folder(tmp_path):
+    log, out = tmp_path / "plant", tmp_path / "run"
+    plant, address = _serve(log)
+    hil = _tdbs("hil", "elbow", "--plant", address, "--out", str(out), *SETS,
+                "--set", "simulation.duration=0.3", "--timeout", "20")
+    text, err = hil.communicate(timeout=120)
+    assert hil.returncode == 0, err
+    assert plant.wait(30) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    rt = summary["realtime"]
+    assert rt["periods"] == 31 and rt["handled"] + rt["lost_samples"] == 31
+    assert {"p50_s", "p99_s", "p99_9_s", "max_s"} <= set(rt["latency"])
+    assert 0 <= rt["missed"] <= rt["periods"]
+    assert summary["offline"]["max_error_m"] > 0 and "rms error" in text
+    assert (out / "timing.png").exists() and (out / "error.png").exists()
+    export = _tdbs("export", str(out), "--format", "csv")
+    assert export.wait(60) == 0, export.stderr.read()
+    header = next(iter((out / "result.csv").open()))
+    assert "rt_round_trip [s]" in header and "u.joint1 [V]" in header
+    cont = _tdbs("continue", str(out))
+    _, err = cont.communicate(timeout=60)
+    assert cont.returncode == 8 and "real-time run" in err
+
+
+def test_a_plant_of_another_period_refuses_the_session(tmp_path):
+    plant, address = _serve(tmp_path / "plant", "--set", "controller.period=0.02")
+    hil = _hil(address, tmp_path / "run", "0.2")
+    _, err = hil.communicate(timeout=60)
+    assert hil.returncode == RealtimeError.exit_code and "refused the session" in err
+    plant.send_signal(signal.SIGTERM)
+    assert plant.wait(30) == 0

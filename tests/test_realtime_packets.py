@@ -1,0 +1,139 @@
+"""Datagrams that must not act: from another address, duplicated, reordered, for a sample not
+sent yet, truncated or fuzzed. Both ends count them and drop them; the plant's own log shows
+that only the session's valid commands reached its amplifier."""
+
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from tdbs.config import load_config
+from tdbs.experiment import build
+from tdbs.realtime import protocol as p
+from tdbs.realtime.plant_server import plant_server
+from tdbs.realtime.udp import UdpIO
+
+PERIOD = 0.01
+
+
+@pytest.fixture(scope="module")
+def experiment():
+    return build(load_config("elbow", [("controller.period", PERIOD)]))
+
+
+def _socket():
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(5.0)
+    return sock
+
+
+def _session(experiment, log, inject, periods=10):
+    """A plant served in a thread for one session; a client that answers each sample with
+    u = (seq, −seq) [V] and calls ``inject(seq, send_own, send_foreign)`` after each answer.
+    The session log and the server."""
+    server = plant_server(experiment, watchdog=2.0, sessions=1, log_dir=log, out=None)
+    thread = threading.Thread(target=server.serve, daemon=True)
+    thread.start()
+    client, foreign = _socket(), _socket()
+
+    def own(data):
+        client.sendto(data, server.address)
+
+    def other(data):
+        foreign.sendto(data, server.address)
+
+    own(p.hello(PERIOD, 2, 2, 2))
+    for _ in range(periods):
+        msg = p.decode(client.recv(4096))
+        own(p.command(msg.seq, [float(msg.seq), -float(msg.seq)]))
+        inject(msg.seq, own, other)
+    own(p.bye())
+    thread.join(10)
+    client.close()
+    foreign.close()
+    return np.load(log / "session-0.npz"), server
+
+
+def _applied_only_what_was_answered(session):
+    for u, seq in zip(session["u"][:-1], session["applied_seq"][:-1], strict=True):
+        want = np.zeros(2) if seq < 0 else np.array([seq, -seq])
+        np.testing.assert_array_equal(u, want)
+
+
+def test_foreign_duplicated_reordered_and_future_commands_are_counted_not_applied(
+        experiment, tmp_path):
+    def inject(seq, own, other):
+        other(p.command(seq, [140.0, 140.0]))                 # another address
+        own(p.command(seq, [99.0, 99.0]))                     # the same seq again
+        if seq >= 2:
+            own(p.command(seq - 2, [77.0, 77.0]))             # an older one
+        own(p.command(seq + 1000, [55.0, 55.0]))              # a sample not sent yet
+        other(p.command(seq, [0.0, 0.0], flags=p.STOP))       # a STOP from a stranger
+
+    session, server = _session(experiment, tmp_path, inject)
+    _applied_only_what_was_answered(session)
+    c = server.counters
+    assert c["foreign"] == 20 and c["duplicate"] == 10 and c["future"] == 10
+    assert c["reordered"] == 8 and c["invalid"] == 0
+    assert not np.any(session["flags"].astype(int) & p.WATCHDOG)
+
+
+@settings(max_examples=4, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(junk=st.lists(st.binary(min_size=0, max_size=120), min_size=10, max_size=10),
+       cuts=st.lists(st.integers(0, 40), min_size=10, max_size=10))
+def test_truncated_and_fuzzed_datagrams_are_counted_not_applied(experiment, tmp_path_factory,
+                                                                junk, cuts):
+    def inject(seq, own, other):
+        own(junk[seq])                                        # random bytes
+        own(p.command(seq, [123.0, 123.0])[:cuts[seq]])       # a truncated command
+        damaged = bytearray(p.command(seq, [float(seq), -float(seq)]))
+        damaged[30] ^= 0x40                                   # one bit of the voltages
+        own(bytes(damaged))
+
+    session, server = _session(experiment, tmp_path_factory.mktemp("fuzz"), inject)
+    _applied_only_what_was_answered(session)
+    assert server.counters["invalid"] == 30 - sum(
+        _is_valid_other(j) for j in junk)
+
+
+def _is_valid_other(data):
+    """Random bytes that happen to decode (a valid CRC: about one in 4e9)."""
+    try:
+        p.decode(data, 2)
+    except p.ProtocolError:
+        return False
+    return True
+
+
+def test_the_adapter_drops_what_is_not_a_fresh_sample_of_its_plant():
+    plant, stranger = _socket(), _socket()
+    io = UdpIO(*plant.getsockname(), n=2, s=2, m=2)
+
+    def sample(seq, source=plant):
+        source.sendto(p.measurement(seq, seq * PERIOD, [seq, 0], [0, 0], [1, 1], [0, 0]),
+                      io.sock.getsockname())
+
+    sample(0)
+    first = io.read(time.monotonic() + 2)
+    assert first.seq == 0
+    sample(5, stranger)                                       # another address
+    sample(0)                                                 # a duplicate
+    plant.sendto(p.measurement(3, 0.0, [0, 0], [0, 0], [1, 1], [0, 0])[:-3],
+                 io.sock.getsockname())                       # truncated
+    plant.sendto(p.command(1, [1.0, 2.0]), io.sock.getsockname())   # not a sample
+    sample(2)
+    sample(1)                                                 # older than 2: reordered
+    time.sleep(0.05)
+    got = io.read(time.monotonic() + 2)
+    assert got.seq == 2 and got.q[0] == 2
+    assert io.read(time.monotonic() + 0.05) is None
+    assert io.counters == {"foreign": 1, "invalid": 2, "stale": 2, "skipped": 0}
+    io.close()
+    plant.close()
+    stranger.close()
