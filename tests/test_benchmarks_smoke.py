@@ -16,6 +16,7 @@ BENCHMARKS = {
     "bench_simulation.py": ("simulation", []),
     "bench_sweep.py": ("sweep", []),
     "bench_memory.py": ("memory", []),
+    "bench_realtime.py": ("realtime", []),
 }
 
 
@@ -36,6 +37,9 @@ def test_benchmark_runs_quick_and_writes_its_results(script, tmp_path):
     elif name == "simulation":
         assert all(c["status"] == "ok" and c["real_time_factor"] > 0 for c in data["configs"])
         assert data["command"]["wall_s"] > 0
+    elif name == "realtime":
+        rt = data["scenarios"][0]["realtime"]
+        assert rt["periods"] == 51 and 0 <= rt["missed"] <= rt["periods"]
     elif name == "sweep":
         assert data["parallel_efficiency"] > 0
     else:

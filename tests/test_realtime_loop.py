@@ -33,7 +33,7 @@ class FakeArm(RobotIO):
     the watchdog flag from ``trip_at`` on."""
 
     def __init__(self, experiment, *, late=(), lost=(), stall=None, die_at=None,
-                 trip_at=None, delay=2e-4):
+                 trip_at=None, delay=2e-4, start=0, slow=0.0):
         self.e = experiment
         robot = experiment.plant
         self.n = robot.n
@@ -42,6 +42,7 @@ class FakeArm(RobotIO):
         self.plant.reset(0.0, experiment.q0, np.zeros(robot.n))
         self.late, self.lost, self.stall = set(late), set(lost), dict(stall or {})
         self.die_at, self.trip_at, self.delay = die_at, trip_at, delay
+        self.start, self.slow = start, slow
         self.now = 0.0
         self.k = 0
         self.held, self.held_seq = np.zeros(robot.n), None
@@ -59,13 +60,15 @@ class FakeArm(RobotIO):
         flags = self.flags | (p.WATCHDOG if self.trip_at is not None
                               and self.k >= self.trip_at else 0)
         self.flags = 0
-        self.now = max(self.now, self.k * PERIOD + self.delay)
+        self.now = max(self.now, self.k * PERIOD * (1 + self.slow) + self.delay)
         return Measurement(self.k, self.k * PERIOD, q, dq, x, dx, self.held_seq, 1e-4, flags,
                            self.now)
 
     def open(self, period, timeout):
         assert period == PERIOD
         self.calls.append("open")
+        for _ in range(self.start):        # samples sent before the loop read one
+            self._advance()
         return self._sample()
 
     def _advance(self):
@@ -214,3 +217,20 @@ def test_measurements_without_x_are_completed_on_the_model(config):
         update={"duration": 0.1})})).simulate()
     np.testing.assert_allclose(result.arrays["u"], offline.arrays["u"], atol=1e-9)
     assert math.isfinite(result.summary["max_error_m"])
+
+
+def test_samples_before_the_first_read_are_lost_periods(config):
+    result, _ = loop(config, start=2)
+    rt = result.summary["realtime"]
+    assert result.arrays["rt_seq"][0] == 2 and result.arrays["t"][0] == 2 * PERIOD
+    assert rt["lost_samples"] == 2 and rt["missed"] == 2
+    assert rt["periods"] == round(DURATION / PERIOD) + 1
+
+
+def test_a_plant_clock_that_runs_slow_shows_as_drift(config):
+    # each period 1 % longer than λ: after 40 periods the last sample is 0.2 λ later than
+    # the median one (period 20)
+    result, _ = loop(config, slow=0.01)
+    rt = result.summary["realtime"]
+    assert rt["drift_s"] == pytest.approx(20 * 0.01 * PERIOD, rel=1e-6)
+    assert rt["overruns"] == 0

@@ -25,7 +25,7 @@ def run_hil(config, plant: str, out, *, force: bool = False, overrides=(), stop=
 
     Args:
         offline: also simulate the config offline afterwards (``tdbs run``'s loop) and put
-            its error figures beside the run's (``summary["offline"]``).
+            its error figures over the same span beside the run's (``summary["offline"]``).
         on_open: called with the :class:`UdpIO` before the loop starts (``tdbs hil`` makes
             SIGINT and SIGTERM send zero voltage through it).
         deadline, timeout: as for :func:`~tdbs.realtime.run_loop`.
@@ -61,7 +61,7 @@ def run_hil(config, plant: str, out, *, force: bool = False, overrides=(), stop=
     summary["config"] = config.model_dump(exclude={"base_dir"})
     summary["config_dir"] = config.base_dir
     if offline and result.arrays["t"].size:
-        summary["offline"] = compare_offline(experiment, summary)
+        summary["offline"] = compare_offline(experiment, result)
     _save(result, experiment, out, plots)
     if (config.output.plots if plots is None else plots) and result.arrays["t"].size:
         from .timing import plot_timing
@@ -77,13 +77,25 @@ def run_hil(config, plant: str, out, *, force: bool = False, overrides=(), stop=
     return result
 
 
-def compare_offline(experiment, summary: dict) -> dict:
+def compare_offline(experiment, result: Result) -> dict:
     """The offline run's error figures [m] of the same config (``tdbs run``'s loop, a fresh
-    controller) and the ratio of the real-time run's to them."""
-    from ..experiment import build
+    controller) over the span the real-time run covered, and the ratio of the real-time
+    run's to them."""
+    import numpy as np
 
+    from ..experiment import build
+    from ..results import summarize
+
+    summary = result.summary
     offline = build(experiment.config, experiment.backend).simulate()
-    figures = {key: offline.summary.get(key) for key in ERROR_FIGURES}
+    t, span = offline.arrays["t"], result.arrays["t"]
+    half = 0.5 * experiment.controller.period
+    keep = (t >= span[0] - half) & (t <= span[-1] + half)
+    figures = summarize({k: v[keep] for k, v in offline.arrays.items()},
+                        experiment.plant.u_max,
+                        transient=experiment.config.simulation.transient)
+    figures = {key: figures.get(key) for key in ERROR_FIGURES}
+    figures["t_end_s"] = float(np.max(t[keep]))
     ratios = {key: (summary[key] / figures[key] if figures[key] and summary.get(key)
                     is not None else None) for key in ERROR_FIGURES}
     return {"status": offline.summary["status"], **figures, "ratio": ratios}

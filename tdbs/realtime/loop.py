@@ -86,8 +86,9 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
         sample = first = io.open(period, open_timeout)
         controller.reset(first.t, first.q, first.dq)
         t0, j0 = first.received, first.seq
+        lost = min(j0, N)             # periods the plant ran before its first sample came
         while True:
-            i = sample.seq - j0
+            i = sample.seq            # the row of the log: the plant's period
             if i >= N:
                 break
             t = float(sample.t)
@@ -104,7 +105,7 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
                 status, message = "diverged", (f"tracking error {error:.3g} m exceeds the "
                                                f"bound {max_error} m at t = {t:.4f} s")
                 break
-            u_applied = _applied(sample, rows["u"], j0)
+            u_applied = _applied(sample, rows["u"])
             try:
                 u = law(t, sample.q, sample.dq, x, x_des, dx_des, ddx_des,
                         dx if needs_dx else None, u_applied)
@@ -113,7 +114,7 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
                 break
             io.write(sample.seq, u)
             written = clock()
-            release = t0 + i * period
+            release = t0 + (i - j0) * period
             handled[i] = True
             t_log[i] = t
             for name, value in (("q", sample.q), ("dq", sample.dq), ("x", x), ("dx", dx),
@@ -160,8 +161,7 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
     arrays = {name: value[keep] for name, value in rows.items()}
     arrays["t"] = t_log[keep]
     arrays.update((name, value[keep]) for name, value in timing.items())
-    arrays["rt_seq"] = (np.flatnonzero(keep) + (0 if first is None else first.seq)).astype(
-        float)
+    arrays["rt_seq"] = np.flatnonzero(keep).astype(float)
     arrays["rt_missed"] = missed[keep].astype(float)
     arrays["rt_overrun"] = overrun[keep].astype(float)
     err = arrays["x"][:, :3] - arrays["x_des"][:, :3]
@@ -180,16 +180,16 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
     return Result(arrays, summary)
 
 
-def _applied(sample, log_u, j0: int):
+def _applied(sample, log_u):
     """The voltages the arm applied over the last period, when they are not the law's own
     last command (None): zero before any command, an older command it held, or zero after
     its watchdog (Eq. 8's u of the time-delay estimate is what the amplifier gave)."""
     applied = sample.applied_seq
     if applied is not None and applied == sample.seq - 1:
         return None
-    if applied is None or not 0 <= applied - j0 < len(log_u):
+    if applied is None or not 0 <= applied < len(log_u):
         return np.zeros(log_u.shape[1])
-    u = log_u[applied - j0]
+    u = log_u[applied]
     return None if np.isnan(u[0]) else u.copy()
 
 

@@ -47,7 +47,8 @@ def timing_report(arrays: dict, *, period: float, lost: int, wall: float, counte
         period: the control period λ [s].
         lost: samples the plant numbered that never arrived (each a missed period).
         wall: the loop's wall-clock time from the first sample's arrival to the last one's
-            [s] (10 s of periods should take 10 s: no drift).
+            [s]. ``drift_s`` is the last sample's offset from the grid less the median
+            offset: 10 s of periods take 10 s to within it.
         counters: datagrams the adapter dropped, by reason.
         deadline: the loop's deadline as a fraction of the period.
     """
@@ -69,9 +70,17 @@ def timing_report(arrays: dict, *, period: float, lost: int, wall: float, counte
         "compute": percentiles(arrays["rt_compute"]),
         "wall_s": wall,
         "periods_span_s": span,
-        "drift_s": wall - span,
+        "drift_s": _drift(arrays["rt_jitter"]),
         "dropped_datagrams": dict(counters),
     }
+
+
+def _drift(offsets) -> float:
+    """How far the last sample is off the grid the run kept [s]: its offset a_k − r_k less
+    the median offset (the first sample's own lateness, which sets t_0, left out)."""
+    offsets = np.asarray(offsets, dtype=float)
+    finite = offsets[np.isfinite(offsets)]
+    return float(finite[-1] - np.median(finite)) if finite.size else 0.0
 
 
 def _about_median(values) -> np.ndarray:
