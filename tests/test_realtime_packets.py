@@ -137,3 +137,32 @@ def test_the_adapter_drops_what_is_not_a_fresh_sample_of_its_plant():
     io.close()
     plant.close()
     stranger.close()
+
+
+@pytest.mark.parametrize("name", ["elbow", "elbow_contact"])
+def test_the_served_plant_is_the_offline_plant(name, tmp_path):
+    """run_loop through UdpIO against a plant served in a thread (Pinocchio, and MuJoCo with
+    its wall): up to the first missed period the samples are the offline run's."""
+    from conftest import CONFIGS, needs_engine_of
+
+    from tdbs.realtime import run_loop
+
+    needs_engine_of(CONFIGS / f"{name}.yaml")
+    config = load_config(name, [("controller.period", PERIOD),
+                                ("simulation.duration", 0.2)])
+    server = plant_server(build(config), watchdog=2.0, sessions=1, out=None)
+    thread = threading.Thread(target=server.serve, daemon=True)
+    thread.start()
+    e = build(config)
+    io = UdpIO(*server.address, e.plant.n, e.plant.task.size, e.plant.m)
+    result = run_loop(e.controller, io, e.trajectory, duration=0.2, timeout=100)
+    thread.join(10)
+    offline = build(config).simulate()
+    assert result.status in ("ok", "off_track") and result.arrays["t"].size > 5
+    seq = result.arrays["rt_seq"].astype(int)
+    missed = np.flatnonzero(result.arrays["rt_missed"])
+    clean = seq[:missed[0] + 1] if missed.size else seq    # samples before any miss acted
+    if seq[0] != 0:          # the loop read its first sample a period late: zero volts then
+        clean = clean[:0]
+    np.testing.assert_allclose(result.arrays["x"][:clean.size], offline.arrays["x"][clean],
+                               rtol=0, atol=1e-9)
