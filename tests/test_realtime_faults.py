@@ -58,18 +58,20 @@ def _hil(address, out, duration="30", *extra):
                  "--timeout", "3", *extra)
 
 
-def _running(log, hil):
-    """Wait until the loop has run a few tenths of a second."""
+def _running(tmp_path):
+    """A plant and a 30 s loop against it, once the loop has run a few tenths of a second:
+    the plant's log folder, the run folder and the two processes."""
+    log, out = tmp_path / "plant", tmp_path / "run"
+    plant, address = _serve(log)
+    hil = _hil(address, out)
     _events(log, "session")
     time.sleep(0.4)
     assert hil.poll() is None, hil.communicate()
+    return log, out, plant, hil
 
 
 def test_a_killed_controller_trips_the_watchdog_within_three_periods(tmp_path):
-    log = tmp_path / "plant"
-    plant, address = _serve(log)
-    hil = _hil(address, tmp_path / "run")
-    _running(log, hil)
+    log, _, plant, hil = _running(tmp_path)
     hil.send_signal(signal.SIGKILL)
     hil.wait(10)
     trip = _events(log, "watchdog")[0]
@@ -87,10 +89,7 @@ def test_a_killed_controller_trips_the_watchdog_within_three_periods(tmp_path):
 
 
 def test_a_killed_plant_stops_the_controller_with_its_exit_code(tmp_path):
-    log, out = tmp_path / "plant", tmp_path / "run"
-    plant, address = _serve(log)
-    hil = _hil(address, out)
-    _running(log, hil)
+    log, out, plant, hil = _running(tmp_path)
     plant.send_signal(signal.SIGKILL)
     plant.wait(10)
     _, err = hil.communicate(timeout=60)
@@ -104,10 +103,7 @@ def test_a_killed_plant_stops_the_controller_with_its_exit_code(tmp_path):
 
 
 def test_sigterm_sends_zero_voltage_and_keeps_the_periods(tmp_path):
-    log, out = tmp_path / "plant", tmp_path / "run"
-    plant, address = _serve(log)
-    hil = _hil(address, out)
-    _running(log, hil)
+    log, out, plant, hil = _running(tmp_path)
     hil.send_signal(signal.SIGTERM)
     _, err = hil.communicate(timeout=60)
     assert hil.returncode == 130, err
@@ -121,6 +117,7 @@ def test_sigterm_sends_zero_voltage_and_keeps_the_periods(tmp_path):
     plant.wait(30)
 
 
+@pytest.mark.slow  # about 15 s: the run, its plots, the offline run, an export and a continue
 def test_a_real_time_run_folder(tmp_path):
     log, out = tmp_path / "plant", tmp_path / "run"
     plant, address = _serve(log)
