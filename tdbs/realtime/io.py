@@ -63,6 +63,10 @@ class RobotIO(ABC):
 
     #: number of joints
     n: int
+    #: whether every sample's q, q̇, X, Ẋ are float64 arrays of the right lengths, all
+    #: finite (the adapter checked them, as :class:`~tdbs.realtime.udp.UdpIO` does): the loop
+    #: then checks the controller's arguments once, not every period (docs/realtime.md)
+    checked: bool = False
 
     @abstractmethod
     def open(self, period: float, timeout: float) -> Measurement:

@@ -74,7 +74,9 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
     handled = np.zeros(N, dtype=bool)
     position = model.task.kind == "position"
     needs_dx = controller.needs_dx
-    law = controller.step
+    checked, law = controller.step, getattr(controller, "_step", controller.step)
+    step = checked
+    trusted = getattr(io, "checked", False)
     status, message, lost = "ok", "", 0
     sample = first = None
     t0 = math.nan
@@ -107,11 +109,13 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
                 break
             u_applied = _applied(sample, rows["u"])
             try:
-                u = law(t, sample.q, sample.dq, x, x_des, dx_des, ddx_des,
-                        dx if needs_dx else None, u_applied)
+                u = step(t, sample.q, sample.dq, x, x_des, dx_des, ddx_des,
+                         dx if needs_dx else None, u_applied)
             except SingularJacobian as exc:
                 status, message = "singular", str(exc)
                 break
+            if trusted:            # checked once: the adapter's samples are of one kind
+                step = law
             io.write(sample.seq, u)
             written = clock()
             release = t0 + (i - j0) * period

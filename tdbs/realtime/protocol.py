@@ -161,7 +161,7 @@ def decode(data: bytes, n: int | None = None) -> Message:
     elif kind == MEASUREMENT:
         msg.applied_seq, msg.round_trip = _MEASUREMENT_HEAD.unpack_from(body)
         values = np.frombuffer(body, dtype="<f8", offset=_MEASUREMENT_HEAD.size).astype(float)
-        if not np.all(np.isfinite(values)):
+        if not np.isfinite(values).all():
             raise ProtocolError("a measurement with non-finite values")
         msg.q, msg.dq = values[:nj], values[nj:2 * nj]
         msg.x, msg.dx = values[2 * nj:2 * nj + s], values[2 * nj + s:]

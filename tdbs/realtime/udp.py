@@ -51,6 +51,9 @@ class UdpIO(RobotIO):
     """A session with the plant at ``host``:``port`` for an arm of ``n`` joints and task sizes
     ``s`` (X) and ``m`` (Ẋ)."""
 
+    #: decode checks lengths and finite values, and s, m are checked against the session's
+    checked = True
+
     def __init__(self, host: str, port: int, n: int, s: int, m: int):
         self.n, self.s, self.m = n, s, m
         try:
