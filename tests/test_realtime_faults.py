@@ -78,9 +78,9 @@ def test_a_killed_controller_trips_the_watchdog_within_three_periods(tmp_path):
     assert plant.wait(30) == 0
     session = np.load(log / "session-0.npz")
     seq, u = session["applied_seq"], session["u"]
-    periods = np.arange(seq.size)
-    answered = np.flatnonzero(seq == periods)        # periods whose own command was applied
-    last = int(answered[-1])
+    # the periods in which a new command came in (the applied seq changed)
+    new = np.flatnonzero((seq >= 0) & (seq != np.concatenate([[-1], seq[:-1]])))
+    last = int(new[-1])
     zero_from = last + 1 + int(np.flatnonzero(np.all(u[last + 1:] == 0, axis=1))[0])
     assert zero_from - last <= 3, (last, zero_from)
     assert np.all(u[zero_from:] == 0)                  # and zero ever after

@@ -122,6 +122,7 @@ def test_a_client_from_the_docs_alone_drives_the_plant(served):
         sent[head["seq"]] = u
         client.sendto(datagram(3, head["seq"], struct.pack(command, *u)), server.address)
     client.sendto(datagram(4, 0, b""), server.address)
+    client.close()
     thread.join(10)
     first_head, first = samples[0]
     assert first_head["seq"] == 0 and first["applied_seq"] == 0xFFFFFFFF

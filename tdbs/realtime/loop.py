@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import SingularJacobian
 from ..results import Result, summarize
-from ..sim.simulate import _what_ran, default_tolerance, track_status
+from ..sim.simulate import _rotation_angle, _what_ran, default_tolerance, track_status
 from . import protocol as p
 from .io import PlantLost, RobotIO
 from .timing import timing_report
@@ -170,6 +170,9 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
     arrays["rt_overrun"] = overrun[keep].astype(float)
     err = arrays["x"][:, :3] - arrays["x_des"][:, :3]
     arrays["error_norm"] = np.sqrt(np.sum(err * err, axis=1))
+    if not position:
+        arrays["orientation_error"] = _rotation_angle(arrays["x"][:, 3:7],
+                                                      arrays["x_des"][:, 3:7])
     figures = summarize(arrays, model.u_max, transient=transient)
     if tolerance is None:
         tolerance = default_tolerance(trajectory, duration)

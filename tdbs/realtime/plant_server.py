@@ -9,14 +9,16 @@ simulated). A command that came later is applied from the next period (flag ``LA
 new command for ``watchdog`` seconds (default three periods) trips the watchdog: zero voltage
 from that period on, a fault logged and the ``WATCHDOG`` flag in every sample until the
 session ends. A period that starts after its deadline's window is counted as behind real
-time (flag ``BEHIND``); the plant then runs its periods back to back until it has caught up.
+time (flag ``BEHIND``); the plant then runs its periods back to back until it has caught up,
+each still waiting up to ``window`` λ for its command.
 
 A session starts with a HELLO (its sender becomes the peer: datagrams from any other address
 are counted and dropped) and ends with the peer's BYE or STOP command, or ``linger`` seconds
 after a watchdog trip. Datagrams that do not decode, duplicated or older commands, and
 commands for a sample not sent yet are counted and dropped: none reaches the amplifier.
 With ``log_dir``, each session writes ``session-K.npz`` (per period: t, the applied u, q,
-q̇, the applied command's seq, the flags) and appends its events to ``events.jsonl``.
+q̇, the applied command's seq (−1: none, zero voltage), the flags) and appends its events to
+``events.jsonl``.
 """
 
 from __future__ import annotations
@@ -160,6 +162,7 @@ class PlantServer:
         flags = 0
         tripped_at = None
         ending = None
+        zeroed = False                 # the last period ran at zero voltage (trip, stop, bye)
         self.event("session", peer=f"{peer[0]}:{peer[1]}")
         _warm_up(plant, robot, self.substeps)
         collecting = gc.isenabled()
@@ -186,7 +189,7 @@ class PlantServer:
                 if tripped_at is not None:
                     flags |= p.WATCHDOG
                 self.sock.sendto(p.measurement(j, t, q_s, dq_s, x_s, dx_s,
-                                               applied_seq=p.NO_SEQ if held_seq < 0
+                                               applied_seq=p.NO_SEQ if held_seq < 0 or zeroed
                                                else held_seq, round_trip=round_trip,
                                                flags=flags), peer)
                 sent = time.monotonic()
@@ -219,7 +222,8 @@ class PlantServer:
                                if held_seq >= 0 else None, last_command_seq=held_seq,
                                message=f"no new command for {watchdog_periods} periods: "
                                        "zero voltage")
-                if tripped_at is not None or ending is not None:
+                zeroed = tripped_at is not None or ending is not None
+                if zeroed:
                     u = np.zeros(n)
                     if tripped_at is not None and j - tripped_at >= linger_periods:
                         ending = "watchdog"
@@ -229,7 +233,7 @@ class PlantServer:
                 log["u"].append(u)
                 log["q"].append(q)
                 log["dq"].append(dq)
-                log["applied_seq"].append(held_seq)
+                log["applied_seq"].append(-1 if zeroed else held_seq)
                 log["flags"].append(flags | (p.WATCHDOG if tripped_at is not None else 0))
                 plant.t = t
                 plant.step(u, self.substeps)
