@@ -33,7 +33,7 @@ class FakeArm(RobotIO):
     the watchdog flag from ``trip_at`` on."""
 
     def __init__(self, experiment, *, late=(), lost=(), stall=None, die_at=None,
-                 trip_at=None, delay=2e-4, start=0, slow=0.0):
+                 trip_at=None, delay=2e-4, start=0, slow=0.0, counts=False):
         self.e = experiment
         robot = experiment.plant
         self.n = robot.n
@@ -43,6 +43,7 @@ class FakeArm(RobotIO):
         self.late, self.lost, self.stall = set(late), set(lost), dict(stall or {})
         self.die_at, self.trip_at, self.delay = die_at, trip_at, delay
         self.start, self.slow = start, slow
+        self.counts, self.late_total = counts, 0      # the arm counts its late periods
         self.now = 0.0
         self.k = 0
         self.held, self.held_seq = np.zeros(robot.n), None
@@ -62,7 +63,7 @@ class FakeArm(RobotIO):
         self.flags = 0
         self.now = max(self.now, self.k * PERIOD * (1 + self.slow) + self.delay)
         return Measurement(self.k, self.k * PERIOD, q, dq, x, dx, self.held_seq, 1e-4, flags,
-                           self.now)
+                           self.now, self.late_total if self.counts else None)
 
     def open(self, period, timeout):
         assert period == PERIOD
@@ -77,6 +78,7 @@ class FakeArm(RobotIO):
             self.held, self.held_seq = self.written[k], k
         else:
             self.flags |= p.LATE
+            self.late_total += 1
         self.plant.t = k * PERIOD
         self.plant.step(self.plant.apply(self.held), self.substeps)
         self.k += 1
@@ -150,14 +152,17 @@ def test_a_stalled_loop_counts_its_overruns(config):
     assert rt["compute"]["max_s"] == pytest.approx(3 * PERIOD)
 
 
-def test_lost_samples_are_counted_missed(config):
-    result, _ = loop(config, lost={10, 11, 25})
+@pytest.mark.parametrize("counts", [False, True])
+def test_lost_samples_are_counted_missed(config, counts):
+    result, arm = loop(config, lost={10, 11, 25}, late={30}, counts=counts)
     rt = result.summary["realtime"]
     assert rt["lost_samples"] == 3
     assert 10 not in result.arrays["rt_seq"] and 25 not in result.arrays["rt_seq"]
-    # the lost samples, and the periods before them (their command's fate is not known)
-    assert rt["missed"] == 3 + 2
     assert rt["periods"] == round(DURATION / PERIOD) + 1
+    if counts:   # from the arm's count of late periods: exactly its own
+        assert rt["missed"] == 3 + 1 == arm.late_total
+    else:        # also the periods before the lost ones (their command's fate not known)
+        assert rt["missed"] == 3 + 1 + 2
 
 
 @pytest.mark.parametrize("die_at", [0, 12])

@@ -115,8 +115,9 @@ def test_a_client_from_the_docs_alone_drives_the_plant(served):
         assert head["magic"] == b"TDBS" and head["type"] == 2
         assert zlib.crc32(data[:-4]) == struct.unpack_from("<I", data, len(data) - 4)[0]
         values = struct.unpack_from(sample, data, struct.calcsize(header))
-        body = {"applied_seq": values[0], "round_trip": values[1],
-                "q": np.array(values[2:2 + n]), "x": np.array(values[2 + 2 * n:2 + 2 * n + s])}
+        body = dict(zip(sample_names[:3], values[:3], strict=True))
+        body["q"] = np.array(values[3:3 + n])
+        body["x"] = np.array(values[3 + 2 * n:3 + 2 * n + s])
         samples.append((head, body))
         u = np.array([5.0 + head["seq"], -3.0])
         sent[head["seq"]] = u
@@ -132,6 +133,7 @@ def test_a_client_from_the_docs_alone_drives_the_plant(served):
     # the plant reports the command it applied; its own log says it applied what was sent
     for head, body in samples[1:]:
         assert body["applied_seq"] <= head["seq"] - 1
+        assert 0 <= body["late_count"] <= head["seq"] and body["round_trip"] < 1.0
     session = np.load(log / "session-0.npz")
     applied = [int(seq) for seq in session["applied_seq"][:-1] if seq >= 0]
     assert applied and set(applied) <= set(sent)
@@ -148,9 +150,9 @@ finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 def test_a_measurement_reads_back_exactly(seq, t, values):
     q, dq, x, dx = (np.array(values[i:i + 2]) for i in range(0, 8, 2))
     msg = p.decode(p.measurement(seq, t, q, dq, x, dx, applied_seq=seq, round_trip=1e-4,
-                                 flags=p.LATE))
-    assert (msg.kind, msg.seq, msg.time, msg.flags, msg.applied_seq) == (
-        p.MEASUREMENT, seq, t, p.LATE, seq)
+                                 flags=p.LATE, late_count=seq // 2))
+    assert (msg.kind, msg.seq, msg.time, msg.flags, msg.applied_seq, msg.late_count) == (
+        p.MEASUREMENT, seq, t, p.LATE, seq, seq // 2)
     for got, want in ((msg.q, q), (msg.dq, dq), (msg.x, x), (msg.dx, dx)):
         np.testing.assert_array_equal(got, want)
 

@@ -39,6 +39,9 @@ class Measurement:
             command [s] (NaN: unknown).
         flags: the arm's status bits (:mod:`tdbs.realtime.protocol`: WATCHDOG, LATE, BEHIND).
         received: the loop's monotonic time [s] when the sample arrived (set by the adapter).
+        late_count: how many periods before this sample ran without their own command in
+            time (the arm's count, so that a loop that lost samples still counts exactly),
+            or None when the arm does not count.
     """
 
     seq: int
@@ -51,6 +54,7 @@ class Measurement:
     round_trip: float = math.nan
     flags: int = 0
     received: float = math.nan
+    late_count: int | None = None
 
 
 class PlantLost(Exception):

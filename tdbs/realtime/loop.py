@@ -145,9 +145,8 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
                 break
             gap = following.seq - sample.seq - 1
             lost += min(gap, N - 1 - i)
-            if gap > 0 or following.applied_seq != sample.seq or following.flags & p.LATE:
-                missed[i] = True           # the plant did not apply command k over period k
-            elif following.seq == sample.seq + 1:
+            missed[i] = _missed(sample, following, gap)
+            if gap == 0 and not missed[i]:
                 timing["rt_round_trip"][i] = following.round_trip
             sample = following
             wall = sample.received - t0
@@ -185,6 +184,17 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
                                         deadline=deadline)
     summary.update(_what_ran(model))
     return Result(arrays, summary)
+
+
+def _missed(sample, following, gap: int) -> bool:
+    """Whether the plant ran period k (``sample``'s) without command k, from what the next
+    sample it sent (``following``, ``gap`` samples later) reports: with the plant's count of
+    late periods, exactly (the ``gap`` lost periods were late: their samples were never
+    answered); without it, from the applied seq and the LATE flag, and a period whose next
+    sample was lost counts as missed."""
+    if following.late_count is not None and sample.late_count is not None:
+        return following.late_count - sample.late_count - gap >= 1
+    return gap > 0 or following.applied_seq != sample.seq or bool(following.flags & p.LATE)
 
 
 def _applied(sample, log_u):

@@ -191,7 +191,7 @@ class PlantServer:
                 self.sock.sendto(p.measurement(j, t, q_s, dq_s, x_s, dx_s,
                                                applied_seq=p.NO_SEQ if held_seq < 0 or zeroed
                                                else held_seq, round_trip=round_trip,
-                                               flags=flags), peer)
+                                               late_count=counts["late"], flags=flags), peer)
                 sent = time.monotonic()
                 flags, round_trip = 0, math.nan
                 fresh = False

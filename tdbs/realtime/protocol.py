@@ -7,7 +7,8 @@ A datagram is a 28-byte header, a payload whose length the header gives, and the
 
     header  = magic "TDBS", version, type, flags, seq, time [s], payload length, n, s, m
     payload = HELLO: period [s]
-              MEASUREMENT: applied seq, round trip [s], q [rad], q̇ [rad/s], X [m], Ẋ [m/s]
+              MEASUREMENT: applied seq, late count, round trip [s], q [rad], q̇ [rad/s],
+                           X [m], Ẋ [m/s]
               COMMAND: u [V]
               BYE: nothing
 
@@ -49,7 +50,7 @@ REFUSED = 1 << 0
 NO_SEQ = 0xFFFFFFFF
 #: the largest datagram a receiver reads [bytes]
 MAX_DATAGRAM = 2048
-_MEASUREMENT_HEAD = struct.Struct("<Id")       # applied seq, round trip [s]
+_MEASUREMENT_HEAD = struct.Struct("<IId")      # applied seq, late count, round trip [s]
 _HELLO = struct.Struct("<d")                   # period [s]
 
 
@@ -71,6 +72,7 @@ class Message:
     m: int = 0
     period: float | None = None                       # HELLO
     applied_seq: int | None = None                    # MEASUREMENT
+    late_count: int = 0
     round_trip: float = math.nan                      # MEASUREMENT [s]
     q: np.ndarray | None = None
     dq: np.ndarray | None = None
@@ -107,10 +109,12 @@ def hello(period: float, n: int, s: int, m: int, time: float = 0.0) -> bytes:
 
 
 def measurement(seq: int, t: float, q, dq, x, dx, *, applied_seq: int = NO_SEQ,
-                round_trip: float = math.nan, flags: int = 0) -> bytes:
-    """A plant's sample ``seq`` at its time ``t`` [s]."""
+                late_count: int = 0, round_trip: float = math.nan, flags: int = 0) -> bytes:
+    """A plant's sample ``seq`` at its time ``t`` [s]; ``late_count``: the periods of the
+    session so far (before this sample) whose command did not come in time."""
     n, s, m = len(q), len(x), len(dx)
-    payload = (_MEASUREMENT_HEAD.pack(applied_seq & 0xFFFFFFFF, round_trip)
+    payload = (_MEASUREMENT_HEAD.pack(applied_seq & 0xFFFFFFFF, late_count & 0xFFFFFFFF,
+                                      round_trip)
                + np.concatenate([q, dq, x, dx]).astype("<f8").tobytes())
     return encode(MEASUREMENT, seq, t, payload, flags=flags, n=n, s=s, m=m)
 
@@ -159,7 +163,7 @@ def decode(data: bytes, n: int | None = None) -> Message:
         if not (msg.period > 0 and math.isfinite(msg.period)):
             raise ProtocolError(f"the period {msg.period} s is not > 0 and finite")
     elif kind == MEASUREMENT:
-        msg.applied_seq, msg.round_trip = _MEASUREMENT_HEAD.unpack_from(body)
+        msg.applied_seq, msg.late_count, msg.round_trip = _MEASUREMENT_HEAD.unpack_from(body)
         values = np.frombuffer(body, dtype="<f8", offset=_MEASUREMENT_HEAD.size).astype(float)
         if not np.isfinite(values).all():
             raise ProtocolError("a measurement with non-finite values")

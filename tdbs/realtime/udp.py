@@ -121,7 +121,7 @@ class UdpIO(RobotIO):
             self.last_seq = msg.seq
             newest = Measurement(msg.seq, msg.time, msg.q, msg.dq, msg.x, msg.dx,
                                  None if msg.applied_seq == p.NO_SEQ else msg.applied_seq,
-                                 msg.round_trip, msg.flags, received)
+                                 msg.round_trip, msg.flags, received, msg.late_count)
 
     def _send(self, data: bytes) -> None:
         try:
