@@ -239,3 +239,58 @@ def test_a_plant_clock_that_runs_slow_shows_as_drift(config):
     rt = result.summary["realtime"]
     assert rt["drift_s"] == pytest.approx(20 * 0.01 * PERIOD, rel=1e-6)
     assert rt["overruns"] == 0
+
+
+def test_the_documented_serial_adapter_runs_against_an_emulated_microcontroller(
+        config, monkeypatch):
+    """docs/realtime.md's SerialMCU, as written, against a fake serial port whose
+    'firmware' integrates the plant one period per command: the offline run's commands."""
+    import struct
+    import sys
+    import types
+
+    from conftest import REPO
+
+    text = (REPO / "docs" / "realtime.md").read_text(encoding="utf-8")
+    code = text.split("An adapter for a microcontroller", 1)[1].split("```python\n", 1)[1]
+    code = code.split("```", 1)[0]
+    e = build(config)
+    robot = e.plant
+    substeps = config.substeps
+    plant = make_plant(robot, PERIOD / substeps, True, "python")
+    plant.reset(0.0, e.q0, np.zeros(2))
+
+    class Firmware:
+        """Answers each command with a sample: the first with the start state, each later
+        one after applying its voltages over one period."""
+
+        def __init__(self, port, baud, timeout):
+            self.out, self.k, self.started = b"", 0, False
+
+        def write(self, data):
+            seq, *u = struct.unpack("<I2d", data)
+            if seq == 0xFFFFFFFF:
+                return
+            if self.started:
+                plant.t = self.k * PERIOD
+                plant.step(plant.apply(np.array(u)), substeps)
+                self.k += 1
+            self.started = True
+            self.out += struct.pack("<I4d", self.k, *plant.q, *plant.dq)
+
+        def read(self, size):
+            data, self.out = self.out[:size], self.out[size:]
+            return data
+
+        def close(self):
+            pass
+
+    monkeypatch.setitem(sys.modules, "serial", types.SimpleNamespace(Serial=Firmware))
+    namespace = {}
+    exec(compile(code, "docs/realtime.md", "exec"), namespace)
+    io = namespace["SerialMCU"]("/dev/ttyACM0", 2)
+    result = run_loop(e.controller, io, e.trajectory, duration=DURATION, robot=robot)
+    offline = build(config).simulate()
+    assert result.status == "ok", result.summary["message"]
+    assert result.summary["realtime"]["missed"] == 0
+    np.testing.assert_allclose(result.arrays["u"], offline.arrays["u"], rtol=0, atol=1e-9)

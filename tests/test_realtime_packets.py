@@ -139,17 +139,21 @@ def test_the_adapter_drops_what_is_not_a_fresh_sample_of_its_plant():
     stranger.close()
 
 
-@pytest.mark.parametrize("name", ["elbow", "elbow_contact"])
+@pytest.mark.parametrize("name", ["elbow", "elbow_contact", "elbow_sensors"])
 def test_the_served_plant_is_the_offline_plant(name, tmp_path):
-    """run_loop through UdpIO against a plant served in a thread (Pinocchio, and MuJoCo with
-    its wall): up to the first missed period the samples are the offline run's."""
+    """run_loop through UdpIO against a plant served in a thread (Pinocchio, MuJoCo with its
+    wall, and the sensor model: the arm sends what its sensors read): up to the first
+    missed period the samples are the offline run's."""
     from conftest import CONFIGS, needs_engine_of
 
     from tdbs.realtime import run_loop
 
     needs_engine_of(CONFIGS / f"{name}.yaml")
+    extra = ([("controller.tde_filter.cutoff", 20.0), ("sensors.vision.rate", 50.0),
+              ("sensors.vision.latency", 0.01)]
+             if name == "elbow_sensors" else [])
     config = load_config(name, [("controller.period", PERIOD),
-                                ("simulation.duration", 0.2)])
+                                ("simulation.duration", 0.2), *extra])
     server = plant_server(build(config), watchdog=2.0, sessions=1, out=None)
     thread = threading.Thread(target=server.serve, daemon=True)
     thread.start()
@@ -164,5 +168,6 @@ def test_the_served_plant_is_the_offline_plant(name, tmp_path):
     clean = seq[:missed[0] + 1] if missed.size else seq    # samples before any miss acted
     if seq[0] != 0:          # the loop read its first sample a period late: zero volts then
         clean = clean[:0]
-    np.testing.assert_allclose(result.arrays["x"][:clean.size], offline.arrays["x"][clean],
-                               rtol=0, atol=1e-9)
+    read = offline.arrays.get("x_meas", offline.arrays["x"])   # what the sensors read
+    np.testing.assert_allclose(result.arrays["x"][:clean.size], read[clean], rtol=0,
+                               atol=1e-9)

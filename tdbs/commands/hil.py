@@ -51,6 +51,7 @@ def run(args) -> int:
     rt = s["realtime"]
     print(f"{config.name} (real time): status {s['status']}"
           + (f" ({s['message']})" if s["message"] else ""))
+    print(f"  controller {s['backend']['controller']}, {rt.get('scheduler')}")
     lat, jit = rt["latency"], rt["jitter"]
     print(f"  periods {rt['periods']}, missed {rt['missed']} "
           f"({100 * (1 - (rt['on_time_fraction'] or 0)):.3f} %), overruns {rt['overruns']}, "

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from . import Command
-from .options import _argument, add_priority, add_sets, seconds
+from .options import _argument, add_priority, add_sets, count0, seconds
 
 #: a UDP port, or 0 for any free one
 port0 = _argument(int, "a port number", lambda v: 0 <= v <= 65535, "a port is 0 to 65535")
@@ -19,7 +19,7 @@ def arguments(p) -> None:
     p.add_argument("--watchdog", type=seconds, metavar="S",
                    help="no new command for S seconds sets the voltages to zero (default: "
                         "three control periods)")
-    p.add_argument("--sessions", type=int, default=0, metavar="K",
+    p.add_argument("--sessions", type=count0, default=0, metavar="K",
                    help="exit after K sessions (default 0: serve until SIGINT/SIGTERM)")
     p.add_argument("--log", metavar="DIR", help="write events.jsonl and each session's "
                    "per-period log (session-K.npz) into DIR")
