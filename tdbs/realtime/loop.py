@@ -41,7 +41,8 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
         duration: the arm's time at which the run ends [s] (samples 0 … duration/λ).
         robot: the model that gives X, Ẋ from q, q̇ when the arm does not send them, and the
             joint names of the log (default: the controller's estimated model).
-        deadline: the loop's own deadline, a fraction of λ after the release r_k: a command
+        deadline: the loop's own deadline, a fraction of λ after the release r_k (on the
+            run's grid: t_0 + k λ shifted by the samples' median lateness): a command
             written later is an overrun.
         timeout: periods without a new sample after which the arm is lost.
         open_timeout: how long to wait for the arm's first sample [s].
@@ -70,7 +71,6 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
     timing = {name: np.full(N, np.nan) for name in ("rt_jitter", "rt_compute",
                                                     "rt_round_trip")}
     missed = np.zeros(N, dtype=bool)
-    overrun = np.zeros(N, dtype=bool)
     handled = np.zeros(N, dtype=bool)
     position = model.task.kind == "position"
     needs_dx = controller.needs_dx
@@ -129,7 +129,6 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
                 rows["h_hat"][i] = h_hat
             timing["rt_jitter"][i] = sample.received - release
             timing["rt_compute"][i] = written - sample.received
-            overrun[i] = written > release + deadline * period
             if i == N - 1:
                 wall = sample.received - t0
                 break
@@ -166,7 +165,8 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
     arrays.update((name, value[keep]) for name, value in timing.items())
     arrays["rt_seq"] = np.flatnonzero(keep).astype(float)
     arrays["rt_missed"] = missed[keep].astype(float)
-    arrays["rt_overrun"] = overrun[keep].astype(float)
+    arrays["rt_overrun"] = _overruns(arrays["rt_jitter"], arrays["rt_compute"],
+                                     deadline * period)
     err = arrays["x"][:, :3] - arrays["x_des"][:, :3]
     arrays["error_norm"] = np.sqrt(np.sum(err * err, axis=1))
     if not position:
@@ -184,6 +184,16 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
                                         deadline=deadline)
     summary.update(_what_ran(model))
     return Result(arrays, summary)
+
+
+def _overruns(jitter, compute, budget: float) -> np.ndarray:
+    """1 for each period whose command was written more than ``budget`` [s] after its
+    release on the run's grid (t_0 + k λ shifted by the median lateness of the samples, so
+    that the first sample's own lateness does not set it), else 0."""
+    if jitter.size == 0:
+        return np.zeros(0)
+    late = jitter - np.median(jitter) + compute
+    return (late > budget).astype(float)
 
 
 def _missed(sample, following, gap: int) -> bool:

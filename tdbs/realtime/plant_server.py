@@ -13,7 +13,9 @@ time (flag ``BEHIND``); the plant then runs its periods back to back until it ha
 each still waiting up to ``window`` λ for its command.
 
 A session starts with a HELLO (its sender becomes the peer: datagrams from any other address
-are counted and dropped) and ends with the peer's BYE or STOP command, or ``linger`` seconds
+are counted and dropped); sample 0 is its handshake: the plant waits for its command up to
+the watchdog time and starts its clock when it comes (an arm's brakes stay on until its
+controller answers). It ends with the peer's BYE or STOP command, or ``linger`` seconds
 after a watchdog trip. Datagrams that do not decode, duplicated or older commands, and
 commands for a sample not sent yet are counted and dropped: none reaches the amplifier.
 With ``log_dir``, each session writes ``session-K.npz`` (per period: t, the applied u, q,
@@ -195,8 +197,10 @@ class PlantServer:
                 sent = time.monotonic()
                 flags, round_trip = 0, math.nan
                 fresh = False
-                # behind real time, the peer still gets a window to answer this sample
-                deadline = max(release, sent) + self.window * period
+                # behind real time, the peer still gets a window to answer this sample; the
+                # first sample, the watchdog's time (the arm's brakes are on until then)
+                deadline = max(release, sent) + (self.watchdog if j == 0
+                                                 else self.window * period)
                 while not fresh and ending is None:
                     for data, source in self._datagrams():
                         got = self._command(data, source, peer, j, held_seq)
@@ -211,6 +215,8 @@ class PlantServer:
                             fresh, round_trip = True, time.monotonic() - sent
                     if fresh or ending or not wait_readable(self.sock, deadline):
                         break
+                if j == 0:
+                    t0 = time.monotonic()     # the clock starts with the first command
                 if not fresh:
                     flags |= p.LATE
                     counts["late"] += 1

@@ -12,7 +12,8 @@ where t_0 is the arrival of the first sample, the command written at w_k):
   (reported back in sample k + 1);
 - ``missed``: the plant did not apply command k over period k (it came after the plant's
   window, or sample k + 1 did not come); a period whose sample never arrived is missed too;
-- ``overrun``: the command was written after the loop's own deadline r_k + ``deadline`` λ.
+- ``overrun``: the command was written after the loop's own deadline, ``deadline`` λ after
+  the release on the run's grid (r_k shifted by the median of a_k − r_k).
 """
 
 from __future__ import annotations
