@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 from ..errors import SingularJacobian
-from ..results import Result, summarize
-from ..sim.simulate import _rotation_angle, _what_ran, default_tolerance, track_status
+from ..results import Result
+from ..sim.simulate import _what_ran, tracking_summary
 from . import protocol as p
 from .io import PlantLost, RobotIO
 from .timing import timing_report
@@ -167,16 +167,8 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
     arrays["rt_missed"] = missed[keep].astype(float)
     arrays["rt_overrun"] = _overruns(arrays["rt_jitter"], arrays["rt_compute"],
                                      deadline * period)
-    err = arrays["x"][:, :3] - arrays["x_des"][:, :3]
-    arrays["error_norm"] = np.sqrt(np.sum(err * err, axis=1))
-    if not position:
-        arrays["orientation_error"] = _rotation_angle(arrays["x"][:, 3:7],
-                                                      arrays["x_des"][:, 3:7])
-    figures = summarize(arrays, model.u_max, transient=transient)
-    if tolerance is None:
-        tolerance = default_tolerance(trajectory, duration)
-    status, message = track_status(status, message, figures, tolerance)
-    summary = {"status": status, "message": message, "tolerance_m": tolerance, **figures}
+    summary = tracking_summary(arrays, model, trajectory, duration, status=status,
+                               message=message, transient=transient, tolerance=tolerance)
     summary["backend"] = {"controller": getattr(controller, "backend", "python"),
                           "plant": "remote"}
     summary["realtime"] = timing_report(arrays, period=period, lost=lost, wall=wall,

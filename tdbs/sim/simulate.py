@@ -15,7 +15,8 @@ from ..trajectories import Trajectory
 from .plant import Plant
 from .sensors import Sensors
 
-__all__ = ["simulate", "make_plant", "default_tolerance", "CHECKPOINT_FORMAT"]
+__all__ = ["simulate", "make_plant", "tracking_summary", "default_tolerance",
+           "CHECKPOINT_FORMAT"]
 
 #: version of the checkpoint a result carries (see :func:`simulate`'s ``start``)
 CHECKPOINT_FORMAT = 1
@@ -202,6 +203,25 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     arrays = {"q": state_log[:count, n:], "dq": state_log[:count, :n]}
     arrays.update((name, value[:count]) for name, value in log.items())
     arrays["t"] = t_log[:count]
+    summary = tracking_summary(arrays, robot, trajectory, duration, status=status,
+                               message=message, transient=transient, tolerance=tolerance)
+    summary["wall_time_s"] = wall
+    summary["backend"] = {"controller": getattr(controller, "backend", "python"),
+                          "plant": plant.backend}
+    summary["real_time_factor"] = (
+        float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
+        if count > 1 and wall > 0 else None)
+    summary.update(_what_ran(robot))
+    return Result(arrays, summary, checkpoint)
+
+
+def tracking_summary(arrays: dict, robot: Robot, trajectory: Trajectory, duration: float, *,
+                     status: str, message: str, transient: float,
+                     tolerance: float | None) -> dict:
+    """Add ``error_norm`` (and ``orientation_error`` for pose tasks) to a run's ``arrays``
+    and judge it: the summary's ``status`` (``off_track`` for an ``ok`` run beyond
+    ``tolerance`` [m], None: :func:`default_tolerance`), ``message``, ``tolerance_m`` and
+    the figures of :func:`~tdbs.results.summarize`."""
     # ‖p − p_d‖ row by row, with one (k, 3) temporary
     error = np.subtract(arrays["x"][:, :3], arrays["x_des"][:, :3])
     error *= error
@@ -214,16 +234,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     if tolerance is None:
         tolerance = default_tolerance(trajectory, duration)
     status, message = track_status(status, message, figures, tolerance)
-    summary = {"status": status, "message": message, "tolerance_m": tolerance}
-    summary.update(figures)
-    summary["wall_time_s"] = wall
-    summary["backend"] = {"controller": getattr(controller, "backend", "python"),
-                          "plant": plant.backend}
-    summary["real_time_factor"] = (
-        float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
-        if count > 1 and wall > 0 else None)
-    summary.update(_what_ran(robot))
-    return Result(arrays, summary, checkpoint)
+    return {"status": status, "message": message, "tolerance_m": tolerance, **figures}
 
 
 def make_plant(robot: Robot, dt: float, saturation: bool = True, backend: str = "auto",
