@@ -1,6 +1,7 @@
 """The two commands in separate processes, killed: the controller killed with SIGKILL (the
 plant's watchdog zeroes the voltages within three periods, read from the plant's own log),
-the plant killed (the controller stops with its exit code), SIGTERM (zero voltage first),
+the plant killed (the controller stops with its exit code), SIGTERM and SIGINT (zero voltage
+first),
 and the run folder a real-time run writes (replay and export read it, continue refuses it).
 
 Periods of 10 ms and runs of a few tenths of a second, so that they pass on a busy machine;
@@ -102,9 +103,10 @@ def test_a_killed_plant_stops_the_controller_with_its_exit_code(tmp_path):
     assert summary["realtime"]["handled"] == summary["steps"]
 
 
-def test_sigterm_sends_zero_voltage_and_keeps_the_periods(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_sends_zero_voltage_and_keeps_the_periods(tmp_path, sig):
     log, out, plant, hil = _running(tmp_path)
-    hil.send_signal(signal.SIGTERM)
+    hil.send_signal(sig)
     _, err = hil.communicate(timeout=60)
     assert hil.returncode == 130, err
     end = _events(log, "session_end")[0]

@@ -198,6 +198,12 @@ def test_an_arm_that_ends_the_session_and_a_stop_request(config):
     result = run_loop(e.controller, arm, e.trajectory, duration=DURATION, clock=arm.clock)
     assert result.status == "lost" and "ended the session" in result.summary["message"]
     assert arm.calls[-2:] == ["zero", "close"]
+    # a signal's STOP ends the session: the arm's BYE is then no loss
+    e = build(config)
+    arm = Ending(e)
+    result = run_loop(e.controller, arm, e.trajectory, duration=DURATION, clock=arm.clock,
+                      stop=lambda: arm.k >= 4)
+    assert result.status == "interrupted"
     e = build(config)
     arm = FakeArm(e)
     result = run_loop(e.controller, arm, e.trajectory, duration=DURATION, clock=arm.clock,

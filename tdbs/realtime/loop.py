@@ -150,7 +150,11 @@ def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None
             sample = following
             wall = sample.received - t0
     except PlantLost as exc:
-        status, message = "lost", str(exc)
+        if stop is not None and stop():   # the plant ended the session on our STOP
+            t = math.nan if sample is None else sample.t
+            status, message = "interrupted", f"stopped at t = {t:.4f} s"
+        else:
+            status, message = "lost", str(exc)
     except KeyboardInterrupt:
         t = math.nan if sample is None else sample.t
         status, message = "interrupted", f"interrupted at t = {t:.4f} s"
