@@ -198,12 +198,22 @@ def test_an_arm_that_ends_the_session_and_a_stop_request(config):
     result = run_loop(e.controller, arm, e.trajectory, duration=DURATION, clock=arm.clock)
     assert result.status == "lost" and "ended the session" in result.summary["message"]
     assert arm.calls[-2:] == ["zero", "close"]
-    # a signal's STOP ends the session: the arm's BYE is then no loss
+    # a signal during the wait: its STOP ends the session, and the arm's BYE is no loss
     e = build(config)
-    arm = Ending(e)
+
+    class Signalled(FakeArm):
+        signalled = False
+
+        def read(self, until):
+            if self.k == 4:
+                self.signalled = True
+                raise PlantLost("the plant ended the session")
+            return super().read(until)
+
+    arm = Signalled(e)
     result = run_loop(e.controller, arm, e.trajectory, duration=DURATION, clock=arm.clock,
-                      stop=lambda: arm.k >= 4)
-    assert result.status == "interrupted"
+                      stop=lambda: arm.signalled)
+    assert result.status == "interrupted" and result.arrays["t"].size == 5
     e = build(config)
     arm = FakeArm(e)
     result = run_loop(e.controller, arm, e.trajectory, duration=DURATION, clock=arm.clock,
