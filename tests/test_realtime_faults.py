@@ -55,16 +55,20 @@ def _events(log, kind, wait=60.0):
 
 def _hil(address, out, duration="30", *extra):
     return _tdbs("hil", "elbow", "--plant", address, "--out", str(out), "--no-offline",
-                 "--no-plots", *SETS, "--set", f"simulation.duration={duration}",
-                 "--timeout", "3", *extra)
+                 "--no-plots", *SETS, "--set", f"simulation.duration={duration}", *extra)
 
 
-def _running(tmp_path):
+#: what a test does not test is given room: a stall of the busy machine trips neither the
+#: plant's watchdog nor the loop's timeout of three periods (the defaults) then
+LONG_WATCHDOG, LONG_TIMEOUT = ("--watchdog", "0.5"), ("--timeout", "50")
+
+
+def _running(tmp_path, plant_args=(), hil_args=()):
     """A plant and a 30 s loop against it, once the loop has run a few tenths of a second:
     the plant's log folder, the run folder and the two processes."""
     log, out = tmp_path / "plant", tmp_path / "run"
-    plant, address = _serve(log)
-    hil = _hil(address, out)
+    plant, address = _serve(log, *plant_args)
+    hil = _hil(address, out, "30", *hil_args)
     _events(log, "session")
     time.sleep(0.4)
     assert hil.poll() is None, hil.communicate()
@@ -72,7 +76,7 @@ def _running(tmp_path):
 
 
 def test_a_killed_controller_trips_the_watchdog_within_three_periods(tmp_path):
-    log, _, plant, hil = _running(tmp_path)
+    log, _, plant, hil = _running(tmp_path, hil_args=LONG_TIMEOUT)
     hil.send_signal(signal.SIGKILL)
     hil.wait(10)
     trip = _events(log, "watchdog")[0]
@@ -90,7 +94,7 @@ def test_a_killed_controller_trips_the_watchdog_within_three_periods(tmp_path):
 
 
 def test_a_killed_plant_stops_the_controller_with_its_exit_code(tmp_path):
-    log, out, plant, hil = _running(tmp_path)
+    log, out, plant, hil = _running(tmp_path, plant_args=LONG_WATCHDOG)
     plant.send_signal(signal.SIGKILL)
     plant.wait(10)
     _, err = hil.communicate(timeout=60)
@@ -105,7 +109,7 @@ def test_a_killed_plant_stops_the_controller_with_its_exit_code(tmp_path):
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_sends_zero_voltage_and_keeps_the_periods(tmp_path, sig):
-    log, out, plant, hil = _running(tmp_path)
+    log, out, plant, hil = _running(tmp_path, LONG_WATCHDOG, LONG_TIMEOUT)
     hil.send_signal(sig)
     _, err = hil.communicate(timeout=60)
     assert hil.returncode == 130, err
@@ -122,9 +126,9 @@ def test_a_signal_sends_zero_voltage_and_keeps_the_periods(tmp_path, sig):
 @pytest.mark.slow  # about 15 s: the run, its plots, the offline run, an export and a continue
 def test_a_real_time_run_folder(tmp_path):
     log, out = tmp_path / "plant", tmp_path / "run"
-    plant, address = _serve(log)
+    plant, address = _serve(log, *LONG_WATCHDOG)
     hil = _tdbs("hil", "elbow", "--plant", address, "--out", str(out), *SETS,
-                "--set", "simulation.duration=0.3", "--timeout", "20")
+                "--set", "simulation.duration=0.3", *LONG_TIMEOUT)
     text, err = hil.communicate(timeout=120)
     assert hil.returncode == 0, err
     assert plant.wait(30) == 0
