@@ -46,6 +46,7 @@ nav:
       - Comparing controllers: comparison.md
       - Replay: replay.md
       - Real time on an arm: realtime.md
+      - Reports: report.md
   - Reference:
       - Configuration: configuration.md
       - Models and files: models.md

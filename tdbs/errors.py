@@ -21,6 +21,8 @@ __all__ = [
     "ParameterLocked",
     "KernelError",
     "OutputError",
+    "FolderLocked",
+    "IncompleteRun",
     "RealtimeError",
     "EXIT_CODES",
 ]
@@ -140,13 +142,27 @@ class OutputError(TdbsError):
     exit_code = 14
 
 
+class FolderLocked(OutputError):
+    """Another tdbs process (named by pid, host and start time) is writing the run or study
+    folder: two writers never share one (tdbs.run_folder)."""
+
+    exit_code = 18
+
+
+class IncompleteRun(TdbsError):
+    """A run folder does not hold one whole run: its save was cut short (or a file changed
+    since), so its files do not match its manifest.json (tdbs.run_folder)."""
+
+    exit_code = 19
+
+
 class RealtimeError(TdbsError):
     """A real-time loop stopped for its link to the arm (``tdbs hil``, ``tdbs serve-plant``):
     the plant stopped answering or ended the session, its watchdog tripped, or the two ends
     do not agree (joints, period, address). Zero voltage was sent first; the periods run so
     far are saved."""
 
-    exit_code = 18
+    exit_code = 20
 
 
 #: Exit codes of the ``tdbs`` command, also listed in docs/troubleshooting.md.
@@ -172,7 +188,11 @@ EXIT_CODES = {
         "the voltage budget, a singular point, ...); tdbs run is not stopped by it",
     17: "tdbs tune: no trial kept the constraints (a period at the voltage limit, or a run "
         "that did not end ok); the table of trials is written",
-    18: "real-time loop stopped (RealtimeError): the plant was lost, stale or refused the "
+    18: "the folder is being written by another tdbs (FolderLocked): the error names its pid "
+        "and host",
+    19: "incomplete run (IncompleteRun): the folder's files do not match its manifest.json "
+        "(a save cut short); re-run it",
+    20: "real-time loop stopped (RealtimeError): the plant was lost, stale or refused the "
         "session, or its watchdog tripped; zero voltage sent first, periods so far saved",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from ..errors import RealtimeError
 from ..results import Result
@@ -36,11 +37,20 @@ def run_hil(config, plant: str, out, *, force: bool = False, overrides=(), stop=
         RealtimeError: the plant was lost, refused the session or tripped its watchdog
             (status ``lost``); raised after the periods run so far are saved.
     """
-    from ..experiment import _save, build, prepare_output, run_label
-    from .loop import run_loop, set_priority
+    from ..run_folder import writing
 
     host, port = parse_address(plant)
-    out = prepare_output(out, force)
+    with writing(out, force) as out:          # the folder locked until the run is saved
+        return _run(config, host, port, plant, out, overrides, stop, on_open, offline, plots,
+                    deadline, timeout, priority)
+
+
+def _run(config, host, port, plant, out, overrides, stop, on_open, offline, plots, deadline,
+         timeout, priority) -> Result:
+    from ..experiment import build, run_label
+    from ..run_folder import model_files
+    from .loop import run_loop, set_priority
+
     experiment = build(config)
     controller = experiment.controller
     robot = experiment.plant
@@ -60,15 +70,20 @@ def run_hil(config, plant: str, out, *, force: bool = False, overrides=(), stop=
     summary["label"] = run_label(config.name, summary["overrides"]) + " (real time)"
     summary["config"] = config.model_dump(exclude={"base_dir"})
     summary["config_dir"] = config.base_dir
+    summary["model_files"] = model_files(config.robot_path, config.source)
     if offline and result.arrays["t"].size:
         summary["offline"] = compare_offline(experiment, result)
-    _save(result, experiment, out, plots)
+    derived = None
     if (config.output.plots if plots is None else plots) and result.arrays["t"].size:
-        from .timing import plot_timing
+        def derived(staging):               # the plots of tdbs run, and timing.FORMAT
+            from ..plots import plot_run
+            from .timing import plot_timing
 
-        plot_timing(result.arrays, out / f"timing.{config.output.plot_format}",
-                    period=controller.period, title=summary["label"],
-                    format=config.output.plot_format)
+            fmt = config.output.plot_format
+            plot_run(result, staging, u_max=robot.u_max, title=summary["label"], format=fmt)
+            plot_timing(result.arrays, Path(staging) / f"timing.{fmt}",
+                        period=controller.period, title=summary["label"], format=fmt)
+    result.save(out, derived)
     if summary["status"] == "lost":
         raise RealtimeError(f"{summary['message']}; zero voltage was sent, the "
                             f"{summary['steps']} periods run are saved", file=out,
