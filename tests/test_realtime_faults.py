@@ -19,6 +19,10 @@ import pytest
 from tdbs.errors import RealtimeError
 from tdbs.realtime import protocol as p
 
+#: the processes here must meet 10 ms deadlines: a machine that stalls them for three periods
+#: trips what these tests trip on purpose, so they run alone (CI: -m realtime -n0)
+pytestmark = pytest.mark.realtime
+
 PERIOD = "0.01"
 SETS = ["--set", f"controller.period={PERIOD}"]
 

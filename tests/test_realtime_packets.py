@@ -139,6 +139,7 @@ def test_the_adapter_drops_what_is_not_a_fresh_sample_of_its_plant():
     stranger.close()
 
 
+@pytest.mark.realtime       # a period the plant runs late changes the samples that follow
 @pytest.mark.parametrize("name", ["elbow", "elbow_contact", "elbow_sensors"])
 def test_the_served_plant_is_the_offline_plant(name, tmp_path):
     """run_loop through UdpIO against a plant served in a thread (Pinocchio, MuJoCo with its
