@@ -28,12 +28,12 @@ from .errors import (
     TaskError,
 )
 from .model import Disturbance, Robot, Uncertainty, estimate, load_robot
-from .model.ik import check_reachable, distance, inverse_kinematics, miss
+from .model.ik import check_reachable, check_within_limits, distance, inverse_kinematics, miss
 from .results import Result, summarize
 from .run_folder import changed_model_files, lock, model_files, prepare_output, writing
 from .sim import simulate
 from .sim.sensors import Sensors
-from .sim.simulate import track_status
+from .sim.simulate import judged_error, track_status
 from .trajectories import Circle, Line, MinimumJerk, Pose, Trajectory
 
 __all__ = ["Experiment", "BuildCache", "build", "build_controller", "build_sensors",
@@ -356,6 +356,7 @@ def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajector
     point = ", ".join(f"{v:.4f}" for v in x0[:3])
     if init.q0 is not None:
         q0 = np.array(init.q0, dtype=float)
+        check_within_limits(plant, q0, key="simulation.initial.q0")
         off = float(np.linalg.norm(plant.task_error(plant.task_position(q0), x0)))
         if off > init.tolerance:
             raise TaskError(f"the start configuration q0 puts the task frame "
@@ -370,6 +371,7 @@ def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajector
                         f"{miss(plant, q0, x0)}", key="trajectory", time=0.0,
                         hint="move the path into the workspace, or try another "
                         "simulation.initial.q_guess")
+    check_within_limits(plant, q0, key="trajectory", what="the start solved for X_d(0)")
     return q0
 
 
@@ -520,7 +522,8 @@ def _joined(earlier: Result, piece: Result, experiment: Experiment) -> Result:
         status = "ok"
     tolerance = piece.summary.get("tolerance_m")
     status, message = track_status(status, message, figures, tolerance)
-    summary.update(status=status, message=message, tolerance_m=tolerance)
+    summary.update(status=status, message=message, tolerance_m=tolerance,
+                   judged_over=judged_error(figures)[1])
     summary.update(figures)
     wall = sum(p["wall_time_s"] for p in pieces)
     summary["wall_time_s"] = wall

@@ -154,6 +154,14 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
     if config.controller.type != "tdc_backstepping":
         raise ConfigError("tdbs tune chooses μ, σ, ρ of the TDC-backstepping law",
                           file=config.source, key="controller.type")
+    sim = config.simulation
+    if objective == "late" and sim.duration <= sim.transient:
+        raise ConfigError(
+            f"tdbs tune minimises the error after the transient, and simulation.duration = "
+            f"{sim.duration:g} s leaves no sample after simulation.transient = "
+            f"{sim.transient:g} s", file=config.source, key="simulation.duration",
+            hint="make the run longer than the transient, lower simulation.transient, or "
+                 "pass --objective max (the error over the whole run)")
     bounds = _bounds(ranges)
     experiment = build(config)
     u_max = float(np.max(experiment.plant.u_max))

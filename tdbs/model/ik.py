@@ -7,7 +7,7 @@ import numpy as np
 from ..errors import TaskError
 from .robot import Robot
 
-__all__ = ["inverse_kinematics", "check_reachable", "miss", "distance"]
+__all__ = ["inverse_kinematics", "check_reachable", "check_within_limits", "miss", "distance"]
 
 
 def inverse_kinematics(robot: Robot, x, q_guess, *, tol: float = 1e-10, iterations: int = 200,
@@ -62,6 +62,21 @@ def check_reachable(robot: Robot, trajectory, duration: float, q_start, *, sampl
             raise TaskError(f"the desired path leaves the reachable workspace at X_d = ({point})"
                             f" m: {miss(robot, q, x)}", time=float(t), key="trajectory",
                             hint="move or shrink the path, or check the robot's joint limits")
+
+
+def check_within_limits(robot: Robot, q, *, key: str, what: str = "the start q0") -> None:
+    """Raise :class:`TaskError` naming the first joint of ``q`` outside the robot's joint
+    limits, with its value and its limits (rad for revolute joints, m for prismatic)."""
+    q = np.asarray(q, dtype=float)
+    lo, hi = robot.lower_limits, robot.upper_limits
+    slack = 1e-9 * np.where(np.isfinite(hi - lo), np.maximum(hi - lo, 1.0), 1.0)
+    for name, unit, qi, a, b, s in zip(robot.joint_names, robot.joint_units, q, lo, hi,
+                                       slack, strict=True):
+        if not a - s <= qi <= b + s:
+            raise TaskError(f"{what} puts {name} at {qi:.6g} {unit}, outside its joint limits "
+                            f"[{a:.6g}, {b:.6g}] {unit}", key=key, joint=name, time=0.0,
+                            hint="give a start inside the limits of the robot's model (URDF "
+                                 "or MJCF)")
 
 
 def miss(robot: Robot, q, x) -> str:

@@ -178,7 +178,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                                                           arrays["x_des"][:, 3:7])
         figures = summarize(arrays, robot.u_max, transient=transient)
         status, message = track_status(status, message, figures, tolerance)
-        summary = {"status": status, "message": message, "tolerance_m": tolerance}
+        summary = {"status": status, "message": message, "tolerance_m": tolerance,
+                   "judged_over": judged_error(figures)[1]}
         summary.update(figures)
         summary["wall_time_s"] = wall
         summary["backend"] = {"controller": getattr(controller, "backend", "python"),
@@ -274,13 +275,27 @@ def _what_ran(robot: Robot) -> dict:
 
 
 def track_status(status: str, message: str, figures: dict, tolerance: float):
-    """``off_track`` (and why) for a run that ended ``ok`` with its error after the transient
-    above ``tolerance`` [m]; the status and message unchanged otherwise."""
-    late = figures.get("max_error_after_transient_m")
+    """``off_track`` (and why) for a run that ended ``ok`` with its judged error (see
+    :func:`judged_error`) above ``tolerance`` [m]; the status and message unchanged
+    otherwise."""
+    late, over = judged_error(figures)
     if status == "ok" and late is not None and late > tolerance:
-        return "off_track", (f"tracking error after the transient {late * 1e3:.3g} mm exceeds "
+        where = ("after the transient" if over == "after_transient" else
+                 f"over the whole run (it holds no sample after the transient of "
+                 f"{figures.get('transient_s', 0.0):g} s, simulation.transient)")
+        return "off_track", (f"tracking error {where} {late * 1e3:.3g} mm exceeds "
                              f"the tolerance {tolerance * 1e3:.3g} mm (simulation.tolerance)")
     return status, message
+
+
+def judged_error(figures: dict):
+    """(error [m], ``after_transient`` or ``whole_run``): what a run's verdict rests on, the
+    largest error after the transient, or over the whole run when no sample lies after the
+    transient (a run no longer than ``simulation.transient`` is judged too)."""
+    late = figures.get("max_error_after_transient_m")
+    if late is not None:
+        return late, "after_transient"
+    return figures.get("max_error_m"), "whole_run"
 
 
 def default_tolerance(trajectory: Trajectory, duration: float) -> float:
