@@ -275,8 +275,26 @@ def _translate(schema, exc: ValidationError, *, file, lines, error, prefix, over
     msg = err["msg"]
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
-    got = "" if isinstance(value, dict) else f" (got {value!r})"
+    if not loc and not isinstance(value, dict):   # the whole file is text, a list, a number
+        return error(f"is not YAML keys and values: it reads as "
+                     f"{_KINDS.get(type(value).__name__, 'a value')} {shorten(value)}", file=file, hint="is it the file meant here? "
+                     "docs/configuration.md and docs/models.md describe each file")
+    got = "" if isinstance(value, dict) else f" (got {shorten(value)})"
     return error(f"{where}{msg}{got}", file=file, key=key or None)
+
+
+_KINDS = {"str": "text", "list": "a list", "int": "a number", "float": "a number",
+          "bool": "a true/false value"}
+
+
+def shorten(value, width: int = 60) -> str:
+    """``repr(value)`` as a quote for a message: its first line, at most ``width`` characters
+    (a file's whole content is never echoed)."""
+    text = repr(value)
+    first = text.splitlines()[0] if text else text
+    if len(first) > width or first != text:
+        first = first[:width - 1] + "…"
+    return first
 
 
 def _nearest_line(loc, lines):

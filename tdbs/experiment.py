@@ -308,6 +308,11 @@ def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> 
             check_reachable(plant, trajectory, config.simulation.duration, q0)
         else:
             cache.check_reachable(config, plant, trajectory, q0)
+    if config.plant.obstacle is not None:    # the tip inside it at t = 0: refused now
+        from .sim.mujoco_plant import MujocoPlant
+
+        MujocoPlant(plant, config.controller.period, **engine_options(config.plant)).reset(
+            0.0, q0, np.zeros(plant.n))
     dq0 = config.simulation.initial.dq0
     return Experiment(config, plant, estimated, controller, trajectory, q0,
                       None if dq0 is None else np.array(dq0, dtype=float),

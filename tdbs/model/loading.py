@@ -27,7 +27,8 @@ from .._yaml import Strict, read_yaml, validate
 from ..errors import RobotModelError
 from .drives import DCMotor, Disturbance, Drive, Drives, JointFriction
 from .robot import Robot, TaskSpace
-from .urdf import UrdfFacts, check_urdf, read_xml
+from .mjcf import check_mjcf
+from .urdf import UrdfFacts, check_urdf
 
 __all__ = ["load_robot", "load_actuators", "robot_from_spec", "example_robot_data_names",
            "ROBOT_FILE"]
@@ -378,14 +379,6 @@ def _stderr_kept():
         finally:
             os.dup2(saved, 2)
             os.close(saved)
-
-
-def check_mjcf(path: Path) -> UrdfFacts:
-    """An MJCF file is XML with a <mujoco> root; the rest is Pinocchio's MJCF parser's to
-    check (its errors are quoted). Mesh files are not checked here (the viewer reports
-    them)."""
-    read_xml(path, Path(path).read_bytes(), "MJCF", "mujoco")
-    return UrdfFacts()
 
 
 def _check_moves_mass(model: pin.Model, urdf: Path) -> None:

@@ -97,8 +97,9 @@ class MujocoPlant(Amplifier):
         model.dof_armature[:] = d.armature
         model.dof_damping[:] = d.damping
         self._own_friction = static_friction == "tdbs"
-        if not self._own_friction:
-            model.dof_frictionloss[:] = d.Fs
+        # the file's own frictionloss (an MJCF's, a URDF's <dynamics friction>) is replaced,
+        # as the drives replace its damping and armature: both engines run the same F_s
+        model.dof_frictionloss[:] = 0.0 if self._own_friction else d.Fs
         self.model, self.data = model, mujoco.MjData(model)
         self._mujoco = mujoco
         self._state = np.zeros(2 * robot.n)
@@ -149,6 +150,8 @@ class MujocoPlant(Amplifier):
         self.data.qvel[:] = np.asarray(dq, dtype=float)
         self._mujoco.mj_forward(self.model, self.data)
         self._sync()
+        if self._contact and float(t) == 0.0:
+            self._refuse_contact_at_start()
 
     def step(self, u, steps: int = 1) -> None:
         """``steps`` MuJoCo RK4 steps with the voltage ``u`` [V] held."""
@@ -172,6 +175,20 @@ class MujocoPlant(Amplifier):
         if self._own_friction:
             d.qfrc_passive[:] -= drives.static_friction_torque(d.qvel)
         d.qfrc_passive[:] -= drives.disturbance_torque(d.time)
+
+    def _refuse_contact_at_start(self) -> None:
+        """A tip that starts inside the obstacle would be kicked out at once (kN): refused,
+        with the overlap MuJoCo's collision finds (the contacts' penetration depth)."""
+        depth = max((-float(self.data.contact[i].dist) for i in range(self.data.ncon)),
+                    default=0.0)
+        if depth > 0.0:
+            tip = self.data.geom("tdbs_tip").xpos
+            raise ConfigError(
+                f"the tip's sphere starts inside the obstacle: at ({tip[0]:.4f}, "
+                f"{tip[1]:.4f}, {tip[2]:.4f}) m it overlaps the box by {depth * 1e3:.3g} mm, "
+                "and contact at t = 0 would kick the arm out of it", key="plant.obstacle",
+                time=0.0, hint="move plant.obstacle (center, half_size) clear of the path's "
+                "start, or start the path outside it")
 
     def _normal_force(self) -> float:
         """The sum of the contacts' normal forces [N]."""
