@@ -153,6 +153,14 @@ def path_states(robot, trajectory, duration: float, q_start, samples: int = SAMP
 def check(experiment, samples: int = SAMPLES) -> CheckReport:
     """The checks of the module's docstring for a built :class:`~tdbs.experiment.Experiment`
     (``tdbs.build(config)``), along ``samples`` + 1 points of its path."""
+    from . import budget
+
+    samples = budget.bound_count(
+        samples, key="--samples", limit=budget.MAX_CHECK_SAMPLES, unit="path points",
+        why=f"about {budget.CHECK_POINT_S * 1e3:.1g} ms and {budget.CHECK_POINT_B / 1e3:.0f} "
+            "kB each; the margins vary on the scale of the path, not of its points")
+    budget.announce(f"tdbs check of {samples + 1:,} path points",
+                    (samples + 1) * budget.CHECK_POINT_S, (samples + 1) * budget.CHECK_POINT_B)
     plant, controller = experiment.plant, experiment.controller
     duration = experiment.config.simulation.duration
     t, Q, dQ, ddQ = path_states(plant, experiment.trajectory, duration, experiment.q0, samples)

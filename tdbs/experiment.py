@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .config import RunConfig
+from .config import MAX_SAMPLES, RunConfig
 from .control import Controller, TDCBackstepping
 from .control.computed_torque import ComputedTorque
 from .control.joint_pid import JointPID
@@ -477,6 +477,11 @@ def _continue(run_dir: Path, until, out: Path, progress, stop, plots,
     if not math.isfinite(until):
         raise ContinueError(f"--until {until} is not a finite time", file=run_dir,
                             hint="give the end time in seconds, e.g. --until 20")
+    if until / period + 1 > MAX_SAMPLES:       # as a run's duration (RunConfig's check)
+        raise ContinueError(f"--until {until:g} s at controller.period = {period:g} s is "
+                            f"{until / period + 1:.3g} samples, more than the "
+                            f"{MAX_SAMPLES:.0e} a run holds in memory", file=run_dir,
+                            hint=f"continue to at most {(MAX_SAMPLES - 1) * period:g} s")
     if until < t_last + 0.5 * period:
         raise ContinueError(f"the run already reached t = {t_last:g} s; nothing to run to "
                             f"t = {until:g} s", file=run_dir,

@@ -118,8 +118,15 @@ def make_samples(path, samples: int, seed: int, fixed=()) -> tuple[RunConfig, li
         seed: the random seed (≥ 0).
         fixed: ``(key.path, value)`` overrides applied to every sample (``--set``).
     """
-    if samples < 1:
+    from . import budget
+
+    if isinstance(samples, (int, float)) and not isinstance(samples, bool) and samples < 1:
         raise ConfigError(f"needs at least one sample, got {samples}", key="--samples")
+    samples = budget.bound_count(samples, key="--samples", limit=budget.MAX_RUNS,
+                                 unit="samples", why="each is a run and a folder on disk; "
+                                 f"{budget.MAX_RUNS:,} give a failure rate to ±0.3 % (95 %)")
+    budget.announce(f"planning {samples:,} Monte Carlo samples", samples * budget.PLAN_S,
+                    samples * budget.PLAN_B)
     if seed < 0:
         raise ConfigError(f"the seed must be >= 0, got {seed}", key="--seed")
     fixed = list(fixed)

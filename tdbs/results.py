@@ -292,21 +292,21 @@ def output_file(path, force: bool = False, *, replaceable=(".html",)) -> Path:
     files ending in ``replaceable`` (an earlier export of the same kind) may be replaced.
 
     Raises:
-        OutputExists: the path is a folder, its folder is a file, or it would replace a run's
-            file.
-        OutputError: its folder cannot be made (read-only, permissions).
+        OutputExists: it would replace a file of a run folder (exit 6).
+        OutputError: the path is a folder, its folder is a file or cannot be made (read-only,
+            permissions) (exit 14).
     """
-    from .errors import OutputExists
+    from .errors import OutputError, OutputExists
 
     path = Path(path)
     if path.is_dir():
-        raise OutputExists("is a folder, not a file to write", file=path,
-                           hint="name a file, e.g. replay.html inside it")
+        raise OutputError("is a folder, not a file to write", file=path,
+                          hint="name a file, e.g. replay.html inside it")
     for parent in path.parents:
         if parent.exists():
             if not parent.is_dir():
-                raise OutputExists(f"cannot be written: {parent} is a file, not a folder",
-                                   file=path, hint="choose a path in a folder")
+                raise OutputError(f"cannot be written: {parent} is a file, not a folder",
+                                  file=path, hint="choose a path in a folder")
             break
     run_folder = any((path.parent / marker).exists() for marker in RUN_MARKERS)
     if path.exists() and run_folder and not force and path.suffix not in replaceable:
@@ -315,8 +315,6 @@ def output_file(path, force: bool = False, *, replaceable=(".html",)) -> Path:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        from .errors import OutputError
-
         raise OutputError(f"cannot make its folder: {exc.strerror or exc}", file=path) from None
     return path
 

@@ -18,6 +18,7 @@ import inspect
 import io
 import itertools
 import json
+import math
 import multiprocessing
 import os
 import re
@@ -68,11 +69,15 @@ def make_cases(configs, sweep_sets=(), fixed_sets=()) -> list[Case]:
         sweep_sets: ``key=v1,v2,...`` strings; each key is one axis of the product.
         fixed_sets: ``key=value`` strings applied to every case.
     """
+    from .budget import MAX_RUNS, bound_count
+
     fixed = parse_overrides(fixed_sets)
     axes = []
     for item in sweep_sets:
         key, _, values = item.partition("=")
         axes.append([f"{key}={v}" for v in split_values(values)])
+    bound_count(len(configs) * math.prod(len(a) for a in axes), key="--sweep", unit="cases",
+                limit=MAX_RUNS, why="each is a run and a folder on disk")
     cases = []
     for config in configs:
         stem = Path(config).stem
@@ -251,13 +256,13 @@ def locks_study(func):
 
 
 def _study_folder(out) -> Path:
-    """``out``, made: a file there is an OutputExists (not a FileExistsError)."""
-    from .errors import OutputError, OutputExists
+    """``out``, made: a file there is an OutputError (exit 14, not a FileExistsError)."""
+    from .errors import OutputError
 
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise OutputExists("is a file, not a folder for the study", file=out,
-                           hint="give --out a folder (new, or of this study to resume it)")
+    if out.exists() and not out.is_dir():   # not an earlier run (6): a path to write (14)
+        raise OutputError("is a file, not a folder for the study", file=out,
+                          hint="give --out a folder (new, or of this study to resume it)")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -272,6 +277,8 @@ def _run_cases(cases, out: Path, jobs, force, progress, scheduler, plots, keep_r
 
     todo, rows = pending_cases(cases, out, force, keep_runs)
     address = scheduler_address(scheduler)
+    if todo:
+        _announce(todo, None if address else jobs, keep_runs)
     journal = None
     if not keep_runs:
         journal = Journal(out)
@@ -306,6 +313,19 @@ def _finisher(rows: dict, progress, journal):
             progress(case.name)
 
     return finished
+
+
+def _announce(todo, jobs, keep_runs: bool) -> None:
+    """Say how long and how much the cases to run will take, when that is large (the cost of
+    a run of the first case's config; :mod:`tdbs.budget`); without ``keep_runs`` they keep
+    a line each, not a folder."""
+    from .budget import announce_runs
+
+    try:
+        config = load_config(todo[0].config, todo[0].overrides)
+    except TdbsError:
+        return                      # the case reports its error in the table
+    announce_runs(f"{len(todo):,} cases to run", len(todo), config, jobs, folders=keep_runs)
 
 
 def interrupted(table) -> int:

@@ -155,13 +155,22 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
         raise ConfigError("tdbs tune chooses μ, σ, ρ of the TDC-backstepping law",
                           file=config.source, key="controller.type")
     sim = config.simulation
-    if objective == "late" and sim.duration <= sim.transient:
+    period = config.controller.period
+    if objective == "late" and round(sim.duration / period) * period < sim.transient:
         raise ConfigError(
             f"tdbs tune minimises the error after the transient, and simulation.duration = "
-            f"{sim.duration:g} s leaves no sample after simulation.transient = "
+            f"{sim.duration:g} s ends before simulation.transient = "
             f"{sim.transient:g} s", file=config.source, key="simulation.duration",
             hint="make the run longer than the transient, lower simulation.transient, or "
                  "pass --objective max (the error over the whole run)")
+    from . import budget
+
+    per_trial = 1 + max(robust, 0)
+    trials = budget.bound_count(trials, key="--trials", unit="trials",
+                                limit=budget.MAX_RUNS // per_trial, why=(
+                                    f"each trial is {per_trial} run{'s' if robust else ''} "
+                                    f"(1 + --robust) and a folder on disk; "
+                                    f"{budget.MAX_RUNS:,} runs in all"))
     bounds = _bounds(ranges)
     experiment = build(config)
     u_max = float(np.max(experiment.plant.u_max))
@@ -180,6 +189,9 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
                      progress, [], objective, keep_runs)
     generation = POPSIZE * len(GAINS)
     generations = max(2, int(trials) // generation)
+    budget.announce_runs(f"tdbs tune of {generations * generation + 1:,} trials",
+                         (generations * generation + 1) * per_trial, config,
+                         None if scheduler else jobs, folders=keep_runs)
     try:
         search.evaluate([[math.log10(getattr(config.controller, g)) for g in GAINS]])  # 0
         differential_evolution(lambda x: 0.0, bounds, seed=seed, popsize=POPSIZE,
@@ -244,22 +256,28 @@ def plot_pareto(report: dict, path=None, u_max=None):
 
     fig, ax = figure((7, 4.5))
     rows = report["trials"]
+    # runs no longer than the transient (tune --objective max) have no error after it
+    key = next((k for k in ("max_error_after_transient_m", "max_error_m")
+                if any(math.isfinite(r.get(k, math.inf)) for r in rows)), None)
     for feasible, marker, label in ((True, "o", "feasible"), (False, "x", "infeasible")):
-        pts = [(r["max_abs_u_V"], 1e3 * r["max_error_after_transient_m"]) for r in rows[1:]
-               if r["feasible"] == feasible and math.isfinite(r["max_error_after_transient_m"])]
+        pts = [(r["max_abs_u_V"], 1e3 * r[key]) for r in rows[1:]
+               if key and r["feasible"] == feasible and math.isfinite(r[key])]
         if pts:
             x, y = np.array(pts).T
             ax.plot(x, y, marker, ls="none", ms=4, alpha=0.7, label=label)
-    base, best = report["baseline"], report["best_row"]
-    ax.plot(base["max_abs_u_V"], 1e3 * base["max_error_after_transient_m"], "s", ms=8,
-            mfc="none", color="k", label="config's gains")
-    ax.plot(best["max_abs_u_V"], 1e3 * best["max_error_after_transient_m"], "*", ms=12,
-            color="C3", label="best")
+    for row, style in ((report["baseline"], dict(marker="s", ms=8, mfc="none", color="k",
+                                                 label="config's gains")),
+                       (report["best_row"], dict(marker="*", ms=12, color="C3",
+                                                 label="best"))):
+        if key and math.isfinite(row[key]):
+            ax.plot(row["max_abs_u_V"], 1e3 * row[key], ls="none", **style)
     if u_max is not None:
         ax.axvline(u_max, color="k", ls=":", lw=1, label="u_max")
-    ax.set_yscale("log")
+    if key:
+        ax.set_yscale("log")
     ax.set_xlabel("peak |u| [V]")
-    ax.set_ylabel("max error after the transient [mm]")
+    ax.set_ylabel("max error after the transient [mm]" if key != "max_error_m"
+                  else "max error [mm]")
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="best", fontsize=8)
     ax.set_title("tdbs tune: trials")

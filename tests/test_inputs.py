@@ -78,9 +78,10 @@ def test_replay_never_replaces_a_file_of_a_run_folder(short_run, capsys):
     assert "would replace a file of a run folder" in capsys.readouterr().err
     assert (short_run / "summary.json").read_bytes() == before
     under_a_file = short_run / "summary.json" / "replay.html"
-    assert main(["replay", str(short_run), "--html", str(under_a_file)]) == 6
+    # not an earlier run in the way (exit 6) but a path that cannot be written (exit 14)
+    assert main(["replay", str(short_run), "--html", str(under_a_file)]) == 14
     assert "is a file, not a folder" in capsys.readouterr().err
-    assert main(["replay", str(short_run), "--html", str(short_run)]) == 6
+    assert main(["replay", str(short_run), "--html", str(short_run)]) == 14
     assert "is a folder, not a file to write" in capsys.readouterr().err
     # an HTML replay there may be written, and written again
     for _ in range(2):

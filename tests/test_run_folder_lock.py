@@ -184,4 +184,4 @@ def test_a_study_out_that_is_a_file_is_an_output_error(tmp_path, capsys):
     out.write_text("not a folder")
     code = main(["sweep", str(CONFIGS / "elbow.yaml"), "--set", "controller.rho=1,2",
                  "--out", str(out)])
-    assert code == 6 and "is a file, not a folder for the study" in capsys.readouterr().err
+    assert code == 14 and "is a file, not a folder for the study" in capsys.readouterr().err

@@ -75,18 +75,44 @@ def frames_of(t, q, fps: float) -> Frames:
     q = np.asarray(q, dtype=float)
     if not (math.isfinite(fps) and fps > 0):
         raise ReplayError(f"fps must be > 0, got {fps}", key="fps")
-    if t.ndim != 1 or t.size == 0 or q.ndim != 2 or q.shape[0] != t.size:
-        raise ReplayError(f"the run has no samples to replay (t: {t.shape}, q: {q.shape})")
+    if t.ndim != 1 or q.ndim != 2:
+        raise ReplayError(f"the run's arrays have the wrong shapes: t {t.shape} (one time "
+                          f"per sample), q {q.shape} (one row of joint positions per sample)",
+                          hint="a damaged result.npz: run it again")
+    if t.size == 0:
+        raise ReplayError("the run has no samples to replay (t and q are empty)")
+    if q.shape[0] != t.size:
+        raise ReplayError(f"the run's arrays differ in length: t has {t.size} samples, q "
+                          f"{q.shape[0]}", hint="a damaged or edited result.npz: run it again")
     finite = np.all(np.isfinite(q), axis=1) & np.isfinite(t)
     t, q = t[finite], q[finite]
     if t.size == 0:
         raise ReplayError("the run has no finite joint positions to replay")
-    count = int(math.floor((t[-1] - t[0]) * fps + 1e-9))
+    count = _frame_count(float(t[-1] - t[0]), fps, t.size)
     times = t[0] + np.arange(count + 1) / fps
     if t[-1] - times[-1] > 1e-9:
         times = np.append(times, t[-1])
     qs = np.column_stack([np.interp(times, t, q[:, j]) for j in range(q.shape[1])])
     return Frames(times, qs, float(fps))
+
+
+def _frame_count(span: float, fps: float, samples: int) -> int:
+    """Frame periods in ``span`` [s] at ``fps``, bounded by :data:`~tdbs.budget.MAX_FRAMES`
+    (a large replay is announced, see :mod:`tdbs.budget`)."""
+    from .. import budget
+
+    frames = math.floor(span * fps + 1e-9) + 1
+    rate = (samples - 1) / span if span > 0 else 0.0
+    budget.bound_count(frames, key="fps", limit=budget.MAX_FRAMES, unit="frames",
+                       error=ReplayError, hint=f"lower --fps to at most "
+                       f"{(budget.MAX_FRAMES - 1) / span if span > 0 else 30:.4g}", why=(
+                           f"at --fps {fps:g} over the {span:g} s run; about "
+                           f"{budget.FRAME_PAGE_B / 1e3:.0f} kB of page each"
+                           + (f"; the run has {rate:.4g} samples/s, more frames only "
+                              "interpolate" if rate and fps > rate else "")))
+    budget.announce(f"a replay of {frames:,} frames", frames * budget.FRAME_S,
+                    frames * budget.FRAME_B, frames * budget.FRAME_PAGE_B)
+    return frames - 1
 
 
 def view_rotation(task_axes, gravity) -> np.ndarray:
