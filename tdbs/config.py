@@ -289,12 +289,27 @@ class SimulationConfig(Strict):
     # and the amplifier's (plant.saturation); false lifts both for studies
     voltage_limit: Flag = True
     max_error: PositiveFloat = 1.0      # [m], beyond: status 'diverged'
-    transient: NonNegative = 1.0        # [s], excluded from max_error_after_transient_m
+    # [s], the start-up excluded from max_error_after_transient_m and the verdict; None: 1 s,
+    # or half the run when it is shorter (a run no longer than it is judged whole)
+    transient: NonNegative | None = None
     # [m]: the error after the transient an 'ok' run may keep (else status 'off_track');
     # None: 10 % of the path's extent, at least 5 mm
     tolerance: PositiveFloat | None = None
     check_workspace: Flag = True        # check the path is reachable before the run
     initial: InitialConfig = InitialConfig()
+
+
+    @model_validator(mode="after")
+    def _default_transient(self):
+        if self.transient is None:       # a derived default, recorded with the run's config
+            object.__setattr__(self, "transient", default_transient(self.duration))
+        return self
+
+
+def default_transient(duration: float) -> float:
+    """The start-up transient [s] a run's verdict leaves out by default: 1 s, or half the
+    run when it is shorter (so that a short run is judged on its second half)."""
+    return min(1.0, 0.5 * float(duration))
 
 
 class EncoderConfig(Strict):

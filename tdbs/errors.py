@@ -17,6 +17,8 @@ __all__ = [
     "OutputExists",
     "ReplayError",
     "ContinueError",
+    "ArgumentError",
+    "ArgumentTypeError",
     "ControllerInputError",
     "ParameterLocked",
     "KernelError",
@@ -112,7 +114,20 @@ class ContinueError(TdbsError):
     exit_code = 8
 
 
-class ControllerInputError(TdbsError, ValueError):
+class ArgumentError(TdbsError, ValueError):
+    """A Python call was given a wrong argument (a negative duration, a q0 of the wrong
+    length, a non-finite value, a trajectory that returns the wrong shapes): the message
+    names the argument. A ValueError too, for callers that catch those."""
+
+    exit_code = 9
+
+
+class ArgumentTypeError(ArgumentError, TypeError):
+    """An argument of the wrong type (a robot that is not a :class:`~tdbs.model.Robot`) or
+    an unknown keyword: the message names it. A TypeError (and ValueError) too."""
+
+
+class ControllerInputError(ArgumentError):
     """A ``reset``/``step`` argument has the wrong length, is not numeric, or is not finite.
 
     Raised by :class:`~tdbs.control.Controller` before any backend runs, so every backend
@@ -166,7 +181,8 @@ EXIT_CODES = {
     6: "output folder exists (OutputExists): pass --force to overwrite",
     7: "replay error (ReplayError): the run or its robot cannot be shown",
     8: "continue error (ContinueError): the run folder cannot be continued",
-    9: "controller misuse from Python (ControllerInputError, ParameterLocked)",
+    9: "misuse from Python: a wrong argument (ArgumentError), controller input "
+       "(ControllerInputError) or a locked parameter (ParameterLocked)",
     10: "run stopped at a singular Jacobian (status 'singular'); results so far saved",
     11: "run diverged (status 'diverged'); results so far saved",
     12: "sweep finished with failed cases (see the table)",

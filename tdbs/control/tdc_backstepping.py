@@ -47,7 +47,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..errors import KernelError
+from .._arguments import of_type
+from ..errors import ArgumentError, ArgumentTypeError, KernelError
 from ..model.robot import Robot
 from .base import VELOCITY_SOURCES, Controller
 from .filters import LowPass
@@ -78,7 +79,7 @@ def _floats(value, name):
     try:
         return tuple(float(v) for v in value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a list of numbers, got {value!r}") from None
+        raise ArgumentError(f"{name} must be a list of numbers, got {value!r}") from None
 
 
 @dataclass(frozen=True)
@@ -134,36 +135,36 @@ class TDCParameters:
             try:
                 put(name, float(getattr(self, name)))
             except (TypeError, ValueError):
-                raise ValueError(f"{name} must be a number, got {getattr(self, name)!r}") from None
+                raise ArgumentError(f"{name} must be a number, got {getattr(self, name)!r}") from None
         for name in ("mu", "sigma", "period"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
-                raise ValueError(f"{name} must be > 0 and finite, got {value}")
+                raise ArgumentError(f"{name} must be > 0 and finite, got {value}")
         for name in ("rho", "posture_gain"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
-                raise ValueError(f"{name} must be >= 0 and finite, got {value}")
+                raise ArgumentError(f"{name} must be >= 0 and finite, got {value}")
         if self.posture_damping is not None:
             put("posture_damping", float(self.posture_damping))
             if not self.posture_damping >= 0:
-                raise ValueError(f"posture_damping must be >= 0, got {self.posture_damping}")
+                raise ArgumentError(f"posture_damping must be >= 0, got {self.posture_damping}")
         for name, allowed in (("velocity", VELOCITY_SOURCES), ("inertia", INERTIA_MODELS),
                               ("tde_filter_input", TDE_FILTER_INPUTS)):
             if getattr(self, name) not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+                raise ArgumentError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         put("jacobian_options", MappingProxyType(dict(self.jacobian_options or {})))
         put("inertia_diagonal", _floats(self.inertia_diagonal, "inertia_diagonal"))
         if self.inertia_diagonal is not None and not all(v > 0 for v in self.inertia_diagonal):
-            raise ValueError(f"inertia_diagonal must be > 0 [kg·m²], got {self.inertia_diagonal}")
+            raise ArgumentError(f"inertia_diagonal must be > 0 [kg·m²], got {self.inertia_diagonal}")
         put("q_rest", _floats(self.q_rest, "q_rest"))
         put("voltage_limit", bool(self.voltage_limit))
         if self.tde_filter_order not in (1, 2):
-            raise ValueError(f"the filter order must be 1 or 2, got {self.tde_filter_order}")
+            raise ArgumentError(f"the filter order must be 1 or 2, got {self.tde_filter_order}")
         if self.tde_filter_cutoff is not None:
             put("tde_filter_cutoff", float(self.tde_filter_cutoff))
             nyquist = 0.5 / self.period
             if not 0 < self.tde_filter_cutoff < nyquist:
-                raise ValueError(f"the filter cut-off must be in (0, {nyquist:g}) Hz (below the "
+                raise ArgumentError(f"the filter cut-off must be in (0, {nyquist:g}) Hz (below the "
                                  f"Nyquist frequency of the control period), got "
                                  f"{self.tde_filter_cutoff} Hz")
 
@@ -257,6 +258,12 @@ class TDCBackstepping(Controller):
         if isinstance(strategy, JacobianStrategy):
             settings["jacobian"] = strategy.name
             settings["jacobian_options"] = strategy.options
+        of_type(model, "model", Robot, "the estimated Robot (tdbs.estimate)")
+        unknown = sorted(set(settings) - set(PARAMETER_NAMES))
+        if unknown:
+            raise ArgumentTypeError(f"TDCBackstepping has no parameter {unknown[0]!r}; its "
+                                    f"parameters are {', '.join(PARAMETER_NAMES)}",
+                                    key=unknown[0])
         if params is None:
             params = TDCParameters(**settings)
         elif settings:
@@ -274,7 +281,7 @@ class TDCBackstepping(Controller):
         object.__setattr__(self, "strategy", strategy)
         for name, value in (("inertia_diagonal", p.inertia_diagonal), ("q_rest", p.q_rest)):
             if value is not None and len(value) != self.n:
-                raise ValueError(f"{name} needs {self.n} values, got {len(value)}")
+                raise ArgumentError(f"{name} needs {self.n} values, got {len(value)}")
         K = model.K.copy()
         K.flags.writeable = False
         u_max = model.u_max.copy() if p.voltage_limit else np.full(self.n, np.inf)

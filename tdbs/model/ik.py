@@ -21,8 +21,15 @@ def inverse_kinematics(robot: Robot, x, q_guess, *, tol: float = 1e-10, iteratio
     Returns:
         (q, residual) with the residual ‖e(X(q), x)‖ (m, and rad for pose tasks).
     """
-    x = np.asarray(x, dtype=float)
-    q = np.array(q_guess, dtype=float)
+    from .._arguments import joint_vector, number, of_type, whole
+
+    of_type(robot, "robot", Robot, "a Robot (tdbs.load_robot)")
+    x = joint_vector(x, "x", robot.task.size, "m" if robot.task.kind == "position" else
+                     "m, and a quaternion (x, y, z, w)", "task coordinate")
+    q = joint_vector(q_guess, "q_guess", robot.n, "rad").copy()
+    number(tol, "tol", "m")
+    number(damping, "damping", "m²")
+    whole(iterations, "iterations")
     lo, hi = robot.lower_limits, robot.upper_limits
     residual = np.inf
     for _ in range(iterations):

@@ -238,8 +238,11 @@ def load_robot(source, *, check_meshes: bool = True) -> Robot:
     Returns:
         The true-plant :class:`Robot`, with drives from the actuator YAML.
     """
+    from .._arguments import of_type
     from .._shipped import robot_path
 
+    of_type(source, "source", (str, os.PathLike), "a robot folder, its robot.yaml or a "
+            "shipped robot's name")
     source = robot_path(source)
     path = source / ROBOT_FILE if source.is_dir() else source
     if not path.exists():

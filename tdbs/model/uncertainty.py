@@ -65,7 +65,10 @@ class Uncertainty:
 
 def estimate(robot: Robot, uncertainty: Uncertainty) -> Robot:
     """The estimated model of ``robot`` under ``uncertainty`` (a new Robot; ``robot`` unchanged)."""
-    u = uncertainty
+    from .._arguments import of_type
+
+    of_type(robot, "robot", Robot, "a Robot (tdbs.load_robot)")
+    u = of_type(uncertainty, "uncertainty", Uncertainty, "an Uncertainty (tdbs.Uncertainty)")
     model = robot.model.copy()
     for i in range(1, model.njoints):
         placement = model.jointPlacements[i]

@@ -25,7 +25,7 @@ CHECK_PERIODS = 256
 
 def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, duration: float,
              period: float | None = None, substeps: int = 1, q0=None, dq0=None,
-             saturation: bool = True, max_error: float = 1.0, transient: float = 1.0,
+             saturation: bool = True, max_error: float = 1.0, transient: float | None = None,
              progress=None, stop=None, sensors: Sensors | None = None,
              start: dict | None = None, backend: str = "auto",
              tolerance: float | None = None, engine: str = "pinocchio",
@@ -67,6 +67,9 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
             ``static_friction``, ``joint_limits``, ``obstacle``, ``tip_radius``; its contact
             force [N] is logged as ``contact_force`` when there is an obstacle).
         max_error: ‖X − X_d‖ [m] beyond which the run stops with status ``diverged``.
+        transient: the start-up [s] the verdict (and ``max_error_after_transient_m``) leaves
+            out; None: 1 s, or half the run when it is shorter. A run no longer than it is
+            judged over its whole length (:func:`judged_error`).
         progress: a callable(k, N) told the step count now and then, or None.
         stop: a callable returning True to stop now with status ``interrupted``.
         sensors: the measurement model, or None for exact measurements.
@@ -87,36 +90,21 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         ``stop``) lets :func:`simulate` continue the run.
     """
     n, m, size = robot.n, robot.m, robot.task.size
-    own = getattr(controller, "period", None)
-    if period is None:
-        if own is None:
-            raise ValueError("simulate needs the control period: the controller has no "
-                             "'period' attribute, pass period=...")
-        period = own
-    elif own is not None and float(period) != float(own):
-        raise ValueError(f"the controller was built for a period of {own} s, simulate was "
-                         f"given {period} s: build the controller with the period to run")
-    period = float(period)
-    if not isinstance(substeps, int) or substeps < 1:
-        raise ValueError(f"substeps must be a whole number >= 1, got {substeps!r}")
+    period, q0, dq0 = _checked_arguments(robot, controller, trajectory, duration, period,
+                                         substeps, q0, dq0, start, max_error, transient,
+                                         tolerance, engine)
     N = int(round(duration / period)) + 1       # samples of the whole run, from t = 0
     if engine == "mujoco":   # the second engine (docs/engines.md)
         from .mujoco_plant import MujocoPlant
 
         plant = MujocoPlant(robot, period / substeps, saturation, **(engine_options or {}))
-    elif engine == "pinocchio":
-        plant = Plant(robot, period / substeps, saturation, backend)
     else:
-        raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
+        plant = Plant(robot, period / substeps, saturation, backend)
     if sensors is not None and sensors.ideal:
         sensors = None
     if start is None:
-        if q0 is None:
-            raise ValueError("simulate needs q0, the initial joint positions [rad] (or start, "
-                             "an earlier run's checkpoint)")
         k0 = 0
         u_applied = None                        # before t = 0: the reset's u (zero)
-        q0 = np.asarray(q0, dtype=float)
         plant.reset(0.0, q0, np.zeros(n) if dq0 is None else dq0)
         if sensors is None:
             controller.reset(0.0, plant.q, plant.dq)
@@ -155,6 +143,10 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     clean = False                  # the loop left between two periods: a checkpoint is valid
     if tolerance is None:
         tolerance = default_tolerance(trajectory, duration)
+    if transient is None:
+        from ..config import default_transient
+
+        transient = default_transient(duration)
 
     def result(k, status, message, wall, clean) -> Result:
         """The run's samples before sample k."""
@@ -254,6 +246,52 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         status, message = "interrupted", f"interrupted at t = {k * period:.4f} s"
     wall = time.perf_counter() - wall
     return result(k, status, message, wall, clean)
+
+
+def _checked_arguments(robot, controller, trajectory, duration, period, substeps, q0, dq0,
+                       start, max_error, transient, tolerance, engine):
+    """(period [s], q0, dq0) after checking every argument of :func:`simulate`; an
+    :class:`~tdbs.errors.ArgumentError` naming the first wrong one."""
+    from .. import _arguments as a
+    from ..config import MAX_SAMPLES
+    from ..errors import ArgumentError
+
+    a.of_type(robot, "robot", Robot, "a Robot (tdbs.load_robot)")
+    own = getattr(controller, "period", None)
+    if period is None:
+        if own is None:
+            raise ArgumentError("simulate needs the control period: the controller has no "
+                                "'period' attribute, pass period=...", key="period")
+        period = own
+    elif own is not None and float(period) != float(own):
+        raise ArgumentError(f"the controller was built for a period of {own} s, simulate was "
+                            f"given {period} s: build the controller with the period to run",
+                            key="period")
+    period = a.number(period, "period", "s")
+    duration = a.number(duration, "duration", "s")
+    if duration / period + 1 > MAX_SAMPLES:
+        raise ArgumentError(
+            f"duration = {duration:g} s at a period of {period:g} s is "
+            f"{duration / period + 1:.3g} samples, more than the {MAX_SAMPLES:.0e} a run "
+            "holds in memory", key="duration", hint="run it in pieces (start=the last "
+            "result's checkpoint)")
+    a.whole(substeps, "substeps")
+    a.number(max_error, "max_error", "m")
+    if transient is not None:
+        a.number(transient, "transient", "s", strict=False)
+    if tolerance is not None:
+        a.number(tolerance, "tolerance", "m")
+    if engine not in ("pinocchio", "mujoco"):
+        raise ArgumentError(f"engine must be pinocchio or mujoco, got {engine!r}", key="engine")
+    a.trajectory_shapes(trajectory, robot.task.size, robot.m)
+    if start is None:
+        if q0 is None:
+            raise ArgumentError("simulate needs q0, the initial joint positions [rad] (or "
+                                "start, an earlier run's checkpoint)", key="q0")
+        q0 = a.joint_vector(q0, "q0", robot.n, "rad")
+        if dq0 is not None:
+            dq0 = a.joint_vector(dq0, "dq0", robot.n, "rad/s")
+    return period, q0, dq0
 
 
 def _what_ran(robot: Robot) -> dict:
