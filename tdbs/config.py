@@ -299,11 +299,12 @@ class SimulationConfig(Strict):
     initial: InitialConfig = InitialConfig()
 
 
-    @model_validator(mode="after")
-    def _default_transient(self):
-        if self.transient is None:       # a derived default, recorded with the run's config
-            object.__setattr__(self, "transient", default_transient(self.duration))
-        return self
+    @property
+    def transient_s(self) -> float:
+        """The start-up transient [s] of a run of this duration (``transient``, or its
+        default; derived from the duration, so a run continued to a later end gets the
+        transient of one run to that end)."""
+        return default_transient(self.duration) if self.transient is None else self.transient
 
 
 def default_transient(duration: float) -> float:

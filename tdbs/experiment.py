@@ -77,7 +77,7 @@ class Experiment:
                           dq0=self.dq0, saturation=self.config.amplifier_saturation,
                           max_error=sim.max_error, backend=self.backend,
                           tolerance=sim.tolerance,
-                          transient=sim.transient, progress=progress, stop=stop,
+                          transient=sim.transient_s, progress=progress, stop=stop,
                           sensors=self.sensors, start=start, checkpoint=checkpoint,
                           checkpoint_every=every)
         return self._described(result)
@@ -525,7 +525,7 @@ def _joined(earlier: Result, piece: Result, experiment: Experiment) -> Result:
                                                      "robot_path", "q0_rad")
                if key in earlier.summary}
     figures = summarize(result.arrays, experiment.plant.u_max,
-                        transient=config.simulation.transient)
+                        transient=config.simulation.transient_s)
     status = piece.summary["status"]
     message = piece.summary["message"] if status != "off_track" else ""
     if status == "off_track":                   # judged again on the whole run below

@@ -156,11 +156,11 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
                           file=config.source, key="controller.type")
     sim = config.simulation
     period = config.controller.period
-    if objective == "late" and round(sim.duration / period) * period < sim.transient:
+    if objective == "late" and round(sim.duration / period) * period < sim.transient_s:
         raise ConfigError(
             f"tdbs tune minimises the error after the transient, and simulation.duration = "
             f"{sim.duration:g} s ends before simulation.transient = "
-            f"{sim.transient:g} s", file=config.source, key="simulation.duration",
+            f"{sim.transient_s:g} s", file=config.source, key="simulation.duration",
             hint="make the run longer than the transient, lower simulation.transient, or "
                  "pass --objective max (the error over the whole run)")
     from . import budget
