@@ -61,7 +61,8 @@ def bound_count(count, *, key: str, limit: int, unit: str, why: str,
         raise error(f"{key} is a whole number of {unit} >= 1, got {count!r}", key=key,
                     file=file)
     if number > limit:
-        raise error(f"{key} asks for {number:.3g} {unit}, more than the {limit:,} one request "
+        shown = f"{number:,.0f}" if number < 1e5 else f"{number:.3g}"
+        raise error(f"{key} asks for {shown} {unit}, more than the {limit:,} one request "
                     f"may ({why})", key=key, file=file,
                     hint=hint or f"ask for at most {limit:,}")
     return int(number)

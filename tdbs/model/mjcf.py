@@ -59,7 +59,9 @@ def check_mjcf(path: Path):
     from .urdf import UrdfFacts, read_xml
 
     path = Path(path)
-    root = read_xml(path, path.read_bytes(), "MJCF", "mujoco")
+    data = path.read_bytes()
+    root = read_xml(path, data, "MJCF", "mujoco")
+    lines = data.decode("utf-8", "replace").splitlines()
     for element in root.iter():
         tag = element.tag
         if not isinstance(tag, str):        # a comment or processing instruction
@@ -68,13 +70,13 @@ def check_mjcf(path: Path):
             inner = next((c.tag for c in element if isinstance(c.tag, str)), None)
             what = f"<{tag}>" + (f" (<{inner}>)" if inner and tag == "equality" else "")
             why = REFUSED_ELEMENTS[tag] + ("" if tag in ("actuator", "include") else _ENGINES)
-            _refuse(path, element, f"{what}: {why}",
+            _refuse(path, lines, element, f"{what}: {why}",
                     f"remove the <{tag}> element" + (
                         ", and put the included file's content in its place"
                         if tag == "include" else ""))
         for (owner, attribute), why in REFUSED_ATTRIBUTES.items():
             if tag == owner and _nonzero(element.get(attribute)):
-                _refuse(path, element, f"<{tag} {attribute}=\"{element.get(attribute)}\">: "
+                _refuse(path, lines, element, f"<{tag} {attribute}=\"{element.get(attribute)}\">: "
                         f"{why}{_ENGINES}", f"remove the {attribute} attribute (or set it to 0)")
     return UrdfFacts()
 
@@ -89,6 +91,16 @@ def _nonzero(text) -> bool:
         return False
 
 
-def _refuse(path: Path, element, what: str, hint: str):
-    raise RobotModelError(f"line {element.sourceline}: {what}", file=path,
+def _refuse(path: Path, lines, element, what: str, hint: str):
+    raise RobotModelError(f"line {_start_line(lines, element)}: {what}", file=path,
                           hint=hint)
+
+
+def _start_line(lines, element) -> int:
+    """The line where the element's start tag begins (libxml2 gives the line where it ends,
+    for a tag over several lines)."""
+    line = element.sourceline or 1
+    for k in range(min(line, len(lines)), 0, -1):
+        if f"<{element.tag}" in lines[k - 1]:
+            return k
+    return line

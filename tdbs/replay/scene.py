@@ -105,7 +105,8 @@ def _frame_count(span: float, fps: float, samples: int) -> int:
     rate = (samples - 1) / span if span > 0 else 0.0
     budget.bound_count(frames, key="fps", limit=budget.MAX_FRAMES, unit="frames",
                        error=ReplayError, hint=f"lower --fps to at most "
-                       f"{(budget.MAX_FRAMES - 1) / span if span > 0 else 30:.4g}", why=(
+                       f"{math.floor((budget.MAX_FRAMES - 1) / span) if span > 0 else 30:d}",
+                       why=(
                            f"at --fps {fps:g} over the {span:g} s run; about "
                            f"{budget.FRAME_PAGE_B / 1e3:.0f} kB of page each"
                            + (f"; the run has {rate:.4g} samples/s, more frames only "
