@@ -115,5 +115,5 @@ def _duration(seconds: float) -> str:
 def _size(size: float) -> str:
     for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
         if size >= scale:
-            return f"{size / scale:.2g} {unit}"
+            return f"{size / scale:.3g} {unit}"
     return f"{size:.0f} B"

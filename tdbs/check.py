@@ -157,7 +157,7 @@ def check(experiment, samples: int = SAMPLES) -> CheckReport:
 
     samples = budget.bound_count(
         samples, key="--samples", limit=budget.MAX_CHECK_SAMPLES, unit="path points",
-        why=f"about {budget.CHECK_POINT_S * 1e3:.1g} ms and {budget.CHECK_POINT_B / 1e3:.0f} "
+        why=f"about {budget.CHECK_POINT_S * 1e3:.2g} ms and {budget.CHECK_POINT_B / 1e3:.0f} "
             "kB each; the margins vary on the scale of the path, not of its points")
     budget.announce(f"tdbs check of {samples + 1:,} path points",
                     (samples + 1) * budget.CHECK_POINT_S, (samples + 1) * budget.CHECK_POINT_B)
