@@ -233,7 +233,12 @@ def check_config(path, fixed=(), *, samples: int = SAMPLES, monte_carlo: int | N
     if count:
         from .montecarlo import make_samples
 
+        from . import budget
+
         _, cases, _ = make_samples(path, count, seed, list(fixed))
+        points = max(50, samples // 4) + 1
+        budget.announce(f"tdbs check of {count:,} Monte Carlo samples", count * (
+            budget.RUN_START_S + points * budget.CHECK_POINT_S), points * budget.CHECK_POINT_B)
         worst = {f.name: (f, "the nominal config") for f in report.findings}
         for case in cases:
             other = check(build(load_config(path, list(case.overrides))),
