@@ -19,6 +19,8 @@ from .control import (
     TransposeJacobian,
 )
 from .errors import (
+    ArgumentError,
+    ArgumentTypeError,
     ConfigError,
     ContinueError,
     ControllerInputError,
@@ -64,7 +66,8 @@ from .trajectories import (
 __version__ = tdbs_version()  # the installed package's (pyproject.toml), as tdbs --version
 
 __all__ = [
-    "Circle", "ComputedTorque", "ConfigError", "ContinueError", "Controller",
+    "ArgumentError", "ArgumentTypeError", "Circle", "ComputedTorque", "ConfigError",
+    "ContinueError", "Controller",
     "ControllerInputError", "KernelError", "ParameterLocked", "TDCParameters",
     "JacobianTransposePD", "JointPID", "DCMotor", "DampedLeastSquares", "Disturbance",
     "Drive", "Drives", "Experiment", "FrameNotFound", "InverseJacobian", "JointFriction",

@@ -277,7 +277,8 @@ def _translate(schema, exc: ValidationError, *, file, lines, error, prefix, over
         msg = msg[len("Value error, "):]
     if not loc and not isinstance(value, dict):   # the whole file is text, a list, a number
         return error(f"is not YAML keys and values: it reads as "
-                     f"{_KINDS.get(type(value).__name__, 'a value')} {shorten(value)}", file=file, hint="is it the file meant here? "
+                     f"{_KINDS.get(type(value).__name__, 'a value')} {shorten(value)}",
+                     file=file, hint="is it the file meant here? "
                      "docs/configuration.md and docs/models.md describe each file")
     got = "" if isinstance(value, dict) else f" (got {shorten(value)})"
     return error(f"{where}{msg}{got}", file=file, key=key or None)

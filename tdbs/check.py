@@ -231,9 +231,8 @@ def check_config(path, fixed=(), *, samples: int = SAMPLES, monte_carlo: int | N
     report = check(build(config), samples=samples)
     count = (20 if monte_carlo is None else monte_carlo) if config.montecarlo else 0
     if count:
-        from .montecarlo import make_samples
-
         from . import budget
+        from .montecarlo import make_samples
 
         _, cases, _ = make_samples(path, count, seed, list(fixed))
         points = max(50, samples // 4) + 1

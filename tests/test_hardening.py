@@ -259,7 +259,7 @@ def test_every_bad_argument_is_a_tdbs_error_that_names_it(elbow, law34, data):
         call()
     assert name in str(info.value), str(info.value)
     assert isinstance(info.value, ValueError)      # as the numpy errors it replaces
-    assert info.value.exit_code == 9 or name == "uncertainty.mass"
+    assert info.value.exit_code == 9
 
 
 def test_argument_errors_are_value_errors_and_type_errors_where_python_says_so():

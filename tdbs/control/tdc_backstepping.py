@@ -135,7 +135,8 @@ class TDCParameters:
             try:
                 put(name, float(getattr(self, name)))
             except (TypeError, ValueError):
-                raise ArgumentError(f"{name} must be a number, got {getattr(self, name)!r}") from None
+                raise ArgumentError(f"{name} must be a number, got {getattr(self, name)!r}") \
+                    from None
         for name in ("mu", "sigma", "period"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
@@ -155,7 +156,8 @@ class TDCParameters:
         put("jacobian_options", MappingProxyType(dict(self.jacobian_options or {})))
         put("inertia_diagonal", _floats(self.inertia_diagonal, "inertia_diagonal"))
         if self.inertia_diagonal is not None and not all(v > 0 for v in self.inertia_diagonal):
-            raise ArgumentError(f"inertia_diagonal must be > 0 [kg·m²], got {self.inertia_diagonal}")
+            raise ArgumentError(f"inertia_diagonal must be > 0 [kg·m²], got "
+                                f"{self.inertia_diagonal}")
         put("q_rest", _floats(self.q_rest, "q_rest"))
         put("voltage_limit", bool(self.voltage_limit))
         if self.tde_filter_order not in (1, 2):

@@ -26,8 +26,8 @@ from pydantic import Field, field_validator
 from .._yaml import Strict, read_yaml, validate
 from ..errors import RobotModelError
 from .drives import DCMotor, Disturbance, Drive, Drives, JointFriction
-from .robot import Robot, TaskSpace
 from .mjcf import check_mjcf
+from .robot import Robot, TaskSpace
 from .urdf import UrdfFacts, check_urdf
 
 __all__ = ["load_robot", "load_actuators", "robot_from_spec", "example_robot_data_names",
