@@ -320,6 +320,8 @@ def _announce(todo, jobs, keep_runs: bool) -> None:
     a run of the first case's config; :mod:`tdbs.budget`); without ``keep_runs`` they keep
     a line each, not a folder."""
     from .budget import announce_runs
+    from .config import load_config
+    from .errors import TdbsError
 
     try:
         config = load_config(todo[0].config, todo[0].overrides)
