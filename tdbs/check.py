@@ -153,6 +153,14 @@ def path_states(robot, trajectory, duration: float, q_start, samples: int = SAMP
 def check(experiment, samples: int = SAMPLES) -> CheckReport:
     """The checks of the module's docstring for a built :class:`~tdbs.experiment.Experiment`
     (``tdbs.build(config)``), along ``samples`` + 1 points of its path."""
+    from . import budget
+
+    samples = budget.bound_count(
+        samples, key="--samples", limit=budget.MAX_CHECK_SAMPLES, unit="path points",
+        why=f"about {budget.CHECK_POINT_S * 1e3:.2g} ms and {budget.CHECK_POINT_B / 1e3:.0f} "
+            "kB each; the margins vary on the scale of the path, not of its points")
+    budget.announce(f"tdbs check of {samples + 1:,} path points",
+                    (samples + 1) * budget.CHECK_POINT_S, (samples + 1) * budget.CHECK_POINT_B)
     plant, controller = experiment.plant, experiment.controller
     duration = experiment.config.simulation.duration
     t, Q, dQ, ddQ = path_states(plant, experiment.trajectory, duration, experiment.q0, samples)
@@ -223,9 +231,13 @@ def check_config(path, fixed=(), *, samples: int = SAMPLES, monte_carlo: int | N
     report = check(build(config), samples=samples)
     count = (20 if monte_carlo is None else monte_carlo) if config.montecarlo else 0
     if count:
+        from . import budget
         from .montecarlo import make_samples
 
         _, cases, _ = make_samples(path, count, seed, list(fixed))
+        points = max(50, samples // 4) + 1
+        budget.announce(f"tdbs check of {count:,} Monte Carlo samples", count * (
+            budget.RUN_START_S + points * budget.CHECK_POINT_S), points * budget.CHECK_POINT_B)
         worst = {f.name: (f, "the nominal config") for f in report.findings}
         for case in cases:
             other = check(build(load_config(path, list(case.overrides))),

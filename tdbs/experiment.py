@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .config import RunConfig
+from .config import MAX_SAMPLES, RunConfig
 from .control import Controller, TDCBackstepping
 from .control.computed_torque import ComputedTorque
 from .control.joint_pid import JointPID
@@ -28,12 +28,12 @@ from .errors import (
     TaskError,
 )
 from .model import Disturbance, Robot, Uncertainty, estimate, load_robot
-from .model.ik import check_reachable, distance, inverse_kinematics, miss
+from .model.ik import check_reachable, check_within_limits, distance, inverse_kinematics, miss
 from .results import Result, summarize
 from .run_folder import changed_model_files, lock, model_files, prepare_output, writing
 from .sim import simulate
 from .sim.sensors import Sensors
-from .sim.simulate import track_status
+from .sim.simulate import judged_error, track_status
 from .trajectories import Circle, Line, MinimumJerk, Pose, Trajectory
 
 __all__ = ["Experiment", "BuildCache", "build", "build_controller", "build_sensors",
@@ -77,7 +77,7 @@ class Experiment:
                           dq0=self.dq0, saturation=self.config.amplifier_saturation,
                           max_error=sim.max_error, backend=self.backend,
                           tolerance=sim.tolerance,
-                          transient=sim.transient, progress=progress, stop=stop,
+                          transient=sim.transient_s, progress=progress, stop=stop,
                           sensors=self.sensors, start=start, checkpoint=checkpoint,
                           checkpoint_every=every)
         return self._described(result)
@@ -308,6 +308,11 @@ def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> 
             check_reachable(plant, trajectory, config.simulation.duration, q0)
         else:
             cache.check_reachable(config, plant, trajectory, q0)
+    if config.plant.obstacle is not None:    # the tip inside it at t = 0: refused now
+        from .sim.mujoco_plant import MujocoPlant
+
+        MujocoPlant(plant, config.controller.period, **engine_options(config.plant)).reset(
+            0.0, q0, np.zeros(plant.n))
     dq0 = config.simulation.initial.dq0
     return Experiment(config, plant, estimated, controller, trajectory, q0,
                       None if dq0 is None else np.array(dq0, dtype=float),
@@ -356,6 +361,7 @@ def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajector
     point = ", ".join(f"{v:.4f}" for v in x0[:3])
     if init.q0 is not None:
         q0 = np.array(init.q0, dtype=float)
+        check_within_limits(plant, q0, key="simulation.initial.q0")
         off = float(np.linalg.norm(plant.task_error(plant.task_position(q0), x0)))
         if off > init.tolerance:
             raise TaskError(f"the start configuration q0 puts the task frame "
@@ -370,6 +376,7 @@ def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajector
                         f"{miss(plant, q0, x0)}", key="trajectory", time=0.0,
                         hint="move the path into the workspace, or try another "
                         "simulation.initial.q_guess")
+    check_within_limits(plant, q0, key="trajectory", what="the start solved for X_d(0)")
     return q0
 
 
@@ -475,6 +482,11 @@ def _continue(run_dir: Path, until, out: Path, progress, stop, plots,
     if not math.isfinite(until):
         raise ContinueError(f"--until {until} is not a finite time", file=run_dir,
                             hint="give the end time in seconds, e.g. --until 20")
+    if until / period + 1 > MAX_SAMPLES:       # as a run's duration (RunConfig's check)
+        raise ContinueError(f"--until {until:g} s at controller.period = {period:g} s is "
+                            f"{until / period + 1:.3g} samples, more than the "
+                            f"{MAX_SAMPLES:.0e} a run holds in memory", file=run_dir,
+                            hint=f"continue to at most {(MAX_SAMPLES - 1) * period:g} s")
     if until < t_last + 0.5 * period:
         raise ContinueError(f"the run already reached t = {t_last:g} s; nothing to run to "
                             f"t = {until:g} s", file=run_dir,
@@ -518,14 +530,15 @@ def _joined(earlier: Result, piece: Result, experiment: Experiment) -> Result:
                                                      "robot_path", "q0_rad")
                if key in earlier.summary}
     figures = summarize(result.arrays, experiment.plant.u_max,
-                        transient=config.simulation.transient)
+                        transient=config.simulation.transient_s)
     status = piece.summary["status"]
     message = piece.summary["message"] if status != "off_track" else ""
     if status == "off_track":                   # judged again on the whole run below
         status = "ok"
     tolerance = piece.summary.get("tolerance_m")
     status, message = track_status(status, message, figures, tolerance)
-    summary.update(status=status, message=message, tolerance_m=tolerance)
+    summary.update(status=status, message=message, tolerance_m=tolerance,
+                   judged_over=judged_error(figures)[1])
     summary.update(figures)
     wall = sum(p["wall_time_s"] for p in pieces)
     summary["wall_time_s"] = wall

@@ -26,8 +26,9 @@ from pydantic import Field, field_validator
 from .._yaml import Strict, read_yaml, validate
 from ..errors import RobotModelError
 from .drives import DCMotor, Disturbance, Drive, Drives, JointFriction
+from .mjcf import check_mjcf
 from .robot import Robot, TaskSpace
-from .urdf import UrdfFacts, check_urdf, read_xml
+from .urdf import UrdfFacts, check_urdf
 
 __all__ = ["load_robot", "load_actuators", "robot_from_spec", "example_robot_data_names",
            "ROBOT_FILE"]
@@ -237,8 +238,11 @@ def load_robot(source, *, check_meshes: bool = True) -> Robot:
     Returns:
         The true-plant :class:`Robot`, with drives from the actuator YAML.
     """
+    from .._arguments import of_type
     from .._shipped import robot_path
 
+    of_type(source, "source", (str, os.PathLike), "a robot folder, its robot.yaml or a "
+            "shipped robot's name")
     source = robot_path(source)
     path = source / ROBOT_FILE if source.is_dir() else source
     if not path.exists():
@@ -378,14 +382,6 @@ def _stderr_kept():
         finally:
             os.dup2(saved, 2)
             os.close(saved)
-
-
-def check_mjcf(path: Path) -> UrdfFacts:
-    """An MJCF file is XML with a <mujoco> root; the rest is Pinocchio's MJCF parser's to
-    check (its errors are quoted). Mesh files are not checked here (the viewer reports
-    them)."""
-    read_xml(path, Path(path).read_bytes(), "MJCF", "mujoco")
-    return UrdfFacts()
 
 
 def _check_moves_mass(model: pin.Model, urdf: Path) -> None:
