@@ -21,6 +21,7 @@ __all__ = [
     "ParameterLocked",
     "KernelError",
     "OutputError",
+    "BackendNotice",
     "EXIT_CODES",
 ]
 
@@ -137,6 +138,12 @@ class OutputError(TdbsError):
     disk is full or a file-size limit is hit. Nothing of an earlier run is lost."""
 
     exit_code = 14
+
+
+class BackendNotice(UserWarning):
+    """Not an error: the compiled backend cannot run something (it lacks a feature, or the
+    built module is damaged), so the Python code runs it (same results, slower). One line;
+    the command line prints it as ``tdbs: note: ...``."""
 
 
 #: Exit codes of the ``tdbs`` command, also listed in docs/troubleshooting.md.

@@ -47,7 +47,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..errors import KernelError
+from ..errors import BackendNotice, KernelError
 from ..model.robot import Robot
 from .base import VELOCITY_SOURCES, Controller
 from .filters import LowPass
@@ -65,11 +65,6 @@ TDE_FILTER_INPUTS = ("estimate", "acceleration")
 INERTIA_MODELS = ("estimated", "diagonal")
 #: ``auto``: the compiled backend where it is built and supports the controller, else Python
 BACKENDS = ("auto", "python", "compiled")
-
-
-class BackendNotice(UserWarning):
-    """The compiled backend is built but lacks a feature this controller uses: it runs in
-    Python (same results, slower). One line, never an error."""
 
 
 def _floats(value, name):

@@ -19,9 +19,12 @@ from __future__ import annotations
 import importlib.machinery
 import importlib.util
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
+
+from ..errors import BackendNotice
 
 __all__ = ["FEATURES", "JOINTS", "available", "load", "status", "unsupported_controller",
            "unsupported_robot", "arm_description", "tdc", "plant", "module_path"]
@@ -41,7 +44,14 @@ FEATURES = {
     "joints": JOINTS,
 }
 
-_loaded = None          # the module, once loaded (False: looked for, not there)
+_loaded = None          # the module, once loaded (False: looked for, not there or damaged)
+_damage: str | None = None      # why the module there is not loaded, once checked
+_reported: set = set()          # the damaged modules already reported in this process
+
+
+class KernelNotice(BackendNotice):
+    """The compiled backend is there but cannot be used (damaged): the Python code runs.
+    One line per process, never an error."""
 
 
 def module_path() -> Path:
@@ -51,33 +61,68 @@ def module_path() -> Path:
     return path()
 
 
+def _exists(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except OSError:             # an unreachable cache folder: nothing built there
+        return False
+
+
 def load():
-    """The compiled module for this tdbs's sources, or None when it was not built (or is
-    turned off by ``TDBS_KERNEL=0``)."""
-    global _loaded
+    """The compiled module for this tdbs's sources, or None when it was not built, is turned
+    off by ``TDBS_KERNEL=0``, or is damaged (reported once per process, as a
+    :class:`KernelNotice`; :func:`status` says why). The module is checked before it is
+    loaded (:func:`tdbs.kernel.check.check`: its record, its hash, a trial in a child
+    process), so a broken build never takes the process down."""
+    global _loaded, _damage
     if os.environ.get("TDBS_KERNEL", "1") == "0":
         return None
     if _loaded is None:
+        from .build import build_key
+        from .check import check
+
         path = module_path()
-        _loaded = False
-        if path.exists():
-            loader = importlib.machinery.ExtensionFileLoader("_tdbs_kernel", str(path))
-            spec = importlib.util.spec_from_file_location("_tdbs_kernel", path, loader=loader)
-            module = importlib.util.module_from_spec(spec)
-            loader.exec_module(module)
-            _loaded = module
+        _loaded, _damage = False, None
+        if _exists(path):
+            _damage = check(path, build_key())
+            if _damage is None:
+                try:
+                    loader = importlib.machinery.ExtensionFileLoader("_tdbs_kernel", str(path))
+                    spec = importlib.util.spec_from_file_location("_tdbs_kernel", path,
+                                                                  loader=loader)
+                    module = importlib.util.module_from_spec(spec)
+                    loader.exec_module(module)
+                    _loaded = module
+                except (ImportError, OSError) as exc:
+                    _damage = f"it does not load: {' '.join(str(exc).split())[:200]}"
+            if _damage is not None and str(path) not in _reported:
+                _reported.add(str(path))
+                warnings.warn(KernelNotice(damage_notice(path, _damage)), stacklevel=2)
     return _loaded or None
+
+
+def damage_notice(path: Path, reason: str) -> str:
+    """The one line that says a built module is damaged, why, and how to mend it."""
+    return (f"the compiled backend in {path.parent} is damaged ({reason}): the Python code "
+            "runs; rebuild with 'tdbs kernel build --force'")
+
+
+def damage() -> str | None:
+    """Why the built module is not used (one phrase), or None (not built, or loaded)."""
+    load()
+    return _damage
 
 
 def _forget() -> None:
     """Look for the module again at the next :func:`load` (after a build)."""
-    global _loaded
+    global _loaded, _damage
     if _loaded is False:
-        _loaded = None
+        _loaded, _damage = None, None
+        _reported.clear()
 
 
 def available() -> bool:
-    """True if the compiled backend is built for these sources and not turned off."""
+    """True if the compiled backend is built for these sources, whole, and not turned off."""
     return load() is not None
 
 
@@ -85,7 +130,13 @@ def status(robot=None) -> str:
     """Whether runs (of ``robot``) use the compiled backend, and if not, why (one line)."""
     if os.environ.get("TDBS_KERNEL", "1") == "0":
         return "turned off by TDBS_KERNEL=0: the Python code runs"
-    if load() is None:
+    with warnings.catch_warnings():         # status says it itself
+        warnings.simplefilter("ignore", KernelNotice)
+        module = load()
+    if module is None:
+        if _damage is not None:
+            return (f"damaged ({_damage}): the Python code runs; rebuild with "
+                    "'tdbs kernel build --force'")
         return "not built (optional: 'tdbs kernel build'): the Python code runs"
     if robot is not None:
         reason = unsupported_robot(robot)
@@ -98,8 +149,9 @@ def _not_loaded() -> str | None:
     """Why the backend is not there (one phrase), or None when it is loaded."""
     if load() is not None:
         return None
-    return ("is turned off (TDBS_KERNEL=0)" if os.environ.get("TDBS_KERNEL", "1") == "0"
-            else "is not built")
+    if os.environ.get("TDBS_KERNEL", "1") == "0":
+        return "is turned off (TDBS_KERNEL=0)"
+    return "is damaged (see 'tdbs kernel status')" if _damage is not None else "is not built"
 
 
 def unsupported_plant(robot) -> str | None:

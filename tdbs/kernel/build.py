@@ -15,6 +15,7 @@ Needs a C++17 compiler (``$CXX``, else ``c++``) and the headers of ``pip install
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -26,7 +27,8 @@ import time
 from pathlib import Path
 
 from .._cache import cache_dir
-from ..errors import KernelError
+from ..errors import KernelError, OutputError
+from .check import check, file_sha256, probe, verdict_path, write_record
 
 __all__ = ["build", "module_path", "kernel_dir", "build_key", "SOURCES", "FLAGS"]
 
@@ -121,34 +123,87 @@ def build(*, jobs: int | None = None, memory_mb: float = MEMORY_BUDGET_MB, force
         force: rebuild even if the cache has it.
         log: where progress lines go (a callable taking a string, or None).
 
+    A module already there is checked first (:func:`tdbs.kernel.check.check`): a damaged one
+    is rebuilt. The new module is tried in a child process before it replaces the old one.
+
     Raises:
-        KernelError: no compiler, missing headers, or the compiler failed (its last lines).
+        KernelError: no compiler, missing headers, the compiler failed (its last lines), or
+            what it wrote is not a module that loads and runs.
+        OutputError: the cache folder cannot be made or written (a file, read-only).
     """
     log = log or (lambda _text: None)
     target = module_path()
-    if target.exists() and not force:
-        log(f"already built: {target}")
-        return target
-    cxx, includes = _compiler(), _includes()
     key = build_key()
+    if target.exists() and not force:
+        damage = check(target, key)
+        if damage is None:
+            log(f"already built: {target}")
+            return target
+        log(f"the module in {target.parent} is damaged ({damage}): rebuilding it")
+    cxx, includes = _compiler(), _includes()
     flags = [*FLAGS, f'-DTDBS_KERNEL_SOURCE="{key}"', *(f"-I{d}" for d in includes)]
     jobs = jobs or os.cpu_count() or 1
-    target.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+    with _build_folder(target.parent) as tmp:
         log(f"compiling {len(SOURCES)} translation units, up to {jobs} at a time within "
             f"{memory_mb or 'no'} MiB ({' '.join(cxx)} {' '.join(FLAGS[:3])})")
         _compile_all(cxx, flags, Path(tmp), jobs, memory_mb, log)
         built = Path(tmp) / target.name
         _run([*cxx, "-shared", *(str(Path(tmp) / (s + ".o")) for s in SOURCES), "-o",
               str(built)], "link")
-        os.replace(built, target)             # atomic: a half-written module is never loaded
+        _wrote(built, "the module", cxx)
+        reason = probe(built, key)          # before it is where runs look for it
+        if reason is not None:
+            raise KernelError(f"the module the compiler wrote fails its trial: {reason}",
+                              hint=f"check the compiler ({' '.join(cxx)}; set CXX for "
+                                   "another); tdbs runs in Python without the backend")
+        try:
+            sha256 = file_sha256(built)
+            os.replace(built, target)         # atomic: a half-written module is never loaded
+            write_record(target, key, sha256)
+            _write_verdict(target, sha256)
+        except OSError as exc:
+            raise _unusable(target.parent, exc) from None
     log(f"built {target} ({target.stat().st_size / 1e6:.1f} MB) in "
         f"{time.perf_counter() - start:.0f} s")
     from . import _forget
 
     _forget()
     return target
+
+
+def _write_verdict(target: Path, sha256: str) -> None:
+    """The trial just passed: record it, so that the first run does not try it again."""
+    import json
+
+    verdict_path(target, sha256).write_text(json.dumps({"sha256": sha256, "ok": True,
+                                                        "reason": None}), encoding="utf-8")
+
+
+def _unusable(folder: Path, exc: OSError) -> OutputError:
+    return OutputError(f"the compiled backend's cache folder {folder} cannot be written: "
+                       f"{exc.strerror or exc}",
+                       hint="set TDBS_CACHE_DIR (or TDBS_KERNEL_DIR) to a writable folder")
+
+
+@contextlib.contextmanager
+def _build_folder(folder: Path):
+    """A temporary folder inside ``folder`` (made if needed), or an OutputError naming it."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = tempfile.TemporaryDirectory(dir=folder)
+    except OSError as exc:
+        raise _unusable(folder, exc) from None
+    with tmp as path:
+        yield path
+
+
+def _wrote(path: Path, what: str, cxx: list[str]) -> None:
+    """A KernelError unless the compiler, exiting 0, wrote ``path``."""
+    if not path.is_file() or path.stat().st_size == 0:
+        raise KernelError(f"the compiler ({' '.join(cxx)}) exited 0 but wrote no {what} "
+                          f"({path.name})", hint="check the compiler, or set CXX to a C++17 "
+                                                 "compiler (g++, clang++)")
 
 
 def _compile_all(cxx, flags, folder: Path, jobs: int, memory_mb: float, log) -> None:
@@ -186,6 +241,7 @@ def _compile_all(cxx, flags, folder: Path, jobs: int, memory_mb: float, log) -> 
                 tail = "\n".join(output.strip().splitlines()[-15:])
                 raise KernelError(f"compiling {name} failed (exit {process.returncode}):\n"
                                   f"{tail}")
+            _wrote(folder / (name + ".o"), f"object file for {name}", cxx)
             log(f"  {name}: {time.perf_counter() - start:.0f} s")
 
 
