@@ -361,5 +361,5 @@ def test_plant_and_controller_give_the_same_reason_when_the_backend_is_off(monke
     plant = Plant(robot, 1e-3)
     law = TDCBackstepping(estimate(robot, Uncertainty.links(0.9)), period=1e-3)
     assert plant.backend == law.backend == "python"
-    assert plant.backend_note == kernel_module.unsupported_controller(law) == \
+    assert plant.backend_note == law.backend_note == kernel_module.unsupported_law(law.law) == \
         "is turned off (TDBS_KERNEL=0)"

@@ -25,13 +25,15 @@ def butterworth(cutoff: float, period: float, order: int) -> tuple[np.ndarray, n
 
 class LowPass:
     """Butterworth low-pass of ``order`` 1 or 2 with cut-off ``cutoff`` [Hz], sampled every
-    ``period`` [s], on vectors of ``size``.
+    ``period`` [s], on vectors of ``size``; ``coefficients``: its (b, a) when already computed
+    by :func:`butterworth` (a resolved law carries them).
 
     Raises:
         ValueError: the cut-off is not below the Nyquist frequency 1/(2·period).
     """
 
-    def __init__(self, cutoff: float, period: float, size: int, order: int = 1):
+    def __init__(self, cutoff: float, period: float, size: int, order: int = 1,
+                 coefficients: tuple | None = None):
         nyquist = 0.5 / period
         if not 0 < cutoff < nyquist:
             raise ValueError(f"the filter cut-off must be in (0, {nyquist:g}) Hz (below the "
@@ -39,7 +41,8 @@ class LowPass:
         if order not in (1, 2):
             raise ValueError(f"the filter order must be 1 or 2, got {order}")
         self.cutoff, self.order, self.period = float(cutoff), order, float(period)
-        self.b, self.a = butterworth(cutoff, period, order)
+        self.b, self.a = (butterworth(cutoff, period, order) if coefficients is None
+                          else (np.array(coefficients[0]), np.array(coefficients[1])))
         self.z = np.zeros((order, size))        # the delay line of direct form II transposed
         self._out = np.zeros(size)
         self._tmp = np.zeros(size)

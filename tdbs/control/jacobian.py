@@ -56,6 +56,9 @@ class _MinimumNorm:
         self.rcond = float(rcond)
         self._work = {}
 
+    def __getstate__(self):      # the buffers hold a view of each other: a copy makes them anew
+        return {"rcond": self.rcond, "_work": {}}
+
     def _buffer(self, m, n):
         work = self._work.get((m, n))
         if work is None:

@@ -28,14 +28,12 @@ pass a Butterworth low-pass filter (``tde_filter_cutoff``, :mod:`~tdbs.control.f
 in the paper: on the whole estimate ĥ (``estimate``, the default: both terms of Eq. 8 filtered
 alike) or on q̈(t − λ) alone (``acceleration``). docs/sensors.md measures both.
 
-This module is the reference implementation. The parameters are one immutable
-:class:`TDCParameters`; the law runs in :meth:`TDCBackstepping._python_step`, or, when the
-optional compiled backend is built and supports the controller, in it
-(:mod:`tdbs.kernel`, tested equal to this code to 1e-12); docs/architecture.md describes the
-design. The step is written for a 1 kHz loop (docs/performance.md): the model terms come from
-one forward-kinematics pass (:meth:`~tdbs.model.Robot.jacobian_and_drift`) and intermediate
-vectors live in buffers made once. The published values ``u``, ``Z`` and ``h_hat`` are fresh
-arrays each period, so a caller may keep them.
+The parameters are one immutable :class:`TDCParameters`, resolved once with the model into a
+:class:`~tdbs.control.law.ResolvedLaw` (every default and derived flag); the law runs in the
+backend chosen once from the registry :data:`~tdbs.control.backends.LAW_BACKENDS`: the
+reference in Python (:mod:`tdbs.control.tdc_python`), or, when it is built and supports the
+law, the compiled one (:mod:`tdbs.kernel`, tested equal to the reference to 1e-12).
+docs/architecture.md describes the design.
 """
 
 from __future__ import annotations
@@ -47,23 +45,22 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..errors import BackendNotice, KernelError
+from .._backends import choose
+from ..errors import BackendNotice
 from ..model.robot import Robot
+from .backends import LAW_BACKENDS
 from .base import VELOCITY_SOURCES, Controller
-from .filters import LowPass
 from .jacobian import InverseJacobian, JacobianStrategy, TransposeJacobian, make_strategy
+from .law import resolve_law
+from .tdc_python import TimeDelayEstimator
 
 __all__ = ["TDCBackstepping", "TDCParameters", "TimeDelayEstimator", "BackendNotice",
            "BACKENDS"]
 
-try:  # the ufunc behind numpy.clip, without numpy.clip's Python-level argument handling
-    from numpy._core.umath import clip as _clip
-except ImportError:  # numpy < 2
-    from numpy.core.umath import clip as _clip
-
 TDE_FILTER_INPUTS = ("estimate", "acceleration")
 INERTIA_MODELS = ("estimated", "diagonal")
 #: ``auto``: the compiled backend where it is built and supports the controller, else Python
+#: (the registry :data:`~tdbs.control.backends.LAW_BACKENDS` may hold more, by name)
 BACKENDS = ("auto", "python", "compiled")
 
 
@@ -183,50 +180,6 @@ def _parameters_from(values: dict) -> TDCParameters:
     return TDCParameters(**values)
 
 
-class TimeDelayEstimator:
-    r"""The time-delay estimate of Eq. (8), ĥ(t) = K u(t − λ) − D̂ q̈(t − λ), and the memory it
-    needs from one period to the next: q̇ and the applied torque K̂ u of the last period."""
-
-    __slots__ = ("tau_prev", "dq_prev", "ddq_prev")
-
-    def __init__(self, n: int):
-        self.tau_prev = np.zeros(n)     # K̂ u(t − λ) [N·m]
-        self.dq_prev = np.zeros(n)      # q̇(t − λ) [rad/s]
-        self.ddq_prev = np.zeros(n)     # q̈(t − λ) [rad/s²], the last estimate's
-
-    def reset(self, dq, tau_prev) -> None:
-        self.dq_prev[...] = dq
-        self.tau_prev[...] = tau_prev
-        self.ddq_prev[...] = 0.0
-
-    def acceleration(self, dq, dt) -> np.ndarray:
-        """q̈(t − λ) = (q̇(t) − q̇(t − λ)) / λ [rad/s²] (``dt``: λ, a float or a vector)."""
-        ddq = np.subtract(dq, self.dq_prev, out=self.ddq_prev)
-        ddq /= dt
-        return ddq
-
-    def estimate(self, D, ddq) -> np.ndarray:
-        """ĥ(t) = K̂ u(t − λ) − D̂ q̈(t − λ) [N·m], Eq. (8), a fresh array."""
-        h = D.dot(ddq)
-        return np.subtract(self.tau_prev, h, out=h)
-
-    def update(self, dq, K, u) -> None:
-        """Remember this period's q̇ [rad/s] and the torque K̂ u [N·m] of the voltage ``u`` [V]
-        applied over it (``K``: K̂ [N·m/V]) for the next period."""
-        self.dq_prev[...] = dq
-        np.multiply(K, u, out=self.tau_prev)
-
-
-class _Memory:
-    """What the Python law carries from one period to the next, besides the estimator's: the
-    last u [V], Z [m/s], ĥ [N·m] and the time of the last step [s] (None before the first)."""
-
-    __slots__ = ("u", "Z", "h", "t_prev")
-
-    def __init__(self, n: int, m: int):
-        self.u, self.Z, self.h, self.t_prev = np.zeros(n), np.zeros(m), np.zeros(n), None
-
-
 class TDCBackstepping(Controller):
     """The paper's controller for any n-DOF arm, driven by the estimated model only.
 
@@ -244,7 +197,7 @@ class TDCBackstepping(Controller):
     controller with ρ = 20.
     """
 
-    parameters = (*PARAMETER_NAMES, "params", "strategy", "K", "u_max")
+    parameters = (*PARAMETER_NAMES, "params", "strategy", "K", "u_max", "law")
 
     def __init__(self, model: Robot, params: TDCParameters | None = None, *,
                  backend: str = "auto", **settings):
@@ -256,8 +209,9 @@ class TDCBackstepping(Controller):
             params = TDCParameters(**settings)
         elif settings:
             params = params.replace(**settings)
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if backend != "auto" and backend not in LAW_BACKENDS:
+            raise ValueError(f"backend must be one of {('auto', *LAW_BACKENDS)}, got "
+                             f"{backend!r}")
         object.__setattr__(self, "_sealed", True)       # parameters: set below, then fixed
         object.__setattr__(self, "params", params)
         object.__setattr__(self, "model", model)
@@ -276,10 +230,10 @@ class TDCBackstepping(Controller):
         u_max.flags.writeable = False
         object.__setattr__(self, "K", K)
         object.__setattr__(self, "u_max", u_max)
-        self._init_python_law()
-        self.backend, self.backend_note = "python", ""
+        own = type(self)._step is TDCBackstepping._step
+        object.__setattr__(self, "law", resolve_law(
+            "TDCBackstepping" if own else type(self).__name__, model, p, strategy, K, u_max))
         self._requested_backend = backend
-        self._kernel = None
         self._attach_backend(backend)
 
     # --- parameters, read-only --------------------------------------------------------------
@@ -295,12 +249,12 @@ class TDCBackstepping(Controller):
     def q_rest_resolved(self) -> np.ndarray:
         """The rest posture the posture term pulls to [rad] (``q_rest``, or the middle of the
         joint limits clipped to ±π)."""
-        return self._q_rest.copy()
+        return np.array(self.law.q_rest)
 
     @property
     def posture_damping_resolved(self) -> float:
         """k_d [1/s] of the posture term (``posture_damping``, or 2√k_p)."""
-        return self._kd_value
+        return self.law.kd
 
     def with_params(self, **changes) -> TDCBackstepping:
         """A new controller with some parameters changed (same model and backend request);
@@ -330,69 +284,62 @@ class TDCBackstepping(Controller):
     @property
     def u(self) -> np.ndarray:
         """The last command u [V]."""
-        return self._kernel.u if self._kernel is not None else self._memory.u
+        return self._backend.u
 
     @property
     def Z(self) -> np.ndarray:
         """The last sliding variable Z = ė + μ e [m/s], Eq. (22)/(35)."""
-        return self._kernel.Z if self._kernel is not None else self._memory.Z
+        return self._backend.Z
 
     @property
     def h_hat(self) -> np.ndarray:
         """The last time-delay estimate ĥ [N·m], Eq. (8)."""
-        return self._kernel.h_hat if self._kernel is not None else self._memory.h
+        return self._backend.h_hat
 
     # --- the backend ------------------------------------------------------------------------
-    def _attach_backend(self, requested: str) -> None:
-        """Choose the backend once: the compiled one where asked for (or ``auto``) and able."""
-        if requested == "python":
-            self.backend_note = "asked for"
-            return
-        from .. import kernel
+    def _attach_backend(self, requested: str, stacklevel: int = 4) -> None:
+        """Choose the backend once (:func:`tdbs._backends.choose`) and build it on the
+        resolved law."""
+        cls, note = choose(LAW_BACKENDS, requested, self.law, "controller", stacklevel)
+        backend = cls(self.law)
+        self._backend = backend
+        self.backend = next(name for name, c in LAW_BACKENDS.items() if c is cls)
+        self.backend_note = note
+        if type(self)._step is TDCBackstepping._step:
+            self._step = backend.step          # no frame in between (a bound C++ method)
 
-        reason = kernel.unsupported_controller(self)
-        if reason is None:
-            self._kernel = kernel.tdc(self)
-            self._step = self._kernel.step      # the bound C++ method: no Python frame
-            self.backend, self.backend_note = "compiled", ""
-            return
-        if requested == "compiled":
-            raise KernelError(f"the compiled backend cannot run this controller: {reason}",
-                              hint="build it with 'tdbs kernel build', or use backend "
-                                   "'python' or 'auto'")
-        self.backend_note = reason
-        if kernel.available():
-            warnings.warn(BackendNotice(f"the compiled backend {reason}: this controller runs "
-                                        "in Python (same results, slower)"), stacklevel=3)
+    def _step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
+        """Laws (34)/(36), one period, on the chosen backend."""
+        return self._backend.step(t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied)
 
-    def __getstate__(self):            # the compiled backend does not pickle: state() does
-        state = {k: v for k, v in self.__dict__.items() if k not in ("_kernel", "_step")}
-        state["_kernel_state"] = self.state() if self._kernel is not None else None
+    def _reset(self, t, q, dq, u):
+        self._backend.reset(t, q, dq, u)
+
+    # --- copies: the parameters and the memory, never the buffers ------------------------------
+    _REBUILT = ("_backend", "_step", "_fast_check", "backend", "backend_note")
+
+    def __getstate__(self):
+        """What a copy (pickle, :func:`copy.deepcopy`) carries: the settings and the memory
+        (:meth:`state`); the backend and its buffers (views of one array, or C++ objects) are
+        made anew by :meth:`__setstate__`, so a copy computes the same voltages."""
+        state = {k: v for k, v in self.__dict__.items() if k not in self._REBUILT}
+        state["_memory_state"] = self.state()
         return state
 
     def __setstate__(self, state):
-        kernel_state = state.pop("_kernel_state")
+        memory = state.pop("_memory_state")
         self.__dict__.update(state)
-        self.__dict__["_kernel"] = None
-        if kernel_state is not None:     # choose again in this process, then carry the memory
-            self.backend = "python"
+        with warnings.catch_warnings():       # the original gave the notice already
+            warnings.simplefilter("ignore", BackendNotice)
             self._attach_backend(self._requested_backend)
-            self.restore(kernel_state)
+        self.restore(memory)
 
     # --- the memory of a run -----------------------------------------------------------------
     def state(self) -> dict:
         """The memory after the last step (JSON-ready: lists and floats), the same keys and
         values on every backend: u, Z, h_hat, t_prev, dq_prev, tau_prev, ddq_prev,
         inertia_diagonal (None unless ``inertia: diagonal``), filter_z (None without filter)."""
-        if self._kernel is not None:
-            raw = self._kernel.state()
-        else:
-            e, mem = self._estimator, self._memory
-            raw = {"u": mem.u, "Z": mem.Z, "h_hat": mem.h, "t_prev": mem.t_prev,
-                   "dq_prev": e.dq_prev, "tau_prev": e.tau_prev,
-                   "ddq_prev": e.ddq_prev,
-                   "inertia_diagonal": self._diag if self._diagonal else None,
-                   "filter_z": None if self._filter is None else self._filter.z}
+        raw = self._backend.state()
         return {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in raw.items()}
 
     state_attributes = ("u", "Z", "h_hat", "t_prev", "dq_prev", "tau_prev", "ddq_prev",
@@ -407,126 +354,11 @@ class TDCBackstepping(Controller):
         if s["u"].shape != (self.n,) or s["Z"].shape != (self.m,):
             raise ValueError(f"the saved controller state is for another arm (u of "
                              f"{s['u'].size} joints, Z of {s['Z'].size} task axes)")
-        if (s["filter_z"] is None) != (self._filter is None):
+        if (s["filter_z"] is None) != (self.law.filter_input is None):
             raise ValueError("the saved controller state was made with other filter settings")
-        if self._diagonal and s["inertia_diagonal"] is None:
+        if self.law.diagonal and s["inertia_diagonal"] is None:
             raise ValueError("the saved controller state has no inertia diagonal")
-        if self._kernel is not None:
-            self._kernel.restore(s)
-            return
-        mem = self._memory
-        mem.u, mem.Z, mem.h, mem.t_prev = s["u"], s["Z"], s["h_hat"], s["t_prev"]
-        e = self._estimator
-        e.dq_prev[...], e.tau_prev[...], e.ddq_prev[...] = s["dq_prev"], s["tau_prev"], \
-            s["ddq_prev"]
-        if self._diagonal:
-            self._set_diagonal(s["inertia_diagonal"])
-        if self._filter is not None:
-            self._filter.z[...] = s["filter_z"]
-
-    # --- the law, in Python: the reference ----------------------------------------------------
-    def _init_python_law(self) -> None:
-        p, n, m, model = self.params, self.n, self.m, self.model
-        lo, hi = model.lower_limits, model.upper_limits
-        self._q_rest = (0.5 * (np.clip(lo, -np.pi, np.pi) + np.clip(hi, -np.pi, np.pi))
-                        if p.q_rest is None else np.array(p.q_rest))
-        self._kd_value = (2.0 * math.sqrt(p.posture_gain) if p.posture_damping is None
-                          else p.posture_damping)
-        self._posture = n > m and (p.posture_gain > 0 or self._kd_value > 0)
-        self._filter = (None if p.tde_filter_cutoff is None else
-                        LowPass(p.tde_filter_cutoff, p.period, n, p.tde_filter_order))
-        self._filter_ddq = self._filter is not None and p.tde_filter_input == "acceleration"
-        self._filter_h = self._filter is not None and p.tde_filter_input == "estimate"
-        self._measured = p.velocity == "measured"
-        self._diagonal = p.inertia == "diagonal"
-        self._position = model.task.kind == "position"
-        self._limited = bool(np.any(np.isfinite(self.u_max)))
-        self._u_min = -self.u_max
-        self._estimator = TimeDelayEstimator(n)
-        self._set_diagonal(p.inertia_diagonal)
-        self._memory = _Memory(n, m)
-        # constants and buffers of the step (gains as vectors: an array operand costs less
-        # than a Python float and gives the same products)
-        self._gains, self._period = (p.mu, p.sigma, p.rho), p.period   # of the frozen params
-        self._mu_1 = np.array([p.mu, 1.0])
-        self._coef = np.array([0.0, 0.0, -1.0])
-        self._S = np.zeros((3, m))   # rows e, ė, J̇q̇ of the estimated model
-        self._e, self._de, self._drift = self._S
-        self._ede = self._S[:2]
-        self._period_n = np.full(n, p.period)
-        self._kp = np.full(n, p.posture_gain)
-        self._kd = np.full(n, self._kd_value)
-        self._p = np.zeros(n)
-        self._scratch_n = np.zeros(n)
-
-    def _set_diagonal(self, diag) -> None:
-        self._diag = None if diag is None else np.array(diag, dtype=float)
-        self._D_diag = None if diag is None else np.diag(self._diag)
-
-    def _reset(self, t, q, dq, u):
-        if self._kernel is not None:
-            self._kernel.reset(q, dq, u)
-            return
-        self._memory.u, self._memory.t_prev = u.copy(), None
-        self._estimator.reset(dq, self.K * u)
-        if self._filter is not None:
-            self._filter.reset()
-        if self._diagonal and self.params.inertia_diagonal is None:
-            self._set_diagonal(np.diag(self.model.inertia(q)))
-
-    def _python_step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
-        """Laws (34)/(36) with the time-delay estimate (8) and (9), one period."""
-        model, estimator, memory = self.model, self._estimator, self._memory
-        if u_applied is not None:                                       # K̂ u(t − λ) applied
-            np.multiply(self.K, u_applied, out=estimator.tau_prev)
-        D = self._D_diag if self._diagonal else model.inertia(q)        # D̂(q)
-        e, de, drift = self._e, self._de, self._drift
-        J, _ = model.jacobian_and_drift(q, dq, drift)                   # Ĵ, dĴ/dt·q̇
-        if self._measured:                                              # ė of (34) or (36)
-            np.subtract(dx, dx_des, out=de)
-        else:
-            J.dot(dq, de)
-            de -= dx_des
-        if self._position:
-            np.subtract(x, x_des, out=e)
-        else:
-            model.task_error(x, x_des, e)
-        mu, sigma, rho = self._gains
-        Z = self._mu_1.dot(self._ede)                                   # μ e + ė, (22)/(35)
-        c = -rho / max(math.sqrt(Z.dot(Z)), sigma)                      # γ = c Z, (33)
-        coef = self._coef
-        coef[0] = c * mu
-        coef[1] = c - mu
-        nu = coef.dot(self._S)        # γ − μ ė − J̇q̇ = cμ e + (c − μ) ė − J̇q̇, typo fixed
-        nu += ddx_des                                                   # ν of (34)/(36)
-        if self._posture:
-            posture = np.subtract(self._q_rest, q, out=self._p)
-            posture *= self._kp
-            posture -= np.multiply(self._kd, dq, out=self._scratch_n)
-            ddq_cmd = self.strategy.with_posture(J, nu, posture, t)
-        else:
-            ddq_cmd = self.strategy(J, nu, t)                           # 𝒥(Ĵ) ν
-        t_prev = memory.t_prev
-        if t_prev is None or t <= t_prev or t - t_prev == self._period:
-            dt = self._period_n             # the period as a vector: the same quotients
-        else:
-            dt = t - t_prev
-        ddq = estimator.acceleration(dq, dt)                            # q̈(t − λ)
-        if self._filter_ddq:
-            ddq = self._filter(ddq)
-        h_hat = estimator.estimate(D, ddq)                              # ĥ, (8)
-        if self._filter_h:
-            h_hat = self._filter(h_hat).copy()
-        tau = D.dot(ddq_cmd)
-        tau += h_hat                                                    # K̂ u, (9)
-        u = tau / self.K
-        if self._limited:                                               # Constraint 2.1
-            _clip(u, self._u_min, self.u_max, out=u)
-        estimator.update(dq, self.K, u)                                 # for Eq. (8) next period
-        memory.u, memory.Z, memory.h, memory.t_prev = u, Z, h_hat, t
-        return u
-
-    _step = _python_step        # the law itself, without a frame in between
+        self._backend.restore(s)
 
 
 def _as_kernel_state(state: dict) -> dict:

@@ -5,11 +5,15 @@ tdbs's Python code is the reference; this backend is a plug-in, not a twin
 
 - it is built only when asked, by ``tdbs kernel build`` (:mod:`tdbs.kernel.build`), into a
   cache keyed by the hash of its sources, and found there by :func:`load`;
-- it declares what it supports (:data:`FEATURES`); :func:`unsupported_controller` and
-  :func:`unsupported_robot` say, in one line, why a controller or plant must run in Python;
-- it reads only public, immutable parameters (``controller.params``, the robot's Pinocchio
-  model and drives) and owns its own memory (``state()`` / ``restore()``);
-- inputs reach it already checked by :class:`~tdbs.control.Controller`.
+- it declares what it supports (:data:`FEATURES`), and that alone decides:
+  :func:`unsupported_law` and :func:`unsupported_plant` check each capability against the
+  resolved law or plant and say, in one line, why it must run in Python;
+- its two backends (:mod:`tdbs.kernel.backends`) implement the interfaces of
+  :class:`tdbs.control.law.LawBackend` and :mod:`tdbs.sim.rk4`, read only the resolved law or
+  plant (public, immutable values) and own their memory (``state()`` / ``restore()``);
+- a built module is checked before any process loads it (:mod:`tdbs.kernel.check`);
+- inputs reach it already checked by :class:`~tdbs.control.Controller`;
+- nothing here imports :mod:`tdbs.control` or :mod:`tdbs.sim` (no import cycle).
 
 ``TDBS_KERNEL=0`` in the environment turns it off (``auto`` then means Python).
 """
@@ -26,8 +30,9 @@ import numpy as np
 
 from ..errors import BackendNotice
 
-__all__ = ["FEATURES", "JOINTS", "available", "load", "status", "unsupported_controller",
-           "unsupported_robot", "arm_description", "tdc", "plant", "module_path"]
+__all__ = ["FEATURES", "JOINTS", "KernelNotice", "available", "load", "status", "damage",
+           "unsupported_law", "unsupported_plant", "unsupported_robot", "lacking_law",
+           "lacking_plant", "arm_description", "module_path"]
 
 #: joint types the backend rebuilds (Pinocchio short names); other arms run in Python
 JOINTS = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
@@ -154,15 +159,26 @@ def _not_loaded() -> str | None:
     return "is damaged (see 'tdbs kernel status')" if _damage is not None else "is not built"
 
 
-def unsupported_plant(robot) -> str | None:
-    """Why the backend cannot run the RK4 plant of ``robot`` (one phrase), or None."""
-    return _not_loaded() or unsupported_robot(robot)
+def unsupported_plant(plant) -> str | None:
+    """Why the backend cannot run the RK4 of ``plant`` (a :class:`~tdbs.sim.rk4.ResolvedPlant`),
+    one phrase, or None."""
+    return _not_loaded() or lacking_plant(plant)
+
+
+def lacking_plant(plant) -> str | None:
+    """The capability of :data:`FEATURES` the RK4 of ``plant`` needs and the backend lacks
+    (one phrase), or None; whether the module is there is not asked."""
+    friction = plant.static_friction
+    if friction is not None and friction not in FEATURES["static friction"]:
+        return f"lacks the static friction '{friction}'"
+    return unsupported_robot(plant.robot)
 
 
 def unsupported_robot(robot) -> str | None:
     """Why the backend cannot hold ``robot``'s model (one phrase), or None."""
     model = robot.model
-    kinds = sorted({model.joints[j].shortname() for j in range(1, model.njoints)} - set(JOINTS))
+    kinds = sorted({model.joints[j].shortname() for j in range(1, model.njoints)}
+                   - set(FEATURES["joints"]))
     if kinds:
         return f"lacks the joint type {', '.join(kinds)}"
     if model.nq != model.nv:
@@ -170,20 +186,29 @@ def unsupported_robot(robot) -> str | None:
     return None
 
 
-def unsupported_controller(controller) -> str | None:
-    """Why the backend cannot run ``controller`` (one phrase: "lacks ..."), or None."""
-    from ..control.jacobian import STRATEGIES
-    from ..control.tdc_backstepping import TDCBackstepping
+def unsupported_law(law) -> str | None:
+    """Why the backend cannot run ``law`` (a :class:`~tdbs.control.law.ResolvedLaw`), one
+    phrase ("is not built", "lacks ..."), or None."""
+    return _not_loaded() or lacking_law(law)
 
-    if load() is None:
-        return _not_loaded()
-    if type(controller)._step is not TDCBackstepping._python_step:
-        return f"lacks the step of the subclass {type(controller).__name__}"
-    strategy = controller.strategy
-    if (strategy.name not in FEATURES["strategies"]
-            or type(strategy) is not STRATEGIES.get(strategy.name)):
+
+def lacking_law(law) -> str | None:
+    """The capability of :data:`FEATURES` ``law`` needs and the backend lacks (one phrase),
+    or None; whether the module is there is not asked. Each capability is read from the
+    resolved law, and only here."""
+    if law.controller not in FEATURES["controllers"]:
+        return (f"lacks the step of the subclass {law.controller}"
+                if law.controller != "TDCBackstepping" else "lacks the controller TDCBackstepping")
+    strategy = law.strategy
+    if strategy.name not in FEATURES["strategies"] or not law.strategy_builtin:
         return f"lacks the Jacobian strategy {type(strategy).__name__} ('{strategy.name}')"
-    return unsupported_robot(controller.model)
+    if law.task_kind not in FEATURES["task kinds"]:
+        return f"lacks the task kind '{law.task_kind}'"
+    if law.inertia not in FEATURES["inertia"]:
+        return f"lacks the inertia model '{law.inertia}'"
+    if law.filter_input is not None and law.filter_order not in FEATURES["tde filter orders"]:
+        return f"lacks the time-delay filter of order {law.filter_order}"
+    return unsupported_robot(law.model)
 
 
 def arm_description(robot) -> dict:
@@ -200,43 +225,3 @@ def arm_description(robot) -> dict:
     return {"joints": joints, "armature": np.array(model.armature), "gravity": robot.gravity,
             "frame_parent": int(frame.parentJoint), "frame_placement": frame.placement.homogeneous,
             "rows": [int(r) for r in robot.rows], "pose": robot.task.kind == "pose"}
-
-
-def tdc(controller):
-    """The compiled step of a :class:`~tdbs.control.TDCBackstepping`, from its public
-    parameters only (call :func:`unsupported_controller` first)."""
-    from ..control.filters import butterworth
-
-    p, strategy = controller.params, controller.strategy
-    options = strategy.options
-    filter_input = 0 if p.tde_filter_cutoff is None else {"estimate": 1, "acceleration": 2}[
-        p.tde_filter_input]
-    b, a = ((np.zeros(0), np.zeros(0)) if filter_input == 0 else
-            butterworth(p.tde_filter_cutoff, p.period, p.tde_filter_order))
-    n = controller.n
-    posture_damping = controller.posture_damping_resolved
-    settings = {
-        "mu": p.mu, "sigma": p.sigma, "rho": p.rho, "period": p.period,
-        "strategy": strategy.name, "rcond": float(options.get("rcond", 0.0)),
-        "damping": float(options.get("damping", 0.0)),
-        "w0": options.get("manipulability_threshold"),
-        "measured": p.velocity == "measured", "diagonal": p.inertia == "diagonal",
-        "inertia_diagonal": None if p.inertia_diagonal is None else np.array(p.inertia_diagonal),
-        "posture": n > controller.m and (p.posture_gain > 0 or posture_damping > 0),
-        "K": np.array(controller.K), "u_max": np.array(controller.u_max),
-        "kp": np.full(n, p.posture_gain), "kd": np.full(n, posture_damping),
-        "q_rest": controller.q_rest_resolved, "filter_input": filter_input,
-        "filter_b": b, "filter_a": a}
-    return load().TDC(arm_description(controller.model), settings)
-
-
-def plant(robot):
-    """The compiled RK4 of a :class:`~tdbs.sim.Plant` on the true ``robot``, from its public
-    drive parameters (call :func:`unsupported_robot` first)."""
-    d = robot.drives
-    settings = {"K": d.K, "damping": d.damping, "Fs": d.Fs,
-                "static_friction": d.static_friction,
-                "static_friction_velocity": float(d.static_friction_velocity),
-                "Td_constant": d.Td_constant, "Td_amplitude": d.Td_amplitude,
-                "Td_omega": d.Td_omega, "Td_phase": d.Td_phase}
-    return load().Plant(arm_description(robot), settings)
