@@ -28,7 +28,7 @@ COPIES = ("pickle", "deepcopy", "with_params")
 PERIODS = 120      # the logged run's length; copies are made within it
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _logged(name: str):
     """The experiment of a shipped config and the measurements of its first periods."""
     config = load_config(CONFIGS / f"{name}.yaml", [("simulation.duration", PERIODS * 1e-3)])

@@ -209,9 +209,6 @@ class TDCBackstepping(Controller):
             params = TDCParameters(**settings)
         elif settings:
             params = params.replace(**settings)
-        if backend != "auto" and backend not in LAW_BACKENDS:
-            raise ValueError(f"backend must be one of {('auto', *LAW_BACKENDS)}, got "
-                             f"{backend!r}")
         object.__setattr__(self, "_sealed", True)       # parameters: set below, then fixed
         object.__setattr__(self, "params", params)
         object.__setattr__(self, "model", model)
@@ -350,7 +347,7 @@ class TDCBackstepping(Controller):
         missing = set(self.state_attributes) - set(state)
         if missing:
             raise ValueError(f"the saved controller state lacks {sorted(missing)}")
-        s = _as_kernel_state(state)
+        s = _as_arrays(state)
         if s["u"].shape != (self.n,) or s["Z"].shape != (self.m,):
             raise ValueError(f"the saved controller state is for another arm (u of "
                              f"{s['u'].size} joints, Z of {s['Z'].size} task axes)")
@@ -361,7 +358,7 @@ class TDCBackstepping(Controller):
         self._backend.restore(s)
 
 
-def _as_kernel_state(state: dict) -> dict:
+def _as_arrays(state: dict) -> dict:
     """A saved state with arrays for lists (the form both backends restore from)."""
     out = {}
     for key, value in state.items():
