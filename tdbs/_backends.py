@@ -9,11 +9,44 @@ one phrase, or None); ``automatic`` ones are tried by ``auto`` before ``python``
 
 from __future__ import annotations
 
+import importlib
 import warnings
 
 from .errors import BackendNotice, KernelError
 
-__all__ = ["choose"]
+__all__ = ["choose", "add_guarded", "RebuiltOnCopy"]
+
+
+def add_guarded(registry: dict, name: str, module: str, attribute: str) -> None:
+    """``registry[name] = module.attribute`` if ``module`` imports (a guarded import: a tdbs
+    without that optional package still has the others)."""
+    try:
+        registry[name] = getattr(importlib.import_module(module), attribute)
+    except ImportError:
+        pass
+
+
+class RebuiltOnCopy:
+    """A copy (pickle, :func:`copy.deepcopy`) of an object that runs on a backend carries its
+    settings and its memory (``_memory_state()``), never the backend: the copy chooses and
+    builds its own (``_attach_backend``, without a second notice) and gets the memory back
+    (``_restore_memory``). Buffers that are views of one another, or C++ objects, are so
+    made anew instead of copied apart. ``_REBUILT``: the attributes the backend sets."""
+
+    _REBUILT: tuple[str, ...] = ()
+
+    def __getstate__(self):
+        state = {k: v for k, v in self.__dict__.items() if k not in self._REBUILT}
+        state["_memory_of_copy"] = self._memory_state()
+        return state
+
+    def __setstate__(self, state):
+        memory = state.pop("_memory_of_copy")
+        self.__dict__.update(state)
+        with warnings.catch_warnings():         # the original gave the notice already
+            warnings.simplefilter("ignore", BackendNotice)
+            self._attach_backend(self._requested_backend)
+        self._restore_memory(memory)
 
 
 def choose(registry: dict, requested: str, subject, what: str, stacklevel: int = 3):

@@ -10,6 +10,7 @@ then runs on it.
 
 from __future__ import annotations
 
+from .._backends import add_guarded
 from .law import LawBackend
 from .tdc_python import PythonLaw
 
@@ -18,12 +19,7 @@ __all__ = ["LAW_BACKENDS", "register"]
 #: name → backend class, in the order ``auto`` tries the automatic ones (then ``python``)
 LAW_BACKENDS: dict[str, type] = {"python": PythonLaw}
 
-try:
-    from ..kernel.backends import CompiledLaw
-except ImportError:          # a tdbs without its optional backend package
-    pass
-else:
-    LAW_BACKENDS["compiled"] = CompiledLaw
+add_guarded(LAW_BACKENDS, "compiled", "tdbs.kernel.backends", "CompiledLaw")
 
 
 def register(backend: type, name: str | None = None) -> None:
@@ -32,8 +28,8 @@ def register(backend: type, name: str | None = None) -> None:
     name = name or backend.name
     if name in ("auto", "python") or not isinstance(name, str) or not name:
         raise ValueError(f"a backend cannot be registered as {name!r}")
-    for method in ("unsupported", "available", "reset", "step", "state", "restore"):
-        if not callable(getattr(backend, method, None)) and method != "step":
-            raise TypeError(f"backend {name!r} has no {method}() (see "
+    for method in ("unsupported", "available"):
+        if not callable(getattr(backend, method, None)):
+            raise TypeError(f"backend {name!r} has no class method {method}() (see "
                             f"{LawBackend.__module__}.LawBackend)")
     LAW_BACKENDS[name] = backend

@@ -39,13 +39,12 @@ docs/architecture.md describes the design.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field, fields, replace
 from types import MappingProxyType
 
 import numpy as np
 
-from .._backends import choose
+from .._backends import RebuiltOnCopy, choose
 from ..errors import BackendNotice
 from ..model.robot import Robot
 from .backends import LAW_BACKENDS
@@ -180,7 +179,7 @@ def _parameters_from(values: dict) -> TDCParameters:
     return TDCParameters(**values)
 
 
-class TDCBackstepping(Controller):
+class TDCBackstepping(RebuiltOnCopy, Controller):
     """The paper's controller for any n-DOF arm, driven by the estimated model only.
 
     Args:
@@ -189,8 +188,10 @@ class TDCBackstepping(Controller):
         jacobian: a strategy name, or a :class:`~tdbs.control.jacobian.JacobianStrategy`
             instance (then ``params.jacobian`` is its name).
         backend: ``auto`` (default: the compiled backend when it is built and supports this
-            controller, else Python), ``python`` or ``compiled`` (raise if it cannot run).
-            Chosen once, here; :attr:`backend` says which runs, :attr:`backend_note` why.
+            controller, else Python), ``python``, ``compiled`` or another name registered in
+            :data:`~tdbs.control.backends.LAW_BACKENDS` (raise if it cannot run). Chosen
+            once, here; :attr:`backend` says which runs, :attr:`backend_note` why;
+            :attr:`law` is the :class:`~tdbs.control.law.ResolvedLaw` it runs.
 
     Parameters are fixed once built: ``controller.rho = 20`` raises
     :class:`~tdbs.errors.ParameterLocked`; ``controller.with_params(rho=20)`` gives a new
@@ -313,23 +314,16 @@ class TDCBackstepping(Controller):
         self._backend.reset(t, q, dq, u)
 
     # --- copies: the parameters and the memory, never the buffers ------------------------------
+    #: what the backend sets: a copy (pickle, copy.deepcopy) carries the settings and
+    #: :meth:`state`, and builds its backend anew (RebuiltOnCopy), so it computes the same
+    #: voltages as the original
     _REBUILT = ("_backend", "_step", "_fast_check", "backend", "backend_note")
 
-    def __getstate__(self):
-        """What a copy (pickle, :func:`copy.deepcopy`) carries: the settings and the memory
-        (:meth:`state`); the backend and its buffers (views of one array, or C++ objects) are
-        made anew by :meth:`__setstate__`, so a copy computes the same voltages."""
-        state = {k: v for k, v in self.__dict__.items() if k not in self._REBUILT}
-        state["_memory_state"] = self.state()
-        return state
+    def _memory_state(self) -> dict:
+        return self.state()
 
-    def __setstate__(self, state):
-        memory = state.pop("_memory_state")
-        self.__dict__.update(state)
-        with warnings.catch_warnings():       # the original gave the notice already
-            warnings.simplefilter("ignore", BackendNotice)
-            self._attach_backend(self._requested_backend)
-        self.restore(memory)
+    def _restore_memory(self, state: dict) -> None:
+        self.restore(state)
 
     # --- the memory of a run -----------------------------------------------------------------
     def state(self) -> dict:

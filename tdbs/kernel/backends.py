@@ -19,13 +19,19 @@ from . import arm_description, available, load, unsupported_law, unsupported_pla
 __all__ = ["CompiledLaw", "CompiledRK4"]
 
 
-class CompiledLaw:
-    """The TDC-backstepping step in C++ (``TDC`` of ``tdbs/kernel/src/tdc.cpp``), built from a
-    :class:`~tdbs.control.law.ResolvedLaw` only."""
+class _Compiled:
+    """What both compiled backends say of themselves: the registry name, chosen by ``auto``,
+    there when the module is built, whole and not turned off."""
 
     name = "compiled"
     automatic = True
     available = staticmethod(available)
+
+
+class CompiledLaw(_Compiled):
+    """The TDC-backstepping step in C++ (``TDC`` of ``tdbs/kernel/src/tdc.cpp``), built from a
+    :class:`~tdbs.control.law.ResolvedLaw` only."""
+
     unsupported = staticmethod(unsupported_law)
 
     def __init__(self, law):
@@ -67,14 +73,11 @@ class CompiledLaw:
         return (_rebuilt, (type(self), self.law, self._tdc.state()))
 
 
-class CompiledRK4:
+class CompiledRK4(_Compiled):
     """The plant's RK4 in C++ (``Plant`` of ``tdbs/kernel/src/plant.cpp``) on a
     :class:`~tdbs.sim.rk4.ResolvedPlant`: it advances the live state vector (q̇, q) of the
     plant in place."""
 
-    name = "compiled"
-    automatic = True
-    available = staticmethod(available)
     unsupported = staticmethod(unsupported_plant)
 
     def __init__(self, plant):

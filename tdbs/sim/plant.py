@@ -8,12 +8,9 @@ optional compiled one, :mod:`tdbs.kernel`, equal to it to 1e-12).
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
-from .._backends import choose
-from ..errors import BackendNotice
+from .._backends import RebuiltOnCopy, choose
 from ..model.robot import Robot
 from .rk4 import RK4_BACKENDS, resolve_plant
 
@@ -44,7 +41,7 @@ class Amplifier:
         return _clip(u, self._u_min, self._u_max)
 
 
-class Plant(Amplifier):
+class Plant(RebuiltOnCopy, Amplifier):
     """State (q, q̇) of the true robot and a fixed-step RK4 integrator.
 
     Args:
@@ -56,7 +53,8 @@ class Plant(Amplifier):
             or ``compiled`` (raise if it cannot). :attr:`backend` says which runs.
 
     ``q`` and ``dq`` read as fresh copies of the state and can be assigned; :attr:`state` is
-    the live state vector (q̇, q), updated in place by :meth:`step`.
+    the live state vector (q̇, q), updated in place by :meth:`step`. A copy (pickle,
+    :func:`copy.deepcopy`) builds its own backend and carries the state.
     """
 
     def __init__(self, robot: Robot, dt: float, saturation: bool = True, backend: str = "auto"):
@@ -78,19 +76,13 @@ class Plant(Amplifier):
         self.backend = next(name for name, c in RK4_BACKENDS.items() if c is cls)
         self.backend_note = note
 
-    def __getstate__(self):             # the backend's buffers are made anew, never copied
-        state = {k: v for k, v in self.__dict__.items()
-                 if k not in ("_rk4", "_state", "_advance")}
-        state["_live_state"] = self._state.copy()
-        return state
+    _REBUILT = ("_rk4", "_state", "_advance", "backend", "backend_note")
 
-    def __setstate__(self, state):
-        live = state.pop("_live_state")
-        self.__dict__.update(state)
-        with warnings.catch_warnings():    # the original gave the notice already
-            warnings.simplefilter("ignore", BackendNotice)
-            self._attach_backend(self._requested_backend)
-        self._state[...] = live
+    def _memory_state(self):
+        return self._state.copy()
+
+    def _restore_memory(self, state) -> None:
+        self._state[...] = state
 
     def _advance_time(self, steps: int) -> float:
         t = self.t

@@ -34,6 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .._backends import add_guarded
+
 __all__ = ["ResolvedPlant", "resolve_plant", "PythonRK4", "RK4_BACKENDS"]
 
 
@@ -167,9 +169,4 @@ def _rebuilt(cls, plant, state):
 #: name → RK4 backend class, in the order ``auto`` tries the automatic ones (then ``python``)
 RK4_BACKENDS: dict[str, type] = {"python": PythonRK4}
 
-try:
-    from ..kernel.backends import CompiledRK4
-except ImportError:          # a tdbs without its optional backend package
-    pass
-else:
-    RK4_BACKENDS["compiled"] = CompiledRK4
+add_guarded(RK4_BACKENDS, "compiled", "tdbs.kernel.backends", "CompiledRK4")
