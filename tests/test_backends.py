@@ -42,6 +42,10 @@ def test_the_kernel_is_built_where_ci_asks_for_it():
 
 
 SHIPPED = sorted(p.stem for p in CONFIGS.glob("*.yaml"))
+#: the shipped configs whose whole loop runs compiled (a position task on one of the shipped
+#: path types, no sensors, the Pinocchio plant): the others run the Python loop
+COMPILED_LOOPS = {"elbow", "elbow_montecarlo", "elbow_singular", "elbow_transpose", "planar3",
+                  "panda"}
 
 
 def _replay_through(controller, experiment, result):
@@ -86,7 +90,9 @@ def test_both_backends_agree_on_every_shipped_config(name):
         assert experiment.controller.backend == backend
         runs[backend] = experiment.simulate()
         plant = "mujoco" if config.plant.engine == "mujoco" else backend   # no backend choice
-        assert runs[backend].summary["backend"] == {"controller": backend, "plant": plant}
+        loop = "compiled" if backend == "compiled" and name in COMPILED_LOOPS else "python"
+        assert runs[backend].summary["backend"] == {"controller": backend, "plant": plant,
+                                                    "loop": loop}
     python, compiled = runs["python"], runs["compiled"]
     assert python.status == compiled.status and python.t.size == compiled.t.size > 100
     for key in ("q", "dq", "x", "u", "h_hat"):

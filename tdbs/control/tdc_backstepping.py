@@ -295,6 +295,11 @@ class TDCBackstepping(RebuiltOnCopy, Controller):
         return self._backend.h_hat
 
     # --- the backend ------------------------------------------------------------------------
+    @property
+    def law_backend(self):
+        """The backend object that runs the law (a :class:`~tdbs.control.law.LawBackend`)."""
+        return self._backend
+
     def _attach_backend(self, requested: str, stacklevel: int = 4) -> None:
         """Choose the backend once (:func:`tdbs._backends.choose`) and build it on the
         resolved law."""

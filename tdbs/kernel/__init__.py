@@ -47,6 +47,9 @@ FEATURES = {
     "tde filter orders": (1, 2),
     "static friction": ("sign", "tanh", "constant"),
     "joints": JOINTS,
+    # the whole closed loop (tdbs.kernel.loop): the path types and task kinds it runs
+    "loop references": ("circle", "line", "min_jerk"),
+    "loop task kinds": ("position",),
 }
 
 _loaded = None          # the module, once loaded (False: looked for, not there or damaged)

@@ -51,6 +51,8 @@ class CompiledLaw(_Compiled):
             "filter_input": {None: 0, "estimate": 1, "acceleration": 2}[law.filter_input],
             "filter_b": np.array(law.filter_b), "filter_a": np.array(law.filter_a)}
         self._tdc = load().TDC(arm_description(law.model), settings)
+        #: the C++ object (the compiled loop steps it itself)
+        self.native = self._tdc
         self.step = self._tdc.step              # the bound C++ method: no Python frame
         self.state, self.restore = self._tdc.state, self._tdc.restore
 
@@ -89,6 +91,8 @@ class CompiledRK4(_Compiled):
                     "Td_constant": d.Td_constant, "Td_amplitude": d.Td_amplitude,
                     "Td_omega": d.Td_omega, "Td_phase": d.Td_phase}
         self._rk4 = load().Plant(arm_description(plant.robot), settings)
+        #: the C++ object (the compiled loop steps it itself)
+        self.native = self._rk4
         #: the live state (q̇, q) [rad/s, rad], advanced in place
         self.state = np.zeros(2 * plant.robot.n)
         # step(u, t, h, steps): the C++ step on this state, with no Python frame in between

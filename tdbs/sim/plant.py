@@ -78,6 +78,11 @@ class Plant(RebuiltOnCopy, Amplifier):
 
     _REBUILT = ("_rk4", "_state", "_advance", "backend", "backend_note")
 
+    @property
+    def rk4_backend(self):
+        """The backend object that runs the RK4 (:mod:`tdbs.sim.rk4`)."""
+        return self._rk4
+
     def _memory_state(self):
         return self._state.copy()
 

@@ -146,8 +146,20 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     k = k0
     clean = False                  # the loop left between two periods: a checkpoint is valid
     wall = time.perf_counter()
+    # the whole loop in C++ where the run allows (tdbs.kernel.loop), up to the first period
+    # out of the ordinary, which the Python loop below then does (and says why)
+    k_start, ended = k0, None
+    compiled = _compiled_loop(plant, controller, trajectory, sensors)
     try:
-        for k in range(k0, N):
+        if compiled is not None:
+            k_start, u_applied, ended = compiled.run(k0, N, period, substeps, max_error,
+                                                     state_log, log, u_applied, tell_applied,
+                                                     progress, stop)
+            if k_start > k0:
+                step = law
+            if ended is not None:
+                status, message = ended
+        for k in range(k_start, N if ended is None else k_start):
             i = k - k0
             t = k * period
             row = state_log[i]
@@ -194,7 +206,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
             if progress is not None and k % every == 0:
                 progress(k, N)
         else:
-            k = N
+            k = N if ended is None else k_start
             clean = True
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted at t = {k * period:.4f} s"
@@ -225,12 +237,20 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     summary.update(figures)
     summary["wall_time_s"] = wall
     summary["backend"] = {"controller": getattr(controller, "backend", "python"),
-                          "plant": plant.backend}
+                          "plant": plant.backend,
+                          "loop": "python" if compiled is None else "compiled"}
     summary["real_time_factor"] = (
         float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
         if count > 1 and wall > 0 else None)
     summary.update(_what_ran(robot))
     return Result(arrays, summary, checkpoint)
+
+
+def _compiled_loop(plant, controller, trajectory, sensors):
+    """The compiled loop for this run (:func:`tdbs.kernel.loop.compiled_loop`), or None."""
+    from ..kernel.loop import compiled_loop
+
+    return compiled_loop(plant, controller, trajectory, sensors)
 
 
 def _what_ran(robot: Robot) -> dict:

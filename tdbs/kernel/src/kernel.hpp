@@ -65,6 +65,9 @@ class Arm {
   void jacobian_and_drift(const CRef &q, const CRef &dq, MatrixXd &J, VectorXd &drift);
   // e = (p − p_d, log₃ of q ⊗ q̄_d) of a pose task, Robot.task_error (model_terms.cpp)
   void pose_error(const CRef &x, const CRef &x_des, VectorXd &e) const;
+  // (X, Ẋ) of Robot.measure for a position task: one forward-kinematics pass
+  // (model_terms.cpp)
+  void measure(const CRef &q, const CRef &dq, Eigen::Ref<VectorXd> x, Eigen::Ref<VectorXd> dx);
   // q̈ = ABA(q, q̇, τ) (dynamics.cpp)
   void forward_dynamics(const VectorXd &q, const VectorXd &dq, const VectorXd &tau,
                         VectorXd &ddq);
@@ -156,5 +159,35 @@ class Plant {
   void derivative(const VectorXd &q, const VectorXd &dq, const VectorXd &Ku, double t,
                   double delta, VectorXd &ddq);
 };
+
+// X_d(t) of tdbs.trajectories' Circle, Line and MinimumJerk, from their public values
+// (loop.cpp).
+struct Reference {
+  int kind = 0;  // 1 circle, 2 line, 3 minimum jerk
+  int m = 0;
+  double omega = 0, phase = 0;  // circle: (cos a, sin a, 1) · W, a = ω t + φ
+  MatrixXd W;                   // (3, 3m): (X_d | Ẋ_d | Ẍ_d) side by side
+  VectorXd start, velocity, goal;
+  double duration = 1, t0 = 0;
+  void operator()(double t, VectorXd &x, VectorXd &dx, VectorXd &ddx) const;
+};
+
+using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using LogRef = Eigen::Ref<RowMatrixXd>;
+
+// The log of tdbs.sim.simulate: one row per period, preallocated by the caller.
+struct LoopLog {
+  LogRef state, x, dx, x_des, dx_des, u, h_hat;
+};
+
+// The closed loop of tdbs.sim.simulate for periods k_from ≤ k < k_to (no sensors, a position
+// task): measure, reference, law, amplifier, log, RK4. Returns the first period it did not
+// do: k_to, or the period where the state is not finite, the error exceeds max_error or the
+// law meets a singular Jacobian (the Python loop then does that period and says why).
+// y: the plant's live state (q̇, q); u_applied / has_applied: carried between calls.
+int run_loop(TDC &law, Plant &plant, const Reference &reference, Eigen::Ref<VectorXd> y,
+             LoopLog &log, int k0, int k_from, int k_to, int N, double period, int substeps,
+             double h, double max_error, const VectorXd &amp_max, bool tell_applied,
+             VectorXd &u_applied, bool &has_applied);
 
 }  // namespace tdbs

@@ -1,6 +1,6 @@
 // The estimated model's terms a controller step needs: D̂(q) by CRBA, (Ĵ, dĴ/dt·q̇) from one
-// forward-kinematics pass, and the pose error (tdbs.model.Robot.inertia, jacobian_and_drift,
-// task_error).
+// forward-kinematics pass, the pose error, and (X, Ẋ) of a position task (tdbs.model.Robot.inertia,
+// jacobian_and_drift, task_error, measure).
 
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
@@ -31,6 +31,19 @@ void Arm::jacobian_and_drift(const CRef &q, const CRef &dq, MatrixXd &J, VectorX
   for (int i = 0; i < m; ++i) {
     J.row(i) = a.J6.row(a.rows[i]);
     drift[i] = vec[a.rows[i]];
+  }
+}
+
+void Arm::measure(const CRef &q, const CRef &dq, Eigen::Ref<VectorXd> x,
+                  Eigen::Ref<VectorXd> dx) {
+  Impl &a = *impl;
+  pin::forwardKinematics(a.model, a.data, q, dq);
+  const pin::SE3 &placement = pin::updateFramePlacement(a.model, a.data, a.frame);
+  const pin::Motion twist =
+      pin::getFrameVelocity(a.model, a.data, a.frame, pin::LOCAL_WORLD_ALIGNED);
+  for (int i = 0; i < m; ++i) {
+    x[i] = placement.translation()[a.rows[i]];
+    dx[i] = twist.linear()[a.rows[i]];
   }
 }
 

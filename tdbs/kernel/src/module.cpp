@@ -83,6 +83,42 @@ PlantSettings plant_of(const py::dict &d) {
 
 const VectorXd empty;
 
+Reference reference_of(const py::dict &d) {
+  Reference r;
+  const auto kind = d["kind"].cast<std::string>();
+  r.kind = kind == "circle" ? 1 : kind == "line" ? 2 : 3;
+  r.m = d["m"].cast<int>();
+  if (r.kind == 1) {
+    r.omega = d["omega"].cast<double>();
+    r.phase = d["phase"].cast<double>();
+    r.W = d["W"].cast<MatrixXd>();
+  } else {
+    r.start = d["start"].cast<VectorXd>();
+    if (r.kind == 2) {
+      r.velocity = d["velocity"].cast<VectorXd>();
+    } else {
+      r.goal = d["goal"].cast<VectorXd>();
+      r.duration = d["duration"].cast<double>();
+      r.t0 = d["t0"].cast<double>();
+    }
+  }
+  return r;
+}
+
+// run_loop on the caller's arrays (written in place); (the first period not done, u_applied)
+py::tuple loop(TDC &law, Plant &plant, const Reference &reference, Eigen::Ref<VectorXd> y,
+               LogRef state, LogRef x, LogRef dx, LogRef x_des, LogRef dx_des, LogRef u,
+               LogRef h_hat, int k0, int k_from, int k_to, int N, double period, int substeps,
+               double h, double max_error, const VectorXd &amp_max, bool tell_applied,
+               const py::object &u_applied) {
+  bool has_applied = !u_applied.is_none();
+  VectorXd applied = has_applied ? u_applied.cast<VectorXd>() : VectorXd::Zero(plant.n);
+  LoopLog log{state, x, dx, x_des, dx_des, u, h_hat};
+  const int k = run_loop(law, plant, reference, y, log, k0, k_from, k_to, N, period, substeps,
+                         h, max_error, amp_max, tell_applied, applied, has_applied);
+  return py::make_tuple(k, has_applied ? py::object(py::cast(applied)) : py::object(py::none()));
+}
+
 py::dict tdc_state(const TDC &c) {
   py::dict s;
   s["u"] = c.u;
@@ -113,7 +149,7 @@ void tdc_restore(TDC &c, const py::dict &s) {
 }  // namespace
 
 PYBIND11_MODULE(_tdbs_kernel, mod) {
-  mod.doc() = "tdbs's optional compiled backend: the TDC-backstepping step and the RK4 plant.";
+  mod.doc() = "tdbs's optional compiled backend: the TDC-backstepping step, the RK4 plant, the loop.";
 #ifdef TDBS_KERNEL_SOURCE
   mod.attr("SOURCE_SHA256") = TDBS_KERNEL_SOURCE;  // of the sources, set by tdbs.kernel.build
 #else
@@ -153,4 +189,12 @@ PYBIND11_MODULE(_tdbs_kernel, mod) {
       }))
       .def("step", &Plant::step, py::arg("y").noconvert(), py::arg("u"), py::arg("t"),
            py::arg("h"), py::arg("steps") = 1);
+  py::class_<Reference>(mod, "Reference")
+      .def(py::init([](const py::dict &d) { return new Reference(reference_of(d)); }))
+      .def("__call__", [](const Reference &r, double t) {
+        VectorXd x, dx, ddx;
+        r(t, x, dx, ddx);
+        return py::make_tuple(x, dx, ddx);
+      });
+  mod.def("run_loop", &loop);
 }

@@ -1,0 +1,116 @@
+"""The whole closed loop compiled, where the run allows: :func:`compiled_loop`.
+
+:func:`tdbs.sim.simulate` asks for it once; when the controller and the plant both run on
+the compiled backend, there are no sensors, the task is a position and the reference one of
+the shipped path types (:data:`FEATURES` ``loop references``), the periods run in C++
+(``run_loop`` of ``src/loop.cpp``): the reference, the true plant's measurement, the law,
+the amplifier (clip to ±u_max), the log into the simulator's preallocated arrays and the RK4,
+in the Python loop's order, so the log equals the Python loop's to 1e-12
+(tests/test_backends.py). The loop returns to Python every 1 % of the run (progress, the
+``stop`` callable, Ctrl-C) and at any period out of the ordinary (a state that is not finite,
+an error beyond ``max_error``, a singular Jacobian): the Python loop then does that period
+and says why, as without the compiled loop.
+
+Nothing here imports :mod:`tdbs.control` or :mod:`tdbs.sim`: the controller and the plant
+are asked for their backends (``law_backend``, ``rk4_backend``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import FEATURES, available
+from .backends import CompiledLaw, CompiledRK4
+
+__all__ = ["compiled_loop", "unsupported_loop", "CompiledLoop"]
+
+
+def _reference(trajectory) -> dict | None:
+    """The public values of a shipped path type, for ``Reference``; None for another."""
+    from ..trajectories import Circle, Line, MinimumJerk
+
+    kind = {Circle: "circle", Line: "line", MinimumJerk: "min_jerk"}.get(type(trajectory))
+    if kind is None or kind not in FEATURES["loop references"]:
+        return None
+    out = {"kind": kind, "m": int(trajectory.m)}
+    if kind == "circle":
+        out.update(omega=trajectory.omega, phase=trajectory.phase, W=np.array(trajectory._W))
+    elif kind == "line":
+        out.update(start=trajectory.start, velocity=trajectory.velocity)
+    else:
+        out.update(start=trajectory.start, goal=trajectory.goal,
+                   duration=trajectory.duration, t0=trajectory.t0)
+    return out
+
+
+def unsupported_loop(plant, controller, trajectory, sensors) -> str | None:
+    """Why the loop of this run cannot run compiled (one phrase), or None."""
+    if not available():
+        return "the compiled backend is not there"
+    law = getattr(controller, "law_backend", None)
+    rk4 = getattr(plant, "rk4_backend", None)
+    if not isinstance(law, CompiledLaw) or getattr(controller, "_step", None) is not law.step:
+        return "the controller does not run compiled"
+    if not isinstance(rk4, CompiledRK4):
+        return "the plant does not run compiled"
+    if sensors is not None:
+        return "the loop lacks the sensors"
+    if law.law.task_kind not in FEATURES["loop task kinds"]:
+        return f"the loop lacks the task kind '{law.law.task_kind}'"
+    if _reference(trajectory) is None:
+        return f"the loop lacks the path {type(trajectory).__name__}"
+    return None
+
+
+def compiled_loop(plant, controller, trajectory, sensors):
+    """A :class:`CompiledLoop` for this run, or None when the Python loop must run it."""
+    if unsupported_loop(plant, controller, trajectory, sensors) is not None:
+        return None
+    from . import load
+
+    return CompiledLoop(load(), plant, controller, load().Reference(_reference(trajectory)))
+
+
+class CompiledLoop:
+    """Runs periods of :func:`tdbs.sim.simulate`'s loop in C++ (see the module docstring)."""
+
+    def __init__(self, module, plant, controller, reference):
+        self._run = module.run_loop
+        self._plant, self._controller, self.reference = plant, controller, reference
+
+    def run(self, k0, N, period, substeps, max_error, state_log, log, u_applied, tell_applied,
+            progress=None, stop=None):
+        """Periods k0 ≤ k < N until one needs the Python loop: (the first period not done,
+        u_applied after the last one, None or (status, message) when ``stop`` or Ctrl-C
+        ended the run after that period)."""
+        plant, law = self._plant, self._controller.law_backend.native
+        rk4 = plant.rk4_backend.native
+        arrays = (state_log, log["x"], log["dx"], log["x_des"], log["dx_des"], log["u"],
+                  log["h_hat"])
+        every = max(N // 100, 1)
+        k, ended = k0, None
+        try:
+            while k < N:
+                end = min(N, (k // every + 1) * every)
+                done, u_applied = self._run(law, rk4, self.reference, plant.state, *arrays,
+                                            k0, k, end, N, period, substeps, plant.dt,
+                                            max_error, plant.u_max, tell_applied, u_applied)
+                if done > k:
+                    plant.t = _advanced((done - 1) * period, plant.dt, substeps)
+                k = done
+                if done < end:
+                    break                      # the Python loop does this period
+                if progress is not None:
+                    progress(done - 1, N)
+                if stop is not None and stop():
+                    ended = ("interrupted", f"stopped at t = {(done - 1) * period:.4f} s")
+                    break
+        except KeyboardInterrupt:
+            ended = ("interrupted", f"interrupted at t = {k * period:.4f} s")
+        return k, u_applied, ended
+
+
+def _advanced(t: float, h: float, steps: int) -> float:
+    for _ in range(steps):              # as the plant adds it, step by step
+        t = t + h
+    return t
