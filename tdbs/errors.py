@@ -92,6 +92,14 @@ class SingularJacobian(TdbsError):
 
     exit_code = 10
 
+    @classmethod
+    def of_inverse(cls, rcond: float, limit: float, t: float) -> SingularJacobian:
+        """The error of the inverse strategy at time ``t`` [s], where Ĵ's reciprocal condition
+        number ``rcond`` is below ``limit`` (the Python and the compiled law raise it)."""
+        return cls(f"estimated Jacobian is singular (reciprocal condition number {rcond:.2e} < "
+                   f"{limit:.0e}); the inverse law (34) cannot pass this point", time=t,
+                   hint="use the transpose law (36) or 'dls' for paths through singular points")
+
 
 class OutputExists(TdbsError):
     """An earlier run's folder would be overwritten."""

@@ -124,3 +124,20 @@ def test_the_compiled_reference_is_the_python_one(kind, t, a, b):
     compiled = kernel.load().Reference(_reference(path))
     for ours, theirs in zip(compiled(t), path(t), strict=True):
         np.testing.assert_allclose(ours, theirs, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("capability, value", [("loop references", "circle"),
+                                               ("loop task kinds", "position")])
+def test_each_loop_capability_decides(capability, value, monkeypatch):
+    """Taken out of FEATURES, the loop runs in Python (law and plant still compiled), with
+    the same log."""
+    config = load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 0.5)])
+    compiled = build(config, backend="compiled").simulate()
+    assert compiled.summary["backend"]["loop"] == "compiled"
+    features = dict(kernel.FEATURES)
+    features[capability] = tuple(v for v in features[capability] if v != value)
+    monkeypatch.setattr(kernel, "FEATURES", features)
+    python = build(config, backend="compiled").simulate()
+    assert python.summary["backend"] == {"controller": "compiled", "plant": "compiled",
+                                         "loop": "python"}
+    _same(python, compiled)

@@ -222,11 +222,9 @@ class InverseJacobian(JacobianStrategy):
 
 
 def singular_jacobian(rcond: float, limit: float, t: float) -> SingularJacobian:
-    """The error of the inverse strategy at a singular Ĵ (the compiled backend raises it too)."""
-    return SingularJacobian(
-        f"estimated Jacobian is singular (reciprocal condition number {rcond:.2e} < "
-        f"{limit:.0e}); the inverse law (34) cannot pass this point", time=t,
-        hint="use the transpose law (36) or 'dls' for paths through singular points")
+    """The error of the inverse strategy at a singular Ĵ (:meth:`SingularJacobian.of_inverse`,
+    which the compiled backend raises too)."""
+    return SingularJacobian.of_inverse(rcond, limit, t)
 
 
 class TransposeJacobian(JacobianStrategy):

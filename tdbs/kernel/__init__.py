@@ -150,7 +150,8 @@ def status(robot=None) -> str:
         reason = unsupported_robot(robot)
         if reason:
             return f"built, but it {reason}: the Python code runs"
-    return f"built ({module_path()}): the controller step and the RK4 plant run compiled"
+    return (f"built ({module_path()}): the controller step, the RK4 plant and, where the run "
+            "allows, the whole loop run compiled")
 
 
 def _not_loaded() -> str | None:

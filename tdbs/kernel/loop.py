@@ -2,7 +2,8 @@
 
 :func:`tdbs.sim.simulate` asks for it once; when the controller and the plant both run on
 the compiled backend, there are no sensors, the task is a position and the reference one of
-the shipped path types (:data:`FEATURES` ``loop references``), the periods run in C++
+the shipped path types (``loop references`` and ``loop task kinds`` of
+:data:`tdbs.kernel.FEATURES`), the periods run in C++
 (``run_loop`` of ``src/loop.cpp``): the reference, the true plant's measurement, the law,
 the amplifier (clip to ±u_max), the log into the simulator's preallocated arrays and the RK4,
 in the Python loop's order, so the log equals the Python loop's to 1e-12
@@ -19,10 +20,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import FEATURES, available
+from . import available
 from .backends import CompiledLaw, CompiledRK4
 
 __all__ = ["compiled_loop", "unsupported_loop", "CompiledLoop"]
+
+
+def _features() -> dict:
+    from . import FEATURES  # read when asked: the table decides, as it is then
+
+    return FEATURES
 
 
 def _reference(trajectory) -> dict | None:
@@ -30,7 +37,7 @@ def _reference(trajectory) -> dict | None:
     from ..trajectories import Circle, Line, MinimumJerk
 
     kind = {Circle: "circle", Line: "line", MinimumJerk: "min_jerk"}.get(type(trajectory))
-    if kind is None or kind not in FEATURES["loop references"]:
+    if kind is None or kind not in _features()["loop references"]:
         return None
     out = {"kind": kind, "m": int(trajectory.m)}
     if kind == "circle":
@@ -55,7 +62,7 @@ def unsupported_loop(plant, controller, trajectory, sensors) -> str | None:
         return "the plant does not run compiled"
     if sensors is not None:
         return "the loop lacks the sensors"
-    if law.law.task_kind not in FEATURES["loop task kinds"]:
+    if law.law.task_kind not in _features()["loop task kinds"]:
         return f"the loop lacks the task kind '{law.law.task_kind}'"
     if _reference(trajectory) is None:
         return f"the loop lacks the path {type(trajectory).__name__}"
