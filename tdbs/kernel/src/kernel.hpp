@@ -1,6 +1,6 @@
 // The optional compiled backend of tdbs: the declarations its translation units share.
 //
-// tdbs's Python code (tdbs/control/tdc_backstepping.py, tdbs/sim/plant.py) is the reference;
+// tdbs's Python code (tdbs/control/tdc_python.py, tdbs/sim/rk4.py) is the reference;
 // this backend computes the same law and the same RK4 for the arms it supports, and is tested
 // against the Python code to 1e-12 (tests/test_backends.py). `tdbs kernel build`
 // (tdbs/kernel/build.py) compiles its translation units in parallel:
@@ -88,7 +88,7 @@ struct LowPass {
 };
 
 // Raised by the inverse strategy at a singular Ĵ; module.cpp turns it into tdbs's
-// SingularJacobian, made by tdbs.control.jacobian.singular_jacobian (the same message).
+// SingularJacobian, made by tdbs.errors.SingularJacobian.of_inverse (the same message).
 struct Singular : std::runtime_error {
   double rcond, limit, time;
   Singular(double r, double l, double t)
@@ -97,7 +97,7 @@ struct Singular : std::runtime_error {
 
 enum class Strategy { inverse, transpose, pinv, dls };
 
-// The public parameters of a TDCBackstepping, as tdbs.kernel.tdc_settings gives them.
+// The public parameters of a TDCBackstepping, as tdbs.kernel.backends.CompiledLaw gives them.
 struct TDCSettings {
   double mu, sigma, rho, period;
   Strategy strategy;
@@ -137,7 +137,7 @@ class TDC {
   VectorXd with_posture(const VectorXd &nu, const VectorXd &p, double t);
 };
 
-// The true drives' public parameters, as tdbs.kernel.plant_settings gives them.
+// The true drives' public parameters, as tdbs.kernel.backends.CompiledRK4 gives them.
 struct PlantSettings {
   VectorXd K, damping, Fs, Td_constant, Td_amplitude, Td_omega, Td_phase;
   int friction;  // 0 none, 1 tanh, 2 sign, 3 constant

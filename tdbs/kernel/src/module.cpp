@@ -1,4 +1,4 @@
-// The pybind11 bindings of the compiled backend (tdbs/kernel/__init__.py wraps them): the
+// The pybind11 bindings of the compiled backend (tdbs/kernel/backends.py wraps them): the
 // Python side's dicts of public parameters become the settings structs of kernel.hpp.
 
 #include <pybind11/eigen.h>
@@ -159,8 +159,9 @@ PYBIND11_MODULE(_tdbs_kernel, mod) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const Singular &e) {  // tdbs's own error, with its own message
-      py::object exc = py::module_::import("tdbs.control.jacobian")
-                           .attr("singular_jacobian")(e.rcond, e.limit, e.time);
+      py::object exc = py::module_::import("tdbs.errors")
+                           .attr("SingularJacobian")
+                           .attr("of_inverse")(e.rcond, e.limit, e.time);
       PyErr_SetObject(reinterpret_cast<PyObject *>(Py_TYPE(exc.ptr())), exc.ptr());
     }
   });

@@ -1,4 +1,4 @@
-// The plant's RK4 step (tdbs/sim/plant.py), Eigen only: q̈ comes from the Arm (dynamics.cpp).
+// The plant's RK4 step (tdbs/sim/rk4.py), Eigen only: q̈ comes from the Arm (dynamics.cpp).
 // Equations are cited as in the Python module.
 
 #include <cmath>

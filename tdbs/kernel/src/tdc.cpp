@@ -1,4 +1,4 @@
-// The controller step of laws (34)/(36) (tdbs/control/tdc_backstepping.py, the reference):
+// The controller step of laws (34)/(36) (tdbs/control/tdc_python.py, the reference):
 // every Jacobian strategy of tdbs/control/jacobian.py, the null-space posture term and the
 // low-pass filter of the time-delay estimate. Equations are cited as in the Python modules.
 // Eigen only: the model terms come from the Arm (model_terms.cpp).
@@ -89,7 +89,7 @@ void TDC::reset(const CRef &q, const CRef &dq, const CRef &u0) {
   }
 }
 
-// TDCBackstepping._python_step: laws (34)/(36) with the time-delay estimate (8) and (9).
+// PythonLaw.step (tdbs/control/tdc_python.py): laws (34)/(36) with the time-delay estimate (8) and (9).
 VectorXd TDC::step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
                    const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
                    bool has_applied) {
