@@ -86,10 +86,12 @@ class CompiledLoop:
         self._plant, self._controller, self.reference = plant, controller, reference
 
     def run(self, k0, N, period, substeps, max_error, state_log, log, u_applied, tell_applied,
-            progress=None, stop=None):
+            progress=None, stop=None, between=None, between_every=256):
         """Periods k0 ≤ k < N until one needs the Python loop: (the first period not done,
         u_applied after the last one, None or (status, message) when ``stop`` or Ctrl-C
-        ended the run after that period)."""
+        ended the run after that period). ``between``: called with the next period's index
+        after every ``between_every`` periods from k0 (the simulator's periodic
+        checkpoint)."""
         plant, law = self._plant, self._controller.law_backend.native
         rk4 = plant.rk4_backend.native
         arrays = (state_log, log["x"], log["dx"], log["x_des"], log["dx_des"], log["u"],
@@ -99,6 +101,8 @@ class CompiledLoop:
         try:
             while k < N:
                 end = min(N, (k // every + 1) * every)
+                if between is not None:     # and where the simulator may save
+                    end = min(end, k0 + ((k - k0) // between_every + 1) * between_every)
                 done, u_applied = self._run(law, rk4, self.reference, plant.state, *arrays,
                                             k0, k, end, N, period, substeps, plant.dt,
                                             max_error, plant.u_max, tell_applied, u_applied)
@@ -109,6 +113,8 @@ class CompiledLoop:
                     break                      # the Python loop does this period
                 if progress is not None:
                     progress(done - 1, N)
+                if between is not None and (done - k0) % between_every == 0:
+                    between(done)
                 if stop is not None and stop():
                     ended = ("interrupted", f"stopped at t = {(done - 1) * period:.4f} s")
                     break
