@@ -23,6 +23,7 @@ __all__ = [
     "OutputError",
     "FolderLocked",
     "IncompleteRun",
+    "RealtimeError",
     "BackendNotice",
     "EXIT_CODES",
 ]
@@ -164,6 +165,15 @@ class IncompleteRun(TdbsError):
     exit_code = 19
 
 
+class RealtimeError(TdbsError):
+    """A real-time loop stopped for its link to the arm (``tdbs hil``, ``tdbs serve-plant``):
+    the plant stopped answering or ended the session, its watchdog tripped, or the two ends
+    do not agree (joints, period, address). Zero voltage was sent first; the periods run so
+    far are saved."""
+
+    exit_code = 20
+
+
 class BackendNotice(UserWarning):
     """Not an error: the compiled backend cannot run something (it lacks a feature, or the
     built module is damaged), so the Python code runs it (same results, slower). One line;
@@ -197,5 +207,7 @@ EXIT_CODES = {
         "and host",
     19: "incomplete run (IncompleteRun): the folder's files do not match its manifest.json "
         "(a save cut short); re-run it",
+    20: "real-time loop stopped (RealtimeError): the plant was lost, stale or refused the "
+        "session, or its watchdog tripped; zero voltage sent first, periods so far saved",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

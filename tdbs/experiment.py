@@ -459,6 +459,11 @@ def _continue(run_dir: Path, until, out: Path, progress, stop, plots,
     except (OSError, ValueError) as exc:
         raise ContinueError(f"cannot read the run: {exc}", file=run_dir) from None
     status = earlier.summary.get("status", "?")
+    if "realtime" in earlier.summary:
+        raise ContinueError("a real-time run (tdbs hil) cannot be continued: its plant was "
+                            "another process (or an arm), whose state this folder does not "
+                            "hold", file=run_dir,
+                            hint="run 'tdbs hil' again, or 'tdbs run' the config offline")
     if earlier.checkpoint is None:
         raise ContinueError(f"no checkpoint.json: a run that stopped '{status}' cannot be "
                             "continued (only runs that ended 'ok' or were interrupted)",

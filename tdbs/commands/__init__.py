@@ -46,6 +46,8 @@ class Command:
 BUILTIN = {
     "kernel": "kernel",
     "report": "report",
+    "serve-plant": "serve_plant",
+    "hil": "hil",
 }
 
 _registered: dict[str, Command] = {}

@@ -15,7 +15,8 @@ from ..trajectories import Trajectory
 from .plant import Plant
 from .sensors import Sensors
 
-__all__ = ["simulate", "default_tolerance", "CHECKPOINT_FORMAT"]
+__all__ = ["simulate", "make_plant", "tracking_summary", "default_tolerance",
+           "CHECKPOINT_FORMAT"]
 
 #: version of the checkpoint a result carries (see :func:`simulate`'s ``start``)
 CHECKPOINT_FORMAT = 1
@@ -100,14 +101,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     if not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"substeps must be a whole number >= 1, got {substeps!r}")
     N = int(round(duration / period)) + 1       # samples of the whole run, from t = 0
-    if engine == "mujoco":   # the second engine (docs/engines.md)
-        from .mujoco_plant import MujocoPlant
-
-        plant = MujocoPlant(robot, period / substeps, saturation, **(engine_options or {}))
-    elif engine == "pinocchio":
-        plant = Plant(robot, period / substeps, saturation, backend)
-    else:
-        raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
+    plant = make_plant(robot, period / substeps, saturation, backend, engine, engine_options)
     if sensors is not None and sensors.ideal:
         sensors = None
     if start is None:
@@ -168,18 +162,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         arrays = {"q": state_log[:count, n:], "dq": state_log[:count, :n]}
         arrays.update((name, value[:count]) for name, value in log.items())
         arrays["t"] = t_log[:count]
-        # ‖p − p_d‖ row by row, with one (k, 3) temporary
-        error = np.subtract(arrays["x"][:, :3], arrays["x_des"][:, :3])
-        error *= error
-        arrays["error_norm"] = np.sqrt(error.sum(axis=1))
-        del error
-        if robot.task.kind == "pose":
-            arrays["orientation_error"] = _rotation_angle(arrays["x"][:, 3:7],
-                                                          arrays["x_des"][:, 3:7])
-        figures = summarize(arrays, robot.u_max, transient=transient)
-        status, message = track_status(status, message, figures, tolerance)
-        summary = {"status": status, "message": message, "tolerance_m": tolerance}
-        summary.update(figures)
+        summary = tracking_summary(arrays, robot, trajectory, duration, status=status,
+                                   message=message, transient=transient, tolerance=tolerance)
         summary["wall_time_s"] = wall
         summary["backend"] = {"controller": getattr(controller, "backend", "python"),
                               "plant": plant.backend,
@@ -281,6 +265,42 @@ def _compiled_loop(plant, controller, trajectory, sensors):
     from ..kernel.loop import compiled_loop
 
     return compiled_loop(plant, controller, trajectory, sensors)
+
+
+def tracking_summary(arrays: dict, robot: Robot, trajectory: Trajectory, duration: float, *,
+                     status: str, message: str, transient: float,
+                     tolerance: float | None) -> dict:
+    """Add ``error_norm`` (and ``orientation_error`` for pose tasks) to a run's ``arrays``
+    and judge it: the summary's ``status`` (``off_track`` for an ``ok`` run beyond
+    ``tolerance`` [m], None: :func:`default_tolerance`), ``message``, ``tolerance_m`` and
+    the figures of :func:`~tdbs.results.summarize`."""
+    # ‖p − p_d‖ row by row, with one (k, 3) temporary
+    error = np.subtract(arrays["x"][:, :3], arrays["x_des"][:, :3])
+    error *= error
+    arrays["error_norm"] = np.sqrt(error.sum(axis=1))
+    del error
+    if robot.task.kind == "pose":
+        arrays["orientation_error"] = _rotation_angle(arrays["x"][:, 3:7],
+                                                      arrays["x_des"][:, 3:7])
+    figures = summarize(arrays, robot.u_max, transient=transient)
+    if tolerance is None:
+        tolerance = default_tolerance(trajectory, duration)
+    status, message = track_status(status, message, figures, tolerance)
+    return {"status": status, "message": message, "tolerance_m": tolerance, **figures}
+
+
+def make_plant(robot: Robot, dt: float, saturation: bool = True, backend: str = "auto",
+               engine: str = "pinocchio", engine_options: dict | None = None):
+    """The true plant integrated with the step ``dt`` [s]: tdbs's RK4
+    (:class:`~tdbs.sim.plant.Plant`, engine ``pinocchio``) or MuJoCo (engine ``mujoco``,
+    docs/engines.md)."""
+    if engine == "mujoco":   # the second engine (docs/engines.md)
+        from .mujoco_plant import MujocoPlant
+
+        return MujocoPlant(robot, dt, saturation, **(engine_options or {}))
+    if engine == "pinocchio":
+        return Plant(robot, dt, saturation, backend)
+    raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
 
 
 def _what_ran(robot: Robot) -> dict:
