@@ -26,6 +26,7 @@ __all__ = [
     "FolderLocked",
     "IncompleteRun",
     "RealtimeError",
+    "BackendNotice",
     "EXIT_CODES",
 ]
 
@@ -95,6 +96,14 @@ class SingularJacobian(TdbsError):
     """The inverse-Jacobian strategy met a singular (or nearly singular) estimated Jacobian."""
 
     exit_code = 10
+
+    @classmethod
+    def of_inverse(cls, rcond: float, limit: float, t: float) -> SingularJacobian:
+        """The error of the inverse strategy at time ``t`` [s], where Ĵ's reciprocal condition
+        number ``rcond`` is below ``limit`` (the Python and the compiled law raise it)."""
+        return cls(f"estimated Jacobian is singular (reciprocal condition number {rcond:.2e} < "
+                   f"{limit:.0e}); the inverse law (34) cannot pass this point", time=t,
+                   hint="use the transpose law (36) or 'dls' for paths through singular points")
 
 
 class OutputExists(TdbsError):
@@ -178,6 +187,12 @@ class RealtimeError(TdbsError):
     far are saved."""
 
     exit_code = 20
+
+
+class BackendNotice(UserWarning):
+    """Not an error: the compiled backend cannot run something (it lacks a feature, or the
+    built module is damaged), so the Python code runs it (same results, slower). One line;
+    the command line prints it as ``tdbs: note: ...``."""
 
 
 #: Exit codes of the ``tdbs`` command, also listed in docs/troubleshooting.md.

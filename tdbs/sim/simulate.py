@@ -160,7 +160,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                                    message=message, transient=transient, tolerance=tolerance)
         summary["wall_time_s"] = wall
         summary["backend"] = {"controller": getattr(controller, "backend", "python"),
-                              "plant": plant.backend}
+                              "plant": plant.backend,
+                              "loop": "python" if compiled is None else "compiled"}
         summary["real_time_factor"] = (
             float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
             if count > 1 and wall > 0 else None)
@@ -169,8 +170,34 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
 
     wall = time.perf_counter()
     due = wall + checkpoint_every
+
+    def save_now(k_next: int) -> None:
+        """The periodic checkpoint before sample k_next, if one is due (between periods)."""
+        nonlocal due
+        if k_next >= N or time.perf_counter() < due:
+            return
+        saving = time.perf_counter()
+        checkpoint(result(k_next, "interrupted", (
+            f"saved at t = {(k_next - 1) * period:.4f} s while the run went on "
+            "(output.checkpoint_every): if it was killed, 'tdbs continue' finishes it"),
+            saving - wall, True))
+        now = time.perf_counter()
+        due = now + max(checkpoint_every, 10.0 * (now - saving))
+
+    # the whole loop in C++ where the run allows (tdbs.kernel.loop), up to the first period
+    # out of the ordinary, which the Python loop below then does (and says why)
+    k_start, ended = k0, None
+    compiled = _compiled_loop(plant, controller, trajectory, sensors)
     try:
-        for k in range(k0, N):
+        if compiled is not None:
+            k_start, u_applied, ended = compiled.run(
+                k0, N, period, substeps, max_error, state_log, log, u_applied, tell_applied,
+                progress, stop, None if checkpoint is None else save_now, CHECK_PERIODS)
+            if k_start > k0:
+                step = law
+            if ended is not None:
+                status, message = ended
+        for k in range(k_start, N if ended is None else k_start):
             i = k - k0
             t = k * period
             row = state_log[i]
@@ -216,21 +243,22 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                 advance(u, substeps)
             if progress is not None and k % every == 0:
                 progress(k, N)
-            if checkpoint is not None and (k + 1 - k0) % CHECK_PERIODS == 0 and k < N - 1 \
-                    and time.perf_counter() >= due:
-                saving = time.perf_counter()
-                checkpoint(result(k + 1, "interrupted", (
-                    f"saved at t = {t:.4f} s while the run went on (output.checkpoint_every):"
-                    " if it was killed, 'tdbs continue' finishes it"), saving - wall, True))
-                now = time.perf_counter()
-                due = now + max(checkpoint_every, 10.0 * (now - saving))
+            if checkpoint is not None and (k + 1 - k0) % CHECK_PERIODS == 0:
+                save_now(k + 1)
         else:
-            k = N
+            k = N if ended is None else k_start
             clean = True
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted at t = {k * period:.4f} s"
     wall = time.perf_counter() - wall
     return result(k, status, message, wall, clean)
+
+
+def _compiled_loop(plant, controller, trajectory, sensors):
+    """The compiled loop for this run (:func:`tdbs.kernel.loop.compiled_loop`), or None."""
+    from ..kernel.loop import compiled_loop
+
+    return compiled_loop(plant, controller, trajectory, sensors)
 
 
 def tracking_summary(arrays: dict, robot: Robot, trajectory: Trajectory, duration: float, *,

@@ -1,6 +1,6 @@
 // The optional compiled backend of tdbs: the declarations its translation units share.
 //
-// tdbs's Python code (tdbs/control/tdc_backstepping.py, tdbs/sim/plant.py) is the reference;
+// tdbs's Python code (tdbs/control/tdc_python.py, tdbs/sim/rk4.py) is the reference;
 // this backend computes the same law and the same RK4 for the arms it supports, and is tested
 // against the Python code to 1e-12 (tests/test_backends.py). `tdbs kernel build`
 // (tdbs/kernel/build.py) compiles its translation units in parallel:
@@ -65,6 +65,9 @@ class Arm {
   void jacobian_and_drift(const CRef &q, const CRef &dq, MatrixXd &J, VectorXd &drift);
   // e = (p − p_d, log₃ of q ⊗ q̄_d) of a pose task, Robot.task_error (model_terms.cpp)
   void pose_error(const CRef &x, const CRef &x_des, VectorXd &e) const;
+  // (X, Ẋ) of Robot.measure for a position task: one forward-kinematics pass
+  // (model_terms.cpp)
+  void measure(const CRef &q, const CRef &dq, Eigen::Ref<VectorXd> x, Eigen::Ref<VectorXd> dx);
   // q̈ = ABA(q, q̇, τ) (dynamics.cpp)
   void forward_dynamics(const VectorXd &q, const VectorXd &dq, const VectorXd &tau,
                         VectorXd &ddq);
@@ -85,7 +88,7 @@ struct LowPass {
 };
 
 // Raised by the inverse strategy at a singular Ĵ; module.cpp turns it into tdbs's
-// SingularJacobian, made by tdbs.control.jacobian.singular_jacobian (the same message).
+// SingularJacobian, made by tdbs.errors.SingularJacobian.of_inverse (the same message).
 struct Singular : std::runtime_error {
   double rcond, limit, time;
   Singular(double r, double l, double t)
@@ -94,7 +97,7 @@ struct Singular : std::runtime_error {
 
 enum class Strategy { inverse, transpose, pinv, dls };
 
-// The public parameters of a TDCBackstepping, as tdbs.kernel.tdc_settings gives them.
+// The public parameters of a TDCBackstepping, as tdbs.kernel.backends.CompiledLaw gives them.
 struct TDCSettings {
   double mu, sigma, rho, period;
   Strategy strategy;
@@ -134,7 +137,7 @@ class TDC {
   VectorXd with_posture(const VectorXd &nu, const VectorXd &p, double t);
 };
 
-// The true drives' public parameters, as tdbs.kernel.plant_settings gives them.
+// The true drives' public parameters, as tdbs.kernel.backends.CompiledRK4 gives them.
 struct PlantSettings {
   VectorXd K, damping, Fs, Td_constant, Td_amplitude, Td_omega, Td_phase;
   int friction;  // 0 none, 1 tanh, 2 sign, 3 constant
@@ -156,5 +159,35 @@ class Plant {
   void derivative(const VectorXd &q, const VectorXd &dq, const VectorXd &Ku, double t,
                   double delta, VectorXd &ddq);
 };
+
+// X_d(t) of tdbs.trajectories' Circle, Line and MinimumJerk, from their public values
+// (loop.cpp).
+struct Reference {
+  int kind = 0;  // 1 circle, 2 line, 3 minimum jerk
+  int m = 0;
+  double omega = 0, phase = 0;  // circle: (cos a, sin a, 1) · W, a = ω t + φ
+  MatrixXd W;                   // (3, 3m): (X_d | Ẋ_d | Ẍ_d) side by side
+  VectorXd start, velocity, goal;
+  double duration = 1, t0 = 0;
+  void operator()(double t, VectorXd &x, VectorXd &dx, VectorXd &ddx) const;
+};
+
+using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using LogRef = Eigen::Ref<RowMatrixXd>;
+
+// The log of tdbs.sim.simulate: one row per period, preallocated by the caller.
+struct LoopLog {
+  LogRef state, x, dx, x_des, dx_des, u, h_hat;
+};
+
+// The closed loop of tdbs.sim.simulate for periods k_from ≤ k < k_to (no sensors, a position
+// task): measure, reference, law, amplifier, log, RK4. Returns the first period it did not
+// do: k_to, or the period where the state is not finite, the error exceeds max_error or the
+// law meets a singular Jacobian (the Python loop then does that period and says why).
+// y: the plant's live state (q̇, q); u_applied / has_applied: carried between calls.
+int run_loop(TDC &law, Plant &plant, const Reference &reference, Eigen::Ref<VectorXd> y,
+             LoopLog &log, int k0, int k_from, int k_to, int N, double period, int substeps,
+             double h, double max_error, const VectorXd &amp_max, bool tell_applied,
+             VectorXd &u_applied, bool &has_applied);
 
 }  // namespace tdbs
