@@ -271,7 +271,19 @@ class MinimumJerkConfig(PathConfig):
     t0: NonNegative = 0.0               # [s]
 
 
-TrajectoryConfig = Annotated[CircleConfig | LineConfig | MinimumJerkConfig,
+class FourierConfig(PathConfig):
+    """A joint-space excitation: a finite Fourier series per joint (tdbs excite,
+    docs/identification.md); q(0) = start, followed by controller type joint_pid."""
+
+    type: Literal["fourier"]
+    space: Literal["joint"] = "joint"
+    period: PositiveFloat               # base period 2π/ω [s]
+    start: list[float]                  # q(0) [rad], one per joint
+    sine: list[list[float]]             # a_il [rad/s]: q̇_i = Σ a_il cos(lωt) + b_il sin(lωt)
+    cosine: list[list[float]]           # b_il [rad/s]
+
+
+TrajectoryConfig = Annotated[CircleConfig | LineConfig | MinimumJerkConfig | FourierConfig,
                              Field(discriminator="type")]
 
 

@@ -21,6 +21,7 @@ __all__ = [
     "ParameterLocked",
     "KernelError",
     "OutputError",
+    "IdentificationError",
     "EXIT_CODES",
 ]
 
@@ -139,6 +140,15 @@ class OutputError(TdbsError):
     exit_code = 14
 
 
+class IdentificationError(TdbsError):
+    """A log cannot be identified from (``tdbs identify``, docs/identification.md): too short,
+    NaN, time not increasing, a missing column, joint names that do not match the nominal
+    robot's, a voltage column in another unit, or an excitation that leaves a parameter
+    unseen. Nothing is written."""
+
+    exit_code = 18
+
+
 #: Exit codes of the ``tdbs`` command, also listed in docs/troubleshooting.md.
 EXIT_CODES = {
     0: "success (run status 'ok')",
@@ -162,5 +172,8 @@ EXIT_CODES = {
         "the voltage budget, a singular point, ...); tdbs run is not stopped by it",
     17: "tdbs tune: no trial kept the constraints (a period at the voltage limit, or a run "
         "that did not end ok); the table of trials is written",
+    18: "tdbs identify: a log cannot be identified from (IdentificationError): too short, "
+        "NaN, time not increasing, missing or mis-named columns, voltages in another unit, "
+        "or an excitation that leaves parameters unseen (named); nothing is written",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

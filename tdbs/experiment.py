@@ -30,7 +30,7 @@ from .results import Result, summarize
 from .sim import simulate
 from .sim.sensors import Sensors
 from .sim.simulate import track_status
-from .trajectories import Circle, Line, MinimumJerk, Pose, Trajectory
+from .trajectories import Circle, JointFourier, Line, MinimumJerk, Pose, Trajectory
 
 __all__ = ["Experiment", "build", "build_controller", "build_sensors", "run_experiment",
            "continue_run", "prepare_output", "CONTROLLER_BUILDERS"]
@@ -79,6 +79,9 @@ def build_trajectory(cfg, task, reference=None) -> Trajectory:
         reference: X at the start guess (see :func:`start_guess`), for ``relative`` paths
             and an ``initial`` orientation; needed only by those.
     """
+    if cfg.type == "fourier":
+        raise ConfigError("a joint-space path needs the robot: use joint_path",
+                          key="trajectory.type")
     size = 3 if task.kind == "pose" else task.m
     offset = np.zeros(size)
     if cfg.relative or (cfg.orientation is not None and cfg.orientation.start == "initial"):
@@ -102,6 +105,23 @@ def build_trajectory(cfg, task, reference=None) -> Trajectory:
         raise ConfigError("orientation is for pose tasks only (task.kind: pose in robot.yaml)",
                           key="trajectory.orientation")
     return _position_trajectory(cfg, task.m, offset)
+
+
+def joint_path(cfg, robot: Robot) -> JointFourier:
+    """The joint-space path of a ``fourier`` trajectory section, its task path X(q_d(t)) by
+    ``robot``'s kinematics."""
+    for key in ("start", "sine", "cosine"):
+        if len(getattr(cfg, key)) != robot.n:
+            raise ConfigError(f"needs {robot.n} entries, one per joint, got "
+                              f"{len(getattr(cfg, key))}", key=f"trajectory.{key}")
+    if cfg.relative or cfg.orientation is not None:
+        raise ConfigError("a joint-space path takes neither 'relative' nor 'orientation'",
+                          key="trajectory.relative" if cfg.relative else
+                          "trajectory.orientation")
+    try:
+        return JointFourier(cfg.start, cfg.sine, cfg.cosine, cfg.period, robot)
+    except ValueError as exc:
+        raise ConfigError(str(exc), key="trajectory") from None
 
 
 def _position_trajectory(cfg, m: int, offset) -> Trajectory:
@@ -162,12 +182,15 @@ def _jacobian_transpose_pd(c, estimated: Robot, voltage_limit: bool, backend: st
                                voltage_limit=voltage_limit)
 
 
-def _joint_pid(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
+def _joint_pid(c, estimated: Robot, voltage_limit: bool, backend: str,
+               trajectory=None) -> Controller:
+    reference = trajectory.joint if isinstance(trajectory, JointFourier) else None
     return JointPID(estimated, kp=c.kp, ki=c.ki, kd=c.kd, period=c.period, gravity=c.gravity,
-                    voltage_limit=voltage_limit)
+                    voltage_limit=voltage_limit, reference=reference)
 
 
-#: controller.type → builder(controller config, estimated model, voltage_limit, backend)
+#: controller.type → builder(controller config, estimated model, voltage_limit, backend);
+#: joint_pid's also takes the trajectory (a joint-space path is followed as it is)
 CONTROLLER_BUILDERS = {
     "tdc_backstepping": _tdc_backstepping,
     "computed_torque": _computed_torque,
@@ -176,11 +199,17 @@ CONTROLLER_BUILDERS = {
 }
 
 
-def build_controller(config: RunConfig, estimated: Robot, backend: str = "auto") -> Controller:
+def build_controller(config: RunConfig, estimated: Robot, backend: str = "auto",
+                     trajectory=None) -> Controller:
     """The controller of ``config.controller`` on the estimated model (never the plant)."""
     c = config.controller
+    if config.trajectory.type == "fourier" and c.type != "joint_pid":
+        raise ConfigError("a joint-space path (trajectory.type: fourier) is followed by "
+                          "controller.type: joint_pid", key="controller.type")
+    extra = {"trajectory": trajectory} if c.type == "joint_pid" else {}
     try:
-        return CONTROLLER_BUILDERS[c.type](c, estimated, config.law_voltage_limit, backend)
+        return CONTROLLER_BUILDERS[c.type](c, estimated, config.law_voltage_limit, backend,
+                                           **extra)
     except ValueError as exc:
         raise ConfigError(str(exc), key="controller") from None
 
@@ -237,6 +266,15 @@ def _build(config: RunConfig, backend: str) -> Experiment:
     # the estimate is made before the payload is added: the payload is unmodelled
     estimated = estimate(robot, Uncertainty(**config.uncertainty.model_dump()))
     plant = true_plant(config, robot)
+    if config.trajectory.type == "fourier":
+        # X_d = X(q_d) by the loaded arm's kinematics (on a real arm: its nominal model)
+        trajectory = joint_path(config.trajectory, robot)
+        controller = build_controller(config, estimated, backend, trajectory)
+        q0 = trajectory.joint(0.0)[0]
+        dq0 = config.simulation.initial.dq0
+        return Experiment(config, plant, estimated, controller, trajectory, q0,
+                          None if dq0 is None else np.array(dq0, dtype=float),
+                          build_sensors(config, plant), backend)
     controller = build_controller(config, estimated, backend)
     reference = plant.task_position(start_guess(config, plant))
     trajectory = build_trajectory(config.trajectory, plant.task, reference)

@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-__all__ = ["Trajectory", "Circle", "Line", "MinimumJerk", "Pose", "paper_circle",
-           "singular_circle"]
+__all__ = ["Trajectory", "Circle", "Line", "MinimumJerk", "Pose", "JointFourier",
+           "paper_circle", "singular_circle"]
 
 
 class Trajectory:
@@ -194,6 +194,58 @@ class Pose(Trajectory):
         np.multiply(self.axis_world, ds, dx[3:])
         np.multiply(self.axis_world, dds, ddx[3:])
         return x, dx, ddx
+
+
+class JointFourier(Trajectory):
+    r"""A joint-space periodic path, a finite Fourier series per joint (Swevers, Ganseman,
+    Tukel, De Schutter, Van Brussel, IEEE T-RA 13(5), 1997), for identification:
+
+    .. math::  \dot q_i(t) = \sum_{l=1}^{L} a_{il} \cos(l\omega t) + b_{il} \sin(l\omega t),
+               \qquad q_i(t) = c_i + \sum_{l=1}^{L} \frac{a_{il}}{l\omega}\sin(l\omega t)
+               - \frac{b_{il}}{l\omega}\cos(l\omega t)
+
+    with ω = 2π / period and c chosen so that q(0) = ``start``.
+
+    Args:
+        start: q(0) [rad], shape (n,).
+        sine, cosine: a and b [rad/s], shape (n, L) (``sine`` multiplies the sines of q).
+        period: the base period 2π/ω [s].
+        robot: the kinematics that give the task path X_d = X(q_d) that the simulator logs
+            and measures the error on (the arm's nominal model); the joint path itself is
+            :meth:`joint`.
+    """
+
+    def __init__(self, start, sine, cosine, period: float, robot=None):
+        self.start = np.asarray(start, dtype=float)
+        self.a = np.atleast_2d(np.asarray(sine, dtype=float))
+        self.b = np.atleast_2d(np.asarray(cosine, dtype=float))
+        n = self.start.size
+        if self.a.shape != self.b.shape or self.a.shape[0] != n:
+            raise ValueError(f"sine and cosine need {n} rows (one per joint) of the same "
+                             f"length, got shapes {self.a.shape} and {self.b.shape}")
+        if not period > 0:
+            raise ValueError(f"period must be > 0 s, got {period}")
+        self.period = float(period)
+        self.omega = 2 * np.pi / self.period
+        self.lw = self.omega * np.arange(1, self.a.shape[1] + 1)          # l ω [rad/s]
+        self.offset = self.start + (self.b / self.lw).sum(axis=1)
+        self.robot = robot
+        self.m = robot.m if robot is not None else n
+
+    def joint(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d [rad], q̇_d [rad/s], q̈_d [rad/s²]) at t [s]."""
+        c, s = np.cos(self.lw * t), np.sin(self.lw * t)
+        q = self.offset + ((self.a * s - self.b * c) / self.lw).sum(axis=1)
+        dq = (self.a * c + self.b * s).sum(axis=1)
+        ddq = ((-self.a * s + self.b * c) * self.lw).sum(axis=1)
+        return q, dq, ddq
+
+    def __call__(self, t):
+        q, dq, ddq = self.joint(t)
+        if self.robot is None:
+            return q, dq, ddq
+        J, drift = self.robot.jacobian_and_drift(q, dq)
+        return self.robot.task_position(q), J @ dq, J @ ddq + drift
 
 
 def paper_circle() -> Circle:

@@ -8,7 +8,11 @@ kinematics, and each joint follows it with a PID on the voltage:
 
     u = k_p (q_d - q) + k_i \int (q_d - q)\,dt + k_d (\dot q_d - \dot q) \; [+ \hat G(q)/K̂]
 
-Both q_d and q̇_d come from the estimated kinematics (:func:`tdbs.model.ik.inverse_kinematics`
+A joint-space path (``reference``, e.g. :class:`~tdbs.trajectories.JointFourier`'s ``joint``,
+the excitation of ``tdbs excite``) gives q_d(t), q̇_d(t) directly, in place of the inverse
+kinematics.
+
+Otherwise q_d and q̇_d come from the estimated kinematics (:func:`tdbs.model.ik.inverse_kinematics`
 on the estimated :class:`~tdbs.model.robot.Robot`, warm-started from the previous period). When
 the kinematics are uncertain, even a perfect joint tracker (q = q_d) puts the tip at
 X(q_d) ≠ X_d: for the elbow with both lengths estimated at 0.9, X(q_d) = X_d / 0.9, an error
@@ -41,13 +45,15 @@ class JointPID(Controller):
         period: control period [s], the integration step of the integral term.
         gravity: add the estimated gravity feed-forward Ĝ(q)/K̂ [V].
         voltage_limit: clip u to ±u_max (Constraint 2.1).
+        reference: a joint path, t [s] → (q_d [rad], q̇_d [rad/s], q̈_d [rad/s²]), followed
+            in place of the inverse kinematics of the task path; None: the task path.
     """
 
     state_attributes = ("u", "integral", "q_des", "dq_des", "_guess")
     parameters = ("kp", "ki", "kd", "period", "gravity", "voltage_limit", "K", "u_max")
 
     def __init__(self, model: Robot, *, kp=30000.0, ki=300000.0, kd=300.0, period=1e-3,
-                 gravity=False, voltage_limit=True):
+                 gravity=False, voltage_limit=True, reference=None):
         if not kp > 0 or not ki >= 0 or not kd >= 0 or not period > 0:
             raise ValueError(f"needs kp > 0, ki >= 0, kd >= 0, period > 0; got kp = {kp}, "
                              f"ki = {ki}, kd = {kd}, period = {period}")
@@ -65,6 +71,10 @@ class JointPID(Controller):
         self.q_des = np.zeros(self.n)
         self.dq_des = np.zeros(self.n)
         self._guess = None
+        self.reference = reference
+
+    def _init_parameters(self):
+        return (*super()._init_parameters(), "reference")
 
     def _reset(self, t, q, dq, u):
         self.u = u.copy()
@@ -80,7 +90,10 @@ class JointPID(Controller):
         return q_des, dq_des
 
     def _step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
-        q_des, dq_des = self.joint_reference(x_des, dx_des)
+        if self.reference is not None:
+            q_des, dq_des, _ = self.reference(t)
+        else:
+            q_des, dq_des = self.joint_reference(x_des, dx_des)
         self.q_des, self.dq_des = q_des, dq_des
         e = q_des - q
         u = self.kp * e + self.ki * self.integral + self.kd * (dq_des - dq)

@@ -1,0 +1,283 @@
+r"""The fit: from filtered samples to physically consistent parameters with their spread.
+
+1. **Weighted least squares** of A φ = b (:mod:`tdbs.identify.regressor`) over the fit part
+   of every log: each joint's rows weighted by 1/σ_i, σ_i its residual's standard deviation
+   after a first, unweighted pass [V].
+2. **What the data can see.** The weighted regressor's columns are scaled to unit norm and
+   decomposed, W A S⁻¹ = U Σ Vᵀ; singular values below ``rcond``·σ_max span the directions the
+   data cannot see (r seen ones). Among the least-squares fits the one closest to the nominal
+   is taken, measured relative to each parameter's size p (:func:`prior_scale`: a mass in
+   kg, an inertia in m L²): the truncated SVD of W A diag(p) at rank r, from the nominal. A parameter is *unseen* when its column lies (almost) wholly in them; the
+   *base parameters* are the combinations a column-pivoted QR keeps, each with what it
+   absorbs of the others (Gautier's base parameters). An unseen direction that a rich
+   excitation would see (random states of the nominal arm) means the log's excitation is
+   poor: :class:`~tdbs.errors.IdentificationError` names those parameters, unless
+   ``allow_unseen``.
+3. **Physically consistent fit.** Each body's 10 parameters through the log-Cholesky map
+   (:mod:`tdbs.identify.consistency`), I_a, B_v, F_s ≥ 0, κ > 0, by
+   ``scipy.optimize.least_squares`` on ‖Σ Vᵀ S (φ − φ_LS)‖² (which equals the weighted
+   residual up to a constant) plus the unseen directions' distance to the nominal, weighted
+   like the weakest seen one: they stay at the nominal unless consistency moves them.
+4. **Spread.** cov φ = s² P V Σ⁻² Vᵀ P over the seen directions (P = diag(p), this SVD), s² the weighted residual
+   variance: the linear model's Jacobian is A, so this is the usual (JᵀJ)⁻¹ s² at the
+   solution. Unseen parameters have no standard deviation (they are the nominal's).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import IdentificationError
+from . import consistency
+from .regressor import Layout, kappa_of, nominal_parameters, regressor, right_hand_side
+
+__all__ = ["Fit", "fit", "structural_rank", "prior_scale", "predict_voltages"]
+
+#: singular values below this fraction of the largest are directions the data cannot see
+RCOND = 1e-4
+#: a parameter whose scaled column keeps less than this of its norm in the seen directions
+UNSEEN = 0.05
+
+
+@dataclass
+class Fit:
+    """The fitted parameters φ (scaled by 1/K₁, :mod:`tdbs.identify.regressor`).
+
+    Attributes:
+        layout: names and positions of the parameters.
+        phi: the physically consistent estimate.
+        phi_ls: the unconstrained weighted least-squares estimate.
+        phi_nominal: the nominal robot's φ.
+        cov: covariance of φ, shape (size, size) (0 on unseen directions).
+        seen: per parameter, the fraction of its scaled column in the seen directions [0, 1].
+        unseen: names of the parameters the data cannot see (held at the nominal).
+        base: the base parameters, as text (``link2.Izz + 0.25 link2.m``).
+        sigma: each joint's residual standard deviation of the fit [V].
+        rank: the number of seen directions; condition: σ_max/σ_min of the seen part.
+        rows: samples × joints used in the fit.
+    """
+
+    layout: Layout
+    phi: np.ndarray
+    phi_ls: np.ndarray
+    phi_nominal: np.ndarray
+    cov: np.ndarray
+    seen: np.ndarray
+    unseen: list[str]
+    base: list[str]
+    sigma: np.ndarray
+    rank: int
+    condition: float
+    rows: int
+
+    @property
+    def std(self) -> np.ndarray:
+        """Standard deviation of each parameter of φ (NaN where unseen)."""
+        out = np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+        out[self.seen < UNSEEN] = np.nan
+        return out
+
+
+def _stack(model, lay, samples, kappa):
+    A = np.concatenate([regressor(model, lay, s.q, s.dq, s.ddq, s.u) for s in samples])
+    b = np.concatenate([right_hand_side(lay, s.u, kappa) for s in samples])
+    return A, b
+
+
+def _decompose(A, rcond):
+    """(scale S, U, Σ, Vᵀ, rank) of A S⁻¹ with unit columns (zero columns kept at scale 1)."""
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    U, sv, Vt = np.linalg.svd(A / scale, full_matrices=False)
+    rank = int(np.sum(sv > rcond * sv[0])) if sv.size and sv[0] > 0 else 0
+    return scale, U, sv, Vt, rank
+
+
+def _seen(Vt, rank) -> np.ndarray:
+    """Per parameter, the norm of its unit column's part in the seen directions."""
+    return np.sqrt(np.sum(Vt[:rank] ** 2, axis=0))
+
+
+def structural_rank(robot, lay: Layout, samples: int = 400, seed: int = 0,
+                    rcond: float = RCOND) -> tuple[np.ndarray, int]:
+    """What a rich excitation sees: (:func:`_seen` per parameter, the rank) of the regressor
+    at random states of the nominal arm (q uniform in its limits, clipped to ±π; q̇, q̈
+    standard normal; u its voltages)."""
+    rng = np.random.default_rng(seed)
+    n = lay.n
+    lo = np.clip(robot.lower_limits, -np.pi, np.pi)
+    hi = np.clip(robot.upper_limits, -np.pi, np.pi)
+    q = lo + (hi - lo) * rng.random((samples, n))
+    dq, ddq = rng.normal(size=(samples, n)), rng.normal(size=(samples, n))
+    phi = nominal_parameters(robot, lay)
+    # the voltages of the nominal arm: u_i = (row i of A φ with the κ columns out) / κ_i
+    kappa = robot.drives.K / robot.drives.K[0]
+    no_ratio = Layout(lay.joints, lay.links, False, lay.static_friction,
+                      lay.static_friction_velocity)
+    A0 = regressor(robot.model, no_ratio, q, dq, ddq)
+    u = (A0 @ phi[:no_ratio.size]).reshape(samples, n) / kappa
+    A = regressor(robot.model, lay, q, dq, ddq, u)
+    _, _, _, Vt, rank = _decompose(A, rcond)
+    return _seen(Vt, rank), rank
+
+
+def _base(names, A_scaled, rank, scale) -> list[str]:
+    """The base parameters of a column-pivoted QR: each kept column plus the combination of
+    the dropped ones it absorbs, in physical units."""
+    from scipy.linalg import qr
+
+    if rank == 0:
+        return []
+    _, R, perm = qr(A_scaled, mode="economic", pivoting=True)
+    kept, dropped = perm[:rank], perm[rank:]
+    R11, R12 = R[:rank, :rank], R[:rank, rank:]
+    beta = np.linalg.lstsq(R11, R12, rcond=None)[0] if dropped.size else np.zeros((rank, 0))
+    out = []
+    for a, i in enumerate(kept):
+        text = names[i]
+        for b, j in enumerate(dropped):
+            coef = beta[a, b] * scale[j] / scale[i]   # physical: φ_i + Σ coef φ_j
+            if abs(beta[a, b]) > 1e-6:
+                text += f" {'+' if coef > 0 else '-'} {abs(coef):.4g} {names[j]}"
+        out.append(text)
+    return out
+
+
+def _initial_link(pi, pi_nominal) -> np.ndarray:
+    """θ of the point nearest π on the segment from the nominal π₀ that is consistent."""
+    if consistency.is_consistent(pi, 1e-12 * max(1.0, abs(pi[0]))):
+        return consistency.to_log_cholesky(pi)
+    lo, hi = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if consistency.is_consistent(pi_nominal + mid * (pi - pi_nominal), 0.0):
+            lo = mid
+        else:
+            hi = mid
+    return consistency.to_log_cholesky(pi_nominal + 0.9 * lo * (pi - pi_nominal))
+
+
+def _consistent(lay: Layout, phi_ls, phi_nominal, M_seen, M_unseen):
+    """The log-Cholesky fit of step 3: φ minimising ‖M_seen (φ − φ_LS)‖² +
+    ‖M_unseen (φ − φ_nom)‖² over the physical set."""
+    from scipy.optimize import least_squares
+
+    n, L = lay.n, lay.links_size
+    rest = slice(L, lay.size)
+    theta0 = np.concatenate([_initial_link(phi_ls[10 * j:10 * j + 10],
+                                           phi_nominal[10 * j:10 * j + 10])
+                             for j in range(n)])
+    lower = np.full(lay.size, -np.inf)
+    for what in ("Ia", "Bv", "Fs"):
+        for i in range(n):
+            lower[lay.drive_index(what, i)] = 0.0
+    for i in range(1, n):
+        if lay.ratio_index(i) is not None:
+            lower[lay.ratio_index(i)] = 1e-6
+    x0_rest = np.maximum(phi_ls[rest], lower[rest] + 1e-12)
+    x0 = np.concatenate([theta0, x0_rest])
+    bounds = (np.concatenate([np.full(L, -np.inf), lower[rest]]), np.full(lay.size, np.inf))
+
+    def phi_of(x):
+        links = np.concatenate([consistency.from_log_cholesky(x[10 * j:10 * j + 10])
+                                for j in range(n)])
+        return np.concatenate([links, x[L:]])
+
+    def residual(x):
+        phi = phi_of(x)
+        return np.concatenate([M_seen @ (phi - phi_ls), M_unseen @ (phi - phi_nominal)])
+
+    solution = least_squares(residual, x0, bounds=bounds, x_scale="jac", xtol=1e-12,
+                             ftol=1e-12, gtol=1e-12, max_nfev=2000)
+    return phi_of(solution.x)
+
+
+def fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool = False,
+        sources=()) -> Fit:
+    """Steps 1–4 of the module docstring for the nominal ``robot`` on the filtered
+    ``samples`` (a list of :class:`~tdbs.identify.logs.Samples`, fit parts only).
+
+    Raises:
+        IdentificationError: the excitation leaves parameters unseen that a rich one would
+            see (named), unless ``allow_unseen``; or there are fewer rows than parameters.
+    """
+    model, n = robot.model, lay.n
+    kappa_nominal = robot.drives.K / robot.drives.K[0]
+    A, b = _stack(model, lay, samples, kappa_nominal)
+    where = ", ".join(sources) or None
+    if A.shape[0] < 2 * lay.size:
+        raise IdentificationError(f"{A.shape[0] // n} samples after filtering for "
+                                  f"{lay.size} parameters: too short", file=where,
+                                  hint="log a longer excitation")
+    phi_nominal = nominal_parameters(robot, lay)
+    names = lay.names
+    p = prior_scale(robot, lay, phi_nominal)
+
+    def solve(weights):
+        """(weighted A, b, column scale, seen fraction, rank, SVD of A diag(p) truncated at
+        that rank, φ): φ is the least-squares fit closest to the nominal in the metric of p."""
+        Aw, bw = A * weights[:, None], b * weights
+        scale, _, _, Vt_s, rank = _decompose(Aw, rcond)
+        U, sv, Vt = np.linalg.svd(Aw * p, full_matrices=False)
+        y = Vt[:rank].T @ ((U[:, :rank].T @ (bw - Aw @ phi_nominal)) / sv[:rank])
+        return Aw, bw, scale, _seen(Vt_s, rank), rank, sv, Vt, phi_nominal + p * y
+
+    rows = np.tile(np.arange(n), A.shape[0] // n)
+    phi = solve(np.ones(len(b)))[-1]
+    resid = (A @ phi - b).reshape(-1, n)
+    sigma = np.maximum(resid.std(axis=0), 1e-12 * max(1.0, np.abs(b).max()))
+    Aw, bw, scale, seen, rank, sv, Vt, phi_ls = solve(1.0 / sigma[rows])
+    unseen = [names[i] for i in np.flatnonzero(seen < UNSEEN)]
+    structural, _ = structural_rank(robot, lay, rcond=rcond)
+    poor = [names[i] for i in np.flatnonzero((seen < UNSEEN) & (structural >= 0.5))]
+    if poor and not allow_unseen:
+        raise IdentificationError(
+            "the excitation leaves parameters unseen that a richer one would identify: "
+            + ", ".join(poor[:12]) + (" ..." if len(poor) > 12 else ""), file=where,
+            hint="move every joint over a wide range at several speeds (tdbs excite), or "
+                 "pass --allow-unseen to keep the nominal's values for them")
+    dof = max(len(bw) - rank, 1)
+    s2 = float(np.sum((Aw @ phi_ls - bw) ** 2)) / dof
+    Vr, svr = Vt[:rank], sv[:rank]
+    cov = s2 * (Vr.T / svr**2) @ Vr * np.outer(p, p)
+    M_seen = (svr[:, None] * Vr) / p
+    M_unseen = svr[-1] * Vt[rank:] / p
+    phi_hat = _consistent(lay, phi_ls, phi_nominal, M_seen, M_unseen)
+    resid = (A @ phi_hat - b).reshape(-1, n)
+    return Fit(lay, phi_hat, phi_ls, phi_nominal, cov, seen, unseen,
+               _base(names, Aw / scale, rank, scale), resid.std(axis=0), rank,
+               float(svr[0] / svr[-1]) if rank else float("inf"), len(b) // n)
+
+
+def prior_scale(robot, lay: Layout, phi_nominal) -> np.ndarray:
+    """The size p of each parameter that the data leave free is measured in (step 2): a
+    body's mass m (at least 0.1 % of the arm's), m·L for its first moments and m·L² for its
+    inertias (L = the nominal's |c|, at least 5 cm); I_a at least 10 % of the body's m·L²;
+    B_v at least 0.1 % of K u_max per rad/s, F_s and c 1 % of K u_max [N·m] (all / K₁); κ 1."""
+    out = np.ones(lay.size)
+    masses = np.abs(phi_nominal[0:lay.links_size:10])
+    floor = 1e-3 * max(masses.sum(), 1e-12)
+    stall = robot.drives.K * robot.drives.u_max / robot.drives.K[0]
+    for j in range(lay.n):
+        pi = phi_nominal[10 * j:10 * j + 10]
+        m = max(abs(pi[0]), floor)
+        L = max(np.linalg.norm(pi[1:4]) / m, 0.05)
+        out[10 * j:10 * j + 10] = [m, m * L, m * L, m * L, *([m * L * L] * 6)]
+        for what, least in (("Ia", 0.1 * m * L * L), ("Bv", 1e-3 * stall[j]),
+                            ("Fs", 1e-2 * stall[j]), ("c", 1e-2 * stall[j])):
+            k = lay.drive_index(what, j)
+            out[k] = max(abs(phi_nominal[k]), least)
+    return out
+
+
+def predict_voltages(model, fit_: Fit, samples, kappa_nominal) -> np.ndarray:
+    """u [V] the fitted model predicts at the filtered states of ``samples``, shape (N, n):
+    u_i = (row i of A φ, κ columns out) / κ_i."""
+    lay = fit_.layout
+    no_ratio = Layout(lay.joints, lay.links, False, lay.static_friction,
+                      lay.static_friction_velocity)
+    A = regressor(model, no_ratio, samples.q, samples.dq, samples.ddq)
+    kappa = kappa_of(lay, fit_.phi, kappa_nominal)
+    return (A @ fit_.phi[:no_ratio.size]).reshape(len(samples.t), lay.n) / kappa

@@ -1,0 +1,246 @@
+r"""``tdbs identify`` as a function: logs and a nominal robot in, an identified robot folder out.
+
+:func:`identify` reads and checks every log (:mod:`tdbs.identify.logs`), filters it, keeps the
+last ``held_out`` of each out of the fit, fits (:mod:`tdbs.identify.fit`), fixes the scale
+(:data:`SCALES`), builds the robot folder (:mod:`tdbs.identify.writer`) and loads it back as a
+:class:`~tdbs.model.robot.Robot` (so what is written is known to load), then predicts the
+held-out data: the voltages u = (D̂ q̈ + ĥ)/K̂ and the accelerations q̈ = D̂⁻¹(K̂ u − ĥ), each
+against the filtered log by its NRMSE (RMS of the error over the standard deviation of the
+measured signal, per joint). :meth:`Identification.write` writes the folder with
+``identification.json`` and ``fit.png``, whole or not at all.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import IdentificationError
+from .fit import Fit, fit, predict_voltages
+from .logs import filtered, read_log
+from .regressor import INERTIAL, kappa_of, layout
+from .writer import robot_texts, write_folder
+
+__all__ = ["Identification", "identify", "SCALES"]
+
+#: how the common factor K₁ is fixed
+SCALES = {"datasheet": "K₁ of the nominal's actuator file (Km/(r R), a datasheet)"}
+
+
+@dataclass
+class Identification:
+    """What :func:`identify` found.
+
+    Attributes:
+        robot: the identified arm (loaded from the files it writes).
+        nominal: the robot the fit started from.
+        fit: the fit (φ scaled by 1/K₁, its covariance, what was seen).
+        K1: the scale [N·m/V]; scale: how it was fixed (a key of :data:`SCALES`).
+        K: the identified K_i [N·m/V].
+        nrmse_voltage, nrmse_acceleration: per joint, on the held-out data [-].
+        held_out: the held-out samples (:class:`~tdbs.identify.logs.Samples`), with
+            ``predicted_u`` and ``predicted_ddq``.
+        files: the robot folder's files, name → text.
+        settings: the filter and fit settings, for the report.
+    """
+
+    robot: object
+    nominal: object
+    fit: Fit
+    K1: float
+    scale: str
+    K: np.ndarray
+    nrmse_voltage: np.ndarray
+    nrmse_acceleration: np.ndarray
+    held_out: list
+    predicted_u: list
+    predicted_ddq: list
+    files: dict
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def phi_physical(self) -> np.ndarray:
+        """φ in physical units: the link and drive parameters times K₁ (κ unchanged)."""
+        return _physical(self.fit.layout, self.fit.phi, self.K1)
+
+    def parameters(self) -> dict:
+        """name → {value, std, nominal, seen} in physical units (SI)."""
+        lay = self.fit.layout
+        std = _physical(lay, self.fit.std, self.K1)
+        nominal = _physical(lay, self.fit.phi_nominal, self.K1)
+        return {name: {"value": float(v), "std": None if not np.isfinite(s) else float(s),
+                       "nominal": float(n0), "seen": round(float(seen), 4)}
+                for name, v, s, n0, seen in zip(lay.names, self.phi_physical, std, nominal,
+                                                self.fit.seen, strict=True)}
+
+    def summary_lines(self) -> list[str]:
+        """One line per joint: K, I_a, B_v, F_s with their standard deviations, and the
+        held-out NRMSE."""
+        lay, p = self.fit.layout, self.parameters()
+        lines = []
+        for i, joint in enumerate(lay.joints):
+            def show(what, unit):
+                e = p[f"{joint}.{what}"]
+                s = "" if e["std"] is None else f" ± {e['std']:.2g}"
+                return f"{what} {e['value']:.4g}{s} {unit}"
+            kappa = p.get(f"{joint}.kappa")
+            k_text = (f"K {self.K[i]:.4g}" + (f" ± {kappa['std'] * self.K1:.2g}"
+                                               if kappa and kappa["std"] else "") + " N·m/V")
+            lines.append(f"{joint}: {k_text}, {show('Ia', 'kg·m²')}, "
+                         f"{show('Bv', 'N·m·s/rad')}, {show('Fs', 'N·m')}; held-out NRMSE "
+                         f"u {100 * self.nrmse_voltage[i]:.1f} %, q̈ "
+                         f"{100 * self.nrmse_acceleration[i]:.1f} %")
+        return lines
+
+    def report(self) -> dict:
+        """The content of ``identification.json``."""
+        lay = self.fit.layout
+        links = {}
+        for j, link in enumerate(lay.links):
+            links[link] = {p: self.parameters()[f"{link}.{p}"] for p in INERTIAL}
+        return {
+            "format": 1,
+            "nominal": (self.nominal.origin or {}).get("robot_path", self.nominal.name),
+            "scale": {"how": self.scale, "meaning": SCALES[self.scale], "K1_N_m_per_V":
+                      self.K1},
+            "K_N_m_per_V": dict(zip(lay.joints, map(float, self.K), strict=True)),
+            "parameters": self.parameters(),
+            "links": links,
+            "base_parameters": self.fit.base,
+            "unseen": self.fit.unseen,
+            "rank": self.fit.rank, "parameters_count": lay.size,
+            "condition_number": self.fit.condition,
+            "residual_std_V": dict(zip(lay.joints, map(float, self.fit.sigma), strict=True)),
+            "held_out_nrmse": {"voltage": dict(zip(lay.joints, map(float, self.nrmse_voltage),
+                                                   strict=True)),
+                               "acceleration": dict(zip(lay.joints,
+                                                        map(float, self.nrmse_acceleration),
+                                                        strict=True))},
+            "covariance": self.fit.cov.tolist(),
+            "settings": self.settings,
+            "units": "SI: kg, kg·m (m·c), kg·m² (inertia about the joint frame's origin), "
+                     "N·m·s/rad (Bv), N·m (Fs, c), N·m/V (K); kappa = K_i/K_1 [-]",
+        }
+
+    def write(self, out, force: bool = False) -> Path:
+        """The robot folder with ``identification.json`` and ``fit.png``, whole or not at
+        all (:func:`~tdbs.identify.writer.write_folder`)."""
+        files = dict(self.files)
+        files["identification.json"] = json.dumps(self.report(), indent=1) + "\n"
+        files["fit.png"] = self.plot()
+        return write_folder(out, files, force)
+
+    def plot(self) -> bytes:
+        """fit.png: per joint, the held-out voltage and acceleration, measured against
+        predicted."""
+        import io
+
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        lay = self.fit.layout
+        fig, axes = plt.subplots(lay.n, 2, figsize=(11, 1.9 * lay.n + 0.8), squeeze=False,
+                                 sharex=True)
+        s, u, a = self.held_out[0], self.predicted_u[0], self.predicted_ddq[0]
+        for i, joint in enumerate(lay.joints):
+            for ax, measured, predicted, unit, nrmse in (
+                    (axes[i, 0], s.u[:, i], u[:, i], "u [V]", self.nrmse_voltage[i]),
+                    (axes[i, 1], s.ddq[:, i], a[:, i], "q̈ [rad/s²]",
+                     self.nrmse_acceleration[i])):
+                ax.plot(s.t, measured, lw=1.0, label="measured (filtered)")
+                ax.plot(s.t, predicted, lw=1.0, ls="--", label="predicted")
+                ax.set_ylabel(f"{joint}\n{unit}", fontsize=8)
+                ax.set_title(f"NRMSE {100 * nrmse:.1f} %", fontsize=8, loc="right")
+        for ax in axes[-1]:
+            ax.set_xlabel("t [s]")
+        axes[0, 0].legend(fontsize=7)
+        fig.suptitle(f"{self.robot.name}: held-out data ({Path(s.source).name})", fontsize=10)
+        fig.tight_layout()
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=90)
+        plt.close(fig)
+        return buffer.getvalue()
+
+
+def _physical(lay, values, K1) -> np.ndarray:
+    out = np.asarray(values, dtype=float) * K1
+    for i in range(1, lay.n):
+        k = lay.ratio_index(i)
+        if k is not None:
+            out[k] = values[k]
+    return out
+
+
+def nrmse(measured, predicted) -> np.ndarray:
+    """Per column: RMS(predicted − measured) / std(measured) [-]."""
+    err = np.sqrt(np.mean((predicted - measured) ** 2, axis=0))
+    return err / np.maximum(measured.std(axis=0), 1e-300)
+
+
+def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: float = 0.2,
+             ratios: bool = True, allow_unseen: bool = False, joint_map=None,
+             scale: str = "datasheet", name: str | None = None) -> Identification:
+    """Identify the arm of ``logs`` (paths) from the ``nominal`` robot (a Robot, or what
+    :func:`tdbs.load_robot` takes).
+
+    Args:
+        cutoff: the zero-phase low-pass filter's cut-off [Hz] (:mod:`tdbs.identify.logs`).
+        order: its Butterworth order.
+        held_out: the fraction at the end of each log kept out of the fit, to test on.
+        ratios: identify K_i/K₁ (else take the nominal's K_i for all joints).
+        allow_unseen: keep the nominal's values where the excitation sees nothing, rather
+            than stop.
+        joint_map: log joint name → nominal joint name.
+        scale: how K₁ is fixed (:data:`SCALES`).
+        name: the identified robot's name (default ``<nominal>_identified``).
+
+    Raises:
+        IdentificationError: a bad log or a poor excitation (see :mod:`tdbs.identify.logs`
+            and :mod:`tdbs.identify.fit`).
+    """
+    from ..model import load_robot
+
+    if scale not in SCALES:
+        raise IdentificationError(f"scale '{scale}' is not one of {', '.join(SCALES)}")
+    if not 0.0 < held_out < 0.9:
+        raise IdentificationError(f"held_out must be in (0, 0.9), got {held_out}")
+    robot = nominal if hasattr(nominal, "drives") else load_robot(nominal)
+    logs = [str(p) for p in logs]
+    if not logs:
+        raise IdentificationError("no log given")
+    lay = layout(robot, ratios)
+    parts = [filtered(read_log(p, robot.joint_names, robot.u_max, joint_map), cutoff, order)
+             .split(held_out) for p in logs]
+    result = fit(robot, lay, [a for a, _ in parts], allow_unseen=allow_unseen, sources=logs)
+    K1 = float(robot.drives.K[0])
+    kappa = kappa_of(lay, result.phi, robot.drives.K / K1)
+    K = K1 * kappa
+    name = name or f"{robot.name}_identified"
+    phi = _physical(lay, result.phi, K1)
+    files = robot_texts(robot, lay, phi, K, name=name,
+                        note=f" from {len(logs)} log(s), nominal {robot.name}")
+    with tempfile.TemporaryDirectory(prefix="tdbs-identified-") as folder:
+        for file, text in files.items():
+            (Path(folder) / file).write_text(text, encoding="utf-8")
+        identified = load_robot(folder, check_meshes=False)
+        held = [b for _, b in parts]
+        u_pred = [predict_voltages(robot.model, result, b, robot.drives.K / K1) for b in held]
+        a_pred = [np.array([identified.forward_dynamics(q, dq, u)
+                            for q, dq, u in zip(b.q, b.dq, b.u, strict=True)]) for b in held]
+    u_all = np.concatenate([b.u for b in held])
+    a_all = np.concatenate([b.ddq for b in held])
+    settings = {"logs": logs, "cutoff_Hz": cutoff, "filter_order": order,
+                "held_out": held_out, "ratios_identified": ratios,
+                "static_friction": lay.static_friction,
+                "static_friction_velocity_rad_s": lay.static_friction_velocity,
+                "rows": result.rows}
+    return Identification(identified, robot, result, K1, scale, K,
+                          nrmse(u_all, np.concatenate(u_pred)),
+                          nrmse(a_all, np.concatenate(a_pred)), held, u_pred, a_pred, files,
+                          settings)

@@ -1,0 +1,168 @@
+r"""An identified arm as a robot folder: ``robot.yaml``, a URDF with the identified inertias and
+``actuators.yaml``, that ``robot:`` and :func:`tdbs.load_robot` read like any other.
+
+**URDF.** The nominal's URDF with each driven joint's child link given the identified body
+(mass, centre of mass, inertia about it; the link frame is the joint frame in a URDF). The
+links Pinocchio merges into that body (fixed joints, locked joints) lose their ``<inertial>``,
+since the identified body holds their mass. Relative mesh paths are made absolute and the
+nominal's package folders listed, so the meshes are found from the new folder.
+
+**Drives.** Per joint, from the identified K_i, I_a,i, B_v,i, F_s,i, c_i and the nominal's
+r, R, K_b, u_max (docs/models.md): K_m = K r R, J_m = I_a r², the constant offset as
+T_d's ``constant``; the viscous total B_v = (B_m + K_b K_m/R)/r² + F_d keeps the nominal's
+motor friction B_m and puts the rest in the joint's F_d; where B_v is below the nominal's
+drive damping, B_m is lowered (to 0), then K_b: only the sum is identified.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import IdentificationError, OutputError
+from .regressor import Layout
+
+__all__ = ["robot_texts", "write_folder", "body_inertias", "drive_entries"]
+
+
+def body_inertias(lay: Layout, phi_physical) -> list[pin.Inertia]:
+    """The bodies' pin.Inertia of physical (unscaled) parameters."""
+    return [pin.Inertia.FromDynamicParameters(np.asarray(phi_physical[10 * j:10 * j + 10]))
+            for j in range(lay.n)]
+
+
+def drive_entries(robot, lay: Layout, phi_physical, K) -> dict:
+    """Per joint the actuator-file entry (r, Jm, R, Km, Kb, Bm, u_max, Fd, Fs, Td) of the
+    identified drive values (module docstring)."""
+    out = {}
+    for i, d in enumerate(robot.drives.drives):
+        m = d.motor
+        Ia, Bv, Fs, c = (float(phi_physical[lay.drive_index(w, i)]) for w in ("Ia", "Bv", "Fs",
+                                                                                "c"))
+        Km = float(K[i]) * m.r * m.R
+        emf = m.Kb * Km / (m.R * m.r**2)
+        rest = Bv - emf
+        Kb, Bm, Fd = m.Kb, m.Bm, rest - m.Bm / m.r**2
+        if Fd < 0:
+            Bm, Fd = max(rest, 0.0) * m.r**2, 0.0
+            if rest < 0:
+                Kb = Bv * m.R * m.r**2 / Km
+        out[d.joint] = {"r": m.r, "Jm": Ia * m.r**2, "R": m.R, "Km": Km, "Kb": Kb, "Bm": Bm,
+                        "u_max": m.u_max, "Fd": Fd, "Fs": Fs, "Td": {"constant": c}}
+    return out
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.10g}"
+
+
+def _urdf_text(robot, lay: Layout, inertias) -> str:
+    tree = ET.parse(robot.urdf)
+    root = tree.getroot()
+    links = {link.get("name"): link for link in root.findall("link")}
+    owner = {lay.links[j]: inertias[j] for j in range(lay.n)}
+    merged = {f.name for f in robot.model.frames
+              if f.type == pin.FrameType.BODY and f.parentJoint > 0} - set(owner)
+    for name, link in links.items():
+        if name in merged:
+            for inertial in link.findall("inertial"):
+                link.remove(inertial)
+        elif name in owner:
+            inertia = owner[name]
+            for inertial in link.findall("inertial"):
+                link.remove(inertial)
+            el = ET.Element("inertial")
+            ET.SubElement(el, "origin", xyz=" ".join(_fmt(v) for v in inertia.lever),
+                          rpy="0 0 0")
+            ET.SubElement(el, "mass", value=_fmt(inertia.mass))
+            I = inertia.inertia
+            ET.SubElement(el, "inertia", ixx=_fmt(I[0, 0]), ixy=_fmt(I[0, 1]),
+                          ixz=_fmt(I[0, 2]), iyy=_fmt(I[1, 1]), iyz=_fmt(I[1, 2]),
+                          izz=_fmt(I[2, 2]))
+            link.insert(0, el)
+    folder = Path(robot.urdf).parent
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if "://" not in name and not os.path.isabs(name):
+            mesh.set("filename", str((folder / name).resolve()))
+    ET.indent(tree)
+    return ('<?xml version="1.0"?>\n<!-- written by tdbs identify: the nominal URDF with the '
+            'identified inertias (docs/identification.md) -->\n'
+            + ET.tostring(root, encoding="unicode") + "\n")
+
+
+def robot_texts(robot, lay: Layout, phi_physical, K, *, name: str, note: str = "") \
+        -> dict[str, str]:
+    """The files of the robot folder, name → text: ``robot.yaml``, ``<name>.urdf``,
+    ``actuators.yaml``.
+
+    Raises:
+        IdentificationError: the nominal is not a URDF robot folder (an MJCF or a Python-built
+            robot has no URDF to write the identified inertias into).
+    """
+    import yaml
+
+    if robot.urdf is None or robot.is_mjcf:
+        raise IdentificationError("the nominal robot has no URDF to write the identified "
+                                  "inertias into", hint="give a robot folder with a URDF "
+                                  "(or example_robot_data)")
+    task = {"frame": robot.task.frame, "kind": robot.task.kind}
+    if robot.task.kind == "position":
+        task["axes"] = list(robot.task.axes)
+    urdf_name = f"{name}.urdf"
+    description = {"name": name, "urdf": urdf_name, "actuators": "actuators.yaml",
+                   "task": task, "gravity": [float(g) for g in robot.gravity]}
+    if robot.locked_joints:
+        description["locked_joints"] = {k: float(v) for k, v in robot.locked_joints.items()}
+    description["package_dirs"] = [str(Path(p).resolve()) for p in robot.package_dirs]
+    actuators = {"static_friction": robot.drives.static_friction,
+                 "static_friction_velocity": robot.drives.static_friction_velocity,
+                 "joints": drive_entries(robot, lay, phi_physical, K)}
+    head = f"# written by tdbs identify (docs/identification.md){note}. SI units.\n"
+    return {"robot.yaml": head + yaml.safe_dump(description, sort_keys=False),
+            urdf_name: _urdf_text(robot, lay, body_inertias(lay, phi_physical)),
+            "actuators.yaml": head + "# Td.constant: the identified constant torque offset "
+                              "[N·m]\n" + yaml.safe_dump(actuators, sort_keys=False)}
+
+
+def write_folder(out, files: dict, force: bool = False) -> Path:
+    """Write ``files`` (name → text or bytes) as the folder ``out``, whole or not at all: into
+    a temporary folder beside it, then renamed into place.
+
+    Raises:
+        OutputExists: ``out`` exists and is not empty, without ``force``.
+        OutputError: it cannot be written.
+    """
+    from ..errors import OutputExists
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError("is a file, not a folder", file=out, hint="give --out a folder")
+    if out.exists() and any(out.iterdir()) and not force:
+        raise OutputExists("the folder exists and is not empty", file=out,
+                           hint="pass --force to replace it, or --out another folder")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
+        for name, content in files.items():
+            target = stage / name
+            if isinstance(content, bytes):
+                target.write_bytes(content)
+            else:
+                target.write_text(content, encoding="utf-8")
+        if out.exists():
+            old = out.with_name(f".{out.name}-old-{os.getpid()}")
+            out.rename(old)
+            stage.rename(out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            stage.rename(out)
+    except OSError as exc:
+        raise OutputError(f"cannot write here: {exc.strerror or exc}", file=out) from None
+    return out
