@@ -363,6 +363,9 @@ class RunConfig(Strict):
     name: str | None = None
     robot: str
     task: TaskConfig | None = None
+    #: a robot folder (tdbs identify's) whose model is the controller's estimate, in place
+    #: of the uncertainty factors applied to ``robot``; relative to the config's folder
+    estimate: str | None = None
     uncertainty: UncertaintyConfig = UncertaintyConfig()
     payload: PayloadConfig = PayloadConfig()
     plant: PlantConfig = PlantConfig()

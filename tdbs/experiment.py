@@ -265,6 +265,8 @@ def _build(config: RunConfig, backend: str) -> Experiment:
     robot = with_task(load_robot(config.robot_path), config.task)
     # the estimate is made before the payload is added: the payload is unmodelled
     estimated = estimate(robot, Uncertainty(**config.uncertainty.model_dump()))
+    if config.estimate is not None:
+        estimated = estimated_robot(config, robot)
     plant = true_plant(config, robot)
     if config.trajectory.type == "fourier":
         # X_d = X(q_d) by the loaded arm's kinematics (on a real arm: its nominal model)
@@ -285,6 +287,27 @@ def _build(config: RunConfig, backend: str) -> Experiment:
     return Experiment(config, plant, estimated, controller, trajectory, q0,
                       None if dq0 is None else np.array(dq0, dtype=float),
                       build_sensors(config, plant), backend)
+
+
+def estimated_robot(config: RunConfig, robot: Robot) -> Robot:
+    """The robot folder of ``estimate`` (an identified arm) as the controller's model, with
+    the run's task; its joints must be the plant's."""
+    path = Path(config.base_dir) / config.estimate
+    if not path.exists():
+        raise ConfigError(f"robot folder not found: {path}", key="estimate",
+                          hint="the path is relative to the config's folder")
+    try:
+        other = load_robot(path)
+    except RobotModelError as exc:
+        raise ConfigError(f"the estimate's robot cannot be loaded: {exc}",
+                          key="estimate") from None
+    if other.joint_names != robot.joint_names:
+        raise ConfigError("the estimate's joints are not the robot's: "
+                          + ", ".join(other.joint_names) + " against "
+                          + ", ".join(robot.joint_names), key="estimate")
+    from .model.robot import TaskSpace
+
+    return other.with_task(TaskSpace(robot.task.frame, robot.task.axes, robot.task.kind))
 
 
 def with_task(robot: Robot, task) -> Robot:

@@ -45,6 +45,8 @@ class Command:
 #: package that defines ``COMMAND``
 BUILTIN = {
     "kernel": "kernel",
+    "excite": "excite",
+    "identify": "identify",
 }
 
 _registered: dict[str, Command] = {}

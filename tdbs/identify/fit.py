@@ -17,7 +17,10 @@ r"""The fit: from filtered samples to physically consistent parameters with thei
    (:mod:`tdbs.identify.consistency`), I_a, B_v, F_s ≥ 0, κ > 0, by
    ``scipy.optimize.least_squares`` on ‖Σ Vᵀ S (φ − φ_LS)‖² (which equals the weighted
    residual up to a constant) plus the unseen directions' distance to the nominal, weighted
-   like the weakest seen one: they stay at the nominal unless consistency moves them.
+   by 0.1 σ_max: they stay at the nominal unless consistency moves them. When the
+   least-squares fit is physical already it is the answer; when the optimiser does not improve
+   on its start (each body moved from the nominal toward the fit as far as it stays
+   physical), that start is.
 4. **Spread.** cov φ = s² P V Σ⁻² Vᵀ P over the seen directions (P = diag(p), this SVD), s² the weighted residual
    variance: the linear model's Jacobian is A, so this is the usual (JᵀJ)⁻¹ s² at the
    solution. Unseen parameters have no standard deviation (they are the nominal's).
@@ -189,9 +192,17 @@ def _consistent(lay: Layout, phi_ls, phi_nominal, M_seen, M_unseen):
         phi = phi_of(x)
         return np.concatenate([M_seen @ (phi - phi_ls), M_unseen @ (phi - phi_nominal)])
 
-    solution = least_squares(residual, x0, bounds=bounds, x_scale="jac", xtol=1e-12,
-                             ftol=1e-12, gtol=1e-12, max_nfev=2000)
-    return phi_of(solution.x)
+    if all(consistency.is_consistent(phi_ls[10 * j:10 * j + 10], 0.0) for j in range(n)) \
+            and np.all(phi_ls >= lower):
+        return phi_ls.copy()          # already physical: the constraints are not active
+    with np.errstate(all="ignore"):
+        solution = least_squares(residual, x0, bounds=bounds, max_nfev=200)
+    phi = phi_of(solution.x)
+    start = phi_of(x0)
+    if not np.all(np.isfinite(phi)) or np.sum(residual(solution.x) ** 2) > np.sum(
+            residual(x0) ** 2):
+        phi = start      # each body moved from the nominal toward the fit as far as it stays
+    return phi           # physical (consistent by construction)
 
 
 def fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool = False,
@@ -221,8 +232,10 @@ def fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool
         Aw, bw = A * weights[:, None], b * weights
         scale, _, _, Vt_s, rank = _decompose(Aw, rcond)
         U, sv, Vt = np.linalg.svd(Aw * p, full_matrices=False)
-        y = Vt[:rank].T @ ((U[:, :rank].T @ (bw - Aw @ phi_nominal)) / sv[:rank])
-        return Aw, bw, scale, _seen(Vt_s, rank), rank, sv, Vt, phi_nominal + p * y
+        # the directions solved for: those the data see in the metric of p as well
+        r = min(rank, int(np.sum(sv > rcond * sv[0])))
+        y = Vt[:r].T @ ((U[:, :r].T @ (bw - Aw @ phi_nominal)) / sv[:r])
+        return Aw, bw, scale, _seen(Vt_s, rank), r, sv, Vt, phi_nominal + p * y
 
     rows = np.tile(np.arange(n), A.shape[0] // n)
     phi = solve(np.ones(len(b)))[-1]
@@ -243,7 +256,7 @@ def fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool
     Vr, svr = Vt[:rank], sv[:rank]
     cov = s2 * (Vr.T / svr**2) @ Vr * np.outer(p, p)
     M_seen = (svr[:, None] * Vr) / p
-    M_unseen = svr[-1] * Vt[rank:] / p
+    M_unseen = 0.1 * svr[0] * Vt[rank:] / p
     phi_hat = _consistent(lay, phi_ls, phi_nominal, M_seen, M_unseen)
     resid = (A @ phi_hat - b).reshape(-1, n)
     return Fit(lay, phi_hat, phi_ls, phi_nominal, cov, seen, unseen,

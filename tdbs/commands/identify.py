@@ -1,0 +1,66 @@
+"""``tdbs identify LOG [LOG ...] --robot NOMINAL --out DIR``: the arm's parameters from its
+logs, written as a robot folder (docs/identification.md)."""
+
+from __future__ import annotations
+
+from . import Command
+from .options import add_force
+
+
+def _pair(text: str) -> tuple[str, str]:
+    import argparse
+
+    name, sep, target = text.partition("=")
+    if not sep or not name or not target:
+        raise argparse.ArgumentTypeError(f"'{text}' is not LOG_NAME=ROBOT_NAME")
+    return name, target
+
+
+def arguments(p) -> None:
+    p.add_argument("logs", nargs="+", metavar="LOG",
+                   help="a tdbs run folder, a CSV ('t [s]', 'q.<joint> [rad]', "
+                        "'u.<joint> [V]') or a .mat of tdbs export")
+    p.add_argument("--robot", required=True, metavar="NOMINAL",
+                   help="the nominal robot folder (kinematics and starting values)")
+    p.add_argument("--out", required=True, metavar="DIR", help="the robot folder to write")
+    p.add_argument("--cutoff", type=float, default=20.0, metavar="HZ",
+                   help="the zero-phase low-pass filter's cut-off [Hz] (default 20)")
+    p.add_argument("--held-out", type=float, default=0.2, metavar="FRACTION",
+                   help="the end of each log kept out of the fit to test on (default 0.2)")
+    p.add_argument("--known-k", action="store_true",
+                   help="take every joint's K from the nominal (default: identify K_i/K_1)")
+    p.add_argument("--allow-unseen", action="store_true",
+                   help="keep the nominal's values for parameters the excitation leaves "
+                        "unseen, rather than stop")
+    p.add_argument("--joint-map", type=_pair, action="append", default=[],
+                   metavar="LOG_NAME=ROBOT_NAME", help="a log's joint name (repeatable)")
+    p.add_argument("--name", help="the identified robot's name (default NOMINAL_identified)")
+    add_force(p, "replace DIR if it exists")
+
+
+def run(args) -> int:
+    from ..identify import identify
+
+    result = identify(args.logs, args.robot, cutoff=args.cutoff, held_out=args.held_out,
+                      ratios=not args.known_k, allow_unseen=args.allow_unseen,
+                      joint_map=dict(args.joint_map), name=args.name)
+    out = result.write(args.out, force=args.force)
+    fit = result.fit
+    print(f"identified {result.robot.name} from {len(args.logs)} log(s): "
+          f"{fit.rank} of {fit.layout.size} parameter directions seen, condition number "
+          f"{fit.condition:.3g}; scale K1 = {result.K1:.4g} N·m/V from the nominal "
+          f"({result.scale})")
+    for line in result.summary_lines():
+        print("  " + line)
+    if fit.unseen:
+        print(f"  unseen (kept at the nominal): {', '.join(fit.unseen)}")
+    print(f"  written to {out}/ (robot.yaml, URDF, actuators.yaml, identification.json, "
+          "fit.png)")
+    return 0
+
+
+COMMAND = Command("identify", help="identify the arm from its logs (encoder q, voltages u) "
+                  "into a robot folder (docs/identification.md)",
+                  example="tdbs identify runs/excite-elbow --robot robots/elbow --out "
+                          "robots/elbow_identified",
+                  docs="docs/identification.md", arguments=arguments, run=run)
