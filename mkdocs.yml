@@ -43,6 +43,7 @@ nav:
       - Arms and redundancy: arms.md
       - Sensors: sensors.md
       - Monte Carlo: montecarlo.md
+      - Identification: identification.md
       - Comparing controllers: comparison.md
       - Replay: replay.md
   - Reference:

@@ -17,7 +17,9 @@ r"""The fit: from filtered samples to physically consistent parameters with thei
    (:mod:`tdbs.identify.consistency`), I_a, B_v, F_s ≥ 0, κ > 0, by
    ``scipy.optimize.least_squares`` on ‖Σ Vᵀ S (φ − φ_LS)‖² (which equals the weighted
    residual up to a constant) plus the unseen directions' distance to the nominal, weighted
-   by 0.1 σ_max: they stay at the nominal unless consistency moves them. When the
+   by 1 % of the weakest seen one: they stay at the nominal unless consistency needs them
+   moved (a planar arm's out-of-plane inertias, held at the nominal, must still meet the
+   triangle inequalities with the identified in-plane one), and they give way first. When the
    least-squares fit is physical already it is the answer; when the optimiser does not improve
    on its start (each body moved from the nominal toward the fit as far as it stays
    physical), that start is.
@@ -256,7 +258,7 @@ def fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool
     Vr, svr = Vt[:rank], sv[:rank]
     cov = s2 * (Vr.T / svr**2) @ Vr * np.outer(p, p)
     M_seen = (svr[:, None] * Vr) / p
-    M_unseen = 0.1 * svr[0] * Vt[rank:] / p
+    M_unseen = 1e-2 * svr[-1] * Vt[rank:] / p
     phi_hat = _consistent(lay, phi_ls, phi_nominal, M_seen, M_unseen)
     resid = (A @ phi_hat - b).reshape(-1, n)
     return Fit(lay, phi_hat, phi_ls, phi_nominal, cov, seen, unseen,

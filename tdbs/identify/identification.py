@@ -184,7 +184,7 @@ def nrmse(measured, predicted) -> np.ndarray:
 
 
 def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: float = 0.2,
-             ratios: bool = True, allow_unseen: bool = False, joint_map=None,
+             ratios: bool = False, allow_unseen: bool = False, joint_map=None,
              scale: str = "datasheet", name: str | None = None) -> Identification:
     """Identify the arm of ``logs`` (paths) from the ``nominal`` robot (a Robot, or what
     :func:`tdbs.load_robot` takes).
@@ -193,7 +193,9 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
         cutoff: the zero-phase low-pass filter's cut-off [Hz] (:mod:`tdbs.identify.logs`).
         order: its Butterworth order.
         held_out: the fraction at the end of each log kept out of the fit, to test on.
-        ratios: identify K_i/K₁ (else take the nominal's K_i for all joints).
+        ratios: identify K_i/K₁ too (default: every K_i the nominal's, a datasheet's; with
+            ratios K̂⁻¹D̂ is as good, but a distal joint's K_i, and so its friction in N·m,
+            can be poorly seen: docs/identification.md).
         allow_unseen: keep the nominal's values where the excitation sees nothing, rather
             than stop.
         joint_map: log joint name → nominal joint name.
