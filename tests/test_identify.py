@@ -146,6 +146,31 @@ def test_elbow_from_mujoco_data(tmp_path):
     _check_against_truth(identify([run], nominal), "elbow")
 
 
+@pytest.fixture(scope="module")
+def elbow_dry_friction(tmp_path_factory):
+    # MuJoCo's own dry friction (a constraint that holds a slow joint still), not tanh
+    folder = tmp_path_factory.mktemp("elbow_dry")
+    nominal = nominal_folder("elbow", folder / "nominal")
+    run = excitation_run("elbow", folder, 20.0,
+                         extra=["plant.engine=mujoco", "plant.static_friction=frictionloss"])
+    return identify([run], nominal)
+
+
+@pytest.mark.slow
+def test_elbow_from_mujoco_dry_friction(elbow_dry_friction):
+    result = elbow_dry_friction
+    _check_against_truth(result, "elbow", accelerations=False)
+    assert result.nrmse_acceleration[0] < 0.05
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured 29 % on joint 2 (6.6 % on its samples faster "
+                   "than 0.05 rad/s): it moves at most 0.11 rad/s and sticks 37 % of the held-"
+                   "out time, where no friction model of q̇ predicts its acceleration")
+def test_elbow_from_mujoco_dry_friction_predicts_the_elbow_accelerations(elbow_dry_friction):
+    assert elbow_dry_friction.nrmse_acceleration[1] < 0.05
+
+
 @pytest.mark.slow
 def test_panda_from_a_20_s_excitation(tmp_path):
     nominal = nominal_folder("panda", tmp_path / "nominal")

@@ -27,6 +27,9 @@ def arguments(p) -> None:
                    help="the zero-phase low-pass filter's cut-off [Hz] (default 20)")
     p.add_argument("--held-out", type=float, default=0.2, metavar="FRACTION",
                    help="the end of each log kept out of the fit to test on (default 0.2)")
+    p.add_argument("--min-speed", type=float, default=0.05, metavar="RAD_S",
+                   help="leave out each joint's samples slower than this, where dry friction "
+                        "may stick [rad/s] (default 0.05)")
     p.add_argument("--ratios", action="store_true",
                    help="identify K_i/K_1 too (default: every K_i the nominal's)")
     p.add_argument("--allow-unseen", action="store_true",
@@ -42,7 +45,8 @@ def run(args) -> int:
     from ..identify import identify
 
     result = identify(args.logs, args.robot, cutoff=args.cutoff, held_out=args.held_out,
-                      ratios=args.ratios, allow_unseen=args.allow_unseen,
+                      ratios=args.ratios, min_speed=args.min_speed,
+                      allow_unseen=args.allow_unseen,
                       joint_map=dict(args.joint_map), name=args.name)
     out = result.write(args.out, force=args.force)
     fit = result.fit

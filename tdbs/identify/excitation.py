@@ -141,22 +141,22 @@ def design(robot, duration: float, *, period: float | None = None, harmonics: in
     best = None
     for _ in range(candidates):
         a, b = _candidate(rng, n, harmonics)
-        scale_lo, scale_hi = 0.0, 1.0
-        fits = lambda s: _fits(robot, JointFourier(start, s * a, s * b, period),  # noqa: E731
-                               times, lo, hi, speed, start, free_range, limit_margin,
-                               speed_margin, voltage_margin)
-        while fits(scale_hi)[0] and scale_hi < 1e4:
-            scale_lo, scale_hi = scale_hi, 2 * scale_hi
-        for _ in range(20):
-            mid = 0.5 * (scale_lo + scale_hi)
-            if fits(mid)[0]:
-                scale_lo = mid
-            else:
-                scale_hi = mid
-        if scale_lo == 0.0:
+        # one common scale first, then each joint's own as far as it still fits: a joint
+        # whose drive has room left (a distal one, a light one) moves faster
+        scales = np.zeros(n)
+        for joints in [np.arange(n), *([j] for j in range(n))]:
+            def fits(s, joints=joints):
+                trial = scales.copy()
+                trial[joints] = s
+                c = trial[:, None]
+                return _fits(robot, JointFourier(start, c * a, c * b, period), times, lo, hi,
+                             speed, start, free_range, limit_margin, speed_margin,
+                             voltage_margin)
+            scales[joints] = _largest(fits, float(np.max(scales[joints])))
+        if not np.all(scales > 0):
             continue
-        path = JointFourier(start, scale_lo * a, scale_lo * b, period)
-        _, (position, vel, volt, (Q, dQ, ddQ)) = fits(scale_lo)
+        path = JointFourier(start, scales[:, None] * a, scales[:, None] * b, period)
+        _, (position, vel, volt, (Q, dQ, ddQ)) = fits(scales[n - 1])
         A = regressor(robot.model, lay, Q, dQ, ddQ)
         norms = np.linalg.norm(A, axis=0)
         sv = np.linalg.svd(A[:, norms > 0] / norms[norms > 0], compute_uv=False)
@@ -167,6 +167,21 @@ def design(robot, duration: float, *, period: float | None = None, harmonics: in
         raise ValueError("no candidate fits the limits: the start is too close to a limit "
                          "or gravity alone needs more than the voltage margin")
     return best
+
+
+def _largest(fits, lo: float) -> float:
+    """The largest s ≥ ``lo`` with ``fits(s)[0]`` (doubling, then 20 bisections); ``lo`` is
+    known to fit (or is 0)."""
+    hi = 2 * lo if lo > 0 else 1.0
+    while fits(hi)[0] and hi < 1e4:
+        lo, hi = hi, 2 * hi
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        if fits(mid)[0]:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def _fits(robot, path, times, lo, hi, speed, start, free_range, limit_margin, speed_margin,

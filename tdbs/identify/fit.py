@@ -2,7 +2,9 @@ r"""The fit: from filtered samples to physically consistent parameters with thei
 
 1. **Weighted least squares** of A φ = b (:mod:`tdbs.identify.regressor`) over the fit part
    of every log: each joint's rows weighted by 1/σ_i, σ_i its residual's standard deviation
-   after a first, unweighted pass [V].
+   after a first, unweighted pass [V]. Joint i's rows where |q̇_i| < ``min_speed`` are left
+   out: there a joint with dry friction may stick, and its friction torque is whatever holds
+   it, not a function of q̇ (MuJoCo's ``frictionloss``, a real arm's stiction).
 2. **What the data can see.** The weighted regressor's columns are scaled to unit norm and
    decomposed, W A S⁻¹ = U Σ Vᵀ; singular values below ``rcond``·σ_max span the directions the
    data cannot see (r seen ones). Among the least-squares fits the one closest to the nominal
@@ -208,9 +210,10 @@ def _consistent(lay: Layout, phi_ls, phi_nominal, M_seen, M_unseen):
 
 
 def fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool = False,
-        sources=()) -> Fit:
+        sources=(), min_speed: float = 0.0) -> Fit:
     """Steps 1–4 of the module docstring for the nominal ``robot`` on the filtered
-    ``samples`` (a list of :class:`~tdbs.identify.logs.Samples`, fit parts only).
+    ``samples`` (a list of :class:`~tdbs.identify.logs.Samples`, fit parts only);
+    ``min_speed`` [rad/s] as in step 1.
 
     Raises:
         IdentificationError: the excitation leaves parameters unseen that a rich one would
@@ -219,6 +222,9 @@ def fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool
     model, n = robot.model, lay.n
     kappa_nominal = robot.drives.K / robot.drives.K[0]
     A, b = _stack(model, lay, samples, kappa_nominal)
+    moving = np.abs(np.concatenate([s.dq for s in samples]).reshape(-1)) >= min_speed
+    A, b = A[moving], b[moving]
+    rows = np.tile(np.arange(n), len(moving) // n)[moving]
     where = ", ".join(sources) or None
     if A.shape[0] < 2 * lay.size:
         raise IdentificationError(f"{A.shape[0] // n} samples after filtering for "
@@ -239,10 +245,10 @@ def fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool
         y = Vt[:r].T @ ((U[:, :r].T @ (bw - Aw @ phi_nominal)) / sv[:r])
         return Aw, bw, scale, _seen(Vt_s, rank), r, sv, Vt, phi_nominal + p * y
 
-    rows = np.tile(np.arange(n), A.shape[0] // n)
     phi = solve(np.ones(len(b)))[-1]
-    resid = (A @ phi - b).reshape(-1, n)
-    sigma = np.maximum(resid.std(axis=0), 1e-12 * max(1.0, np.abs(b).max()))
+    resid = A @ phi - b
+    sigma = np.maximum([resid[rows == i].std() for i in range(n)],
+                       1e-12 * max(1.0, np.abs(b).max()))
     Aw, bw, scale, seen, rank, sv, Vt, phi_ls = solve(1.0 / sigma[rows])
     unseen = [names[i] for i in np.flatnonzero(seen < UNSEEN)]
     structural, _ = structural_rank(robot, lay, rcond=rcond)
@@ -260,10 +266,11 @@ def fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool
     M_seen = (svr[:, None] * Vr) / p
     M_unseen = 1e-2 * svr[-1] * Vt[rank:] / p
     phi_hat = _consistent(lay, phi_ls, phi_nominal, M_seen, M_unseen)
-    resid = (A @ phi_hat - b).reshape(-1, n)
+    resid = A @ phi_hat - b
     return Fit(lay, phi_hat, phi_ls, phi_nominal, cov, seen, unseen,
-               _base(names, Aw / scale, rank, scale), resid.std(axis=0), rank,
-               float(svr[0] / svr[-1]) if rank else float("inf"), len(b) // n)
+               _base(names, Aw / scale, rank, scale),
+               np.array([resid[rows == i].std() for i in range(n)]), rank,
+               float(svr[0] / svr[-1]) if rank else float("inf"), len(moving) // n)
 
 
 def prior_scale(robot, lay: Layout, phi_nominal) -> np.ndarray:

@@ -185,7 +185,8 @@ def nrmse(measured, predicted) -> np.ndarray:
 
 def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: float = 0.2,
              ratios: bool = False, allow_unseen: bool = False, joint_map=None,
-             scale: str = "datasheet", name: str | None = None) -> Identification:
+             scale: str = "datasheet", name: str | None = None,
+             min_speed: float = 0.05) -> Identification:
     """Identify the arm of ``logs`` (paths) from the ``nominal`` robot (a Robot, or what
     :func:`tdbs.load_robot` takes).
 
@@ -201,6 +202,8 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
         joint_map: log joint name → nominal joint name.
         scale: how K₁ is fixed (:data:`SCALES`).
         name: the identified robot's name (default ``<nominal>_identified``).
+        min_speed: joint i's samples at |q̇_i| below it [rad/s] are left out of the fit
+            (where dry friction may stick: :mod:`tdbs.identify.fit`, step 1).
 
     Raises:
         IdentificationError: a bad log or a poor excitation (see :mod:`tdbs.identify.logs`
@@ -210,6 +213,8 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
 
     if scale not in SCALES:
         raise IdentificationError(f"scale '{scale}' is not one of {', '.join(SCALES)}")
+    if not min_speed >= 0.0:
+        raise IdentificationError(f"min_speed must be >= 0 rad/s, got {min_speed}")
     if not 0.0 < held_out < 0.9:
         raise IdentificationError(f"held_out must be in (0, 0.9), got {held_out}")
     robot = nominal if hasattr(nominal, "drives") else load_robot(nominal)
@@ -219,7 +224,8 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
     lay = layout(robot, ratios)
     parts = [filtered(read_log(p, robot.joint_names, robot.u_max, joint_map), cutoff, order)
              .split(held_out) for p in logs]
-    result = fit(robot, lay, [a for a, _ in parts], allow_unseen=allow_unseen, sources=logs)
+    result = fit(robot, lay, [a for a, _ in parts], allow_unseen=allow_unseen, sources=logs,
+                 min_speed=min_speed)
     K1 = float(robot.drives.K[0])
     kappa = kappa_of(lay, result.phi, robot.drives.K / K1)
     K = K1 * kappa
@@ -241,6 +247,7 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
                 "held_out": held_out, "ratios_identified": ratios,
                 "static_friction": lay.static_friction,
                 "static_friction_velocity_rad_s": lay.static_friction_velocity,
+                "min_speed_rad_s": min_speed,
                 "rows": result.rows}
     return Identification(identified, robot, result, K1, scale, K,
                           nrmse(u_all, np.concatenate(u_pred)),
