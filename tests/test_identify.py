@@ -176,3 +176,16 @@ def test_panda_from_a_20_s_excitation(tmp_path):
     nominal = nominal_folder("panda", tmp_path / "nominal")
     run = excitation_run("panda", tmp_path, 20.0)
     _check_against_truth(identify([run], nominal), "panda")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-2, 2), min_size=10, max_size=10))
+def test_the_log_cholesky_jacobian_is_the_finite_difference(theta):
+    from tdbs.identify.consistency import log_cholesky_jacobian
+
+    theta = np.array(theta)
+    h = 1e-6
+    numeric = np.column_stack([(from_log_cholesky(theta + h * e) - from_log_cholesky(
+        theta - h * e)) / (2 * h) for e in np.eye(10)])
+    analytic = log_cholesky_jacobian(theta)
+    assert np.allclose(analytic, numeric, rtol=1e-5, atol=1e-6 * np.abs(numeric).max())

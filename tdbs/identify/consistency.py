@@ -23,7 +23,10 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["pseudo_inertia", "from_pseudo_inertia", "to_log_cholesky", "from_log_cholesky",
-           "is_consistent"]
+           "log_cholesky_jacobian", "is_consistent"]
+
+#: where each θ entry past α and the d's sits in U: s₁₂, s₂₃, s₁₃, t₁, t₂, t₃
+_OFF_DIAGONAL = ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3))
 
 
 def pseudo_inertia(pi) -> np.ndarray:
@@ -47,12 +50,38 @@ def from_pseudo_inertia(J) -> np.ndarray:
 
 def from_log_cholesky(theta) -> np.ndarray:
     """π of θ (always consistent)."""
-    a, d1, d2, d3, s12, s23, s13, t1, t2, t3 = np.asarray(theta, dtype=float)
-    U = np.exp(a) * np.array([[np.exp(d1), s12, s13, t1],
-                              [0.0, np.exp(d2), s23, t2],
-                              [0.0, 0.0, np.exp(d3), t3],
-                              [0.0, 0.0, 0.0, 1.0]])
+    U = _factor(theta)
     return from_pseudo_inertia(U @ U.T)
+
+
+def _factor(theta) -> np.ndarray:
+    a, d1, d2, d3, s12, s23, s13, t1, t2, t3 = np.asarray(theta, dtype=float)
+    return np.exp(a) * np.array([[np.exp(d1), s12, s13, t1],
+                                 [0.0, np.exp(d2), s23, t2],
+                                 [0.0, 0.0, np.exp(d3), t3],
+                                 [0.0, 0.0, 0.0, 1.0]])
+
+
+def log_cholesky_jacobian(theta) -> np.ndarray:
+    """∂π/∂θ (10×10, column k the derivative by θ_k) of :func:`from_log_cholesky`: π is
+    linear in J = U Uᵀ, so each column is π of dJ = dU Uᵀ + U dUᵀ, with dU = U for α,
+    e^α e^{d_i} at (i, i) for d_i and e^α at its place for s and t."""
+    theta = np.asarray(theta, dtype=float)
+    U = _factor(theta)
+    scale = np.exp(theta[0])
+    out = np.empty((10, 10))
+    for k in range(10):
+        if k == 0:
+            dU = U
+        else:
+            dU = np.zeros((4, 4))
+            if k <= 3:
+                dU[k - 1, k - 1] = U[k - 1, k - 1]
+            else:
+                dU[_OFF_DIAGONAL[k - 4]] = scale
+        dJ = dU @ U.T
+        out[:, k] = from_pseudo_inertia(dJ + dJ.T)
+    return out
 
 
 def to_log_cholesky(pi) -> np.ndarray:

@@ -196,11 +196,20 @@ def _consistent(lay: Layout, phi_ls, phi_nominal, M_seen, M_unseen):
         phi = phi_of(x)
         return np.concatenate([M_seen @ (phi - phi_ls), M_unseen @ (phi - phi_nominal)])
 
+    M = np.vstack([M_seen, M_unseen])
+
+    def jacobian(x):          # M ∂φ/∂x: ∂φ/∂x block-diagonal, 10×10 per body, 1 elsewhere
+        out = M.copy()
+        for j in range(n):
+            block = slice(10 * j, 10 * j + 10)
+            out[:, block] = M[:, block] @ consistency.log_cholesky_jacobian(x[block])
+        return out
+
     if all(consistency.is_consistent(phi_ls[10 * j:10 * j + 10], 0.0) for j in range(n)) \
             and np.all(phi_ls >= lower):
         return phi_ls.copy()          # already physical: the constraints are not active
     with np.errstate(all="ignore"):
-        solution = least_squares(residual, x0, bounds=bounds, max_nfev=200)
+        solution = least_squares(residual, x0, jac=jacobian, bounds=bounds, max_nfev=200)
     phi = phi_of(solution.x)
     start = phi_of(x0)
     if not np.all(np.isfinite(phi)) or np.sum(residual(solution.x) ** 2) > np.sum(
@@ -209,8 +218,20 @@ def _consistent(lay: Layout, phi_ls, phi_nominal, M_seen, M_unseen):
     return phi           # physical (consistent by construction)
 
 
-def fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool = False,
-        sources=(), min_speed: float = 0.0) -> Fit:
+def fit(robot, lay: Layout, samples, **options) -> Fit:
+    """Steps 1–4 of the module docstring (:func:`_fit`'s arguments), with one BLAS thread:
+    the factorisations here are small, and a multi-threaded BLAS makes them up to ~100×
+    slower on a busy machine (``threadpoolctl``; without it, the BLAS's own setting)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:                        # pragma: no cover - a dependency of tdbs
+        return _fit(robot, lay, samples, **options)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _fit(robot, lay, samples, **options)
+
+
+def _fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool = False,
+         sources=(), min_speed: float = 0.0) -> Fit:
     """Steps 1–4 of the module docstring for the nominal ``robot`` on the filtered
     ``samples`` (a list of :class:`~tdbs.identify.logs.Samples`, fit parts only);
     ``min_speed`` [rad/s] as in step 1.
