@@ -195,6 +195,9 @@ def check(experiment, samples: int = SAMPLES) -> CheckReport:
             say=lambda v: f"ρ(I − D⁻¹ K K̂⁻¹ D̂) = {v:.3g}" + (
                 "" if v < 1 else ": the estimate diverges (D̂ or K̂ too far from D, K)")))
         findings.append(_task_gain_finding(task_gain, t))
+        identified = _identified_finding(experiment, D_hat_of, K_hat, Q, t)
+        if identified is not None:
+            findings.append(identified)
     findings.append(_voltage_finding(u_need, terms, drives.u_max, t, plant.joint_names))
     findings.append(_worst(
         "singularity", rcond, SINGULAR_RCOND, t, larger_is_worse=False,
@@ -238,6 +241,37 @@ def check_config(path, fixed=(), *, samples: int = SAMPLES, monte_carlo: int | N
                            for f, where in worst.values()]
         report.name += f" (+{count} Monte Carlo samples, seed {seed})"
     return report
+
+
+#: samples of the identified parameters' confidence set, and the confidence level
+IDENTIFIED_SAMPLES = 200
+IDENTIFIED_LEVEL = 0.95
+
+
+def _identified_finding(experiment, D_hat_of, K_hat, Q, t):
+    """The time-delay condition over the confidence set of the identified parameters
+    (:mod:`tdbs.identify.confidence`) when the controller's model is an identified folder
+    (``estimate:`` with its ``identification.json``); None otherwise. At most 100 points of
+    the path are used."""
+    from pathlib import Path
+
+    config = experiment.config
+    if getattr(config, "estimate", None) is None:
+        return None
+    from .identify.confidence import read_identification, tde_confidence
+
+    folder = Path(config.base_dir) / config.estimate
+    report = read_identification(folder)
+    if report is None:
+        return None
+    every = max(1, len(Q) // 100)
+    c = tde_confidence(experiment.estimated, report, D_hat_of, K_hat, Q[::every],
+                       count=IDENTIFIED_SAMPLES, level=IDENTIFIED_LEVEL)
+    margin = 1.0 - c.bound
+    return Finding("time-delay (identified)", c.bound, 1.0, margin, None,
+                   "ok" if margin > 0 else "fail",
+                   c.text() + "; the task-space gain does not depend on them (the "
+                   "kinematics are the nominal's)")
 
 
 def _tdc_parts(controller, q0):

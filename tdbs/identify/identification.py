@@ -99,6 +99,7 @@ class Identification:
     def report(self) -> dict:
         """The content of ``identification.json``."""
         lay = self.fit.layout
+        T = _physical(lay, np.ones(lay.size), self.K1)        # scaled φ → SI units
         links = {}
         for j, link in enumerate(lay.links):
             links[link] = {p: self.parameters()[f"{link}.{p}"] for p in INERTIAL}
@@ -120,7 +121,8 @@ class Identification:
                                "acceleration": dict(zip(lay.joints,
                                                         map(float, self.nrmse_acceleration),
                                                         strict=True))},
-            "covariance": self.fit.cov.tolist(),
+            # of the parameters above in their units (SI), in the order of "parameters"
+            "covariance": (self.fit.cov * np.outer(T, T)).tolist(),
             "settings": self.settings,
             "units": "SI: kg, kg·m (m·c), kg·m² (inertia about the joint frame's origin), "
                      "N·m·s/rad (Bv), N·m (Fs, c), N·m/V (K); kappa = K_i/K_1 [-]",
