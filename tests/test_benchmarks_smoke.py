@@ -16,6 +16,7 @@ BENCHMARKS = {
     "bench_simulation.py": ("simulation", []),
     "bench_sweep.py": ("sweep", []),
     "bench_memory.py": ("memory", []),
+    "bench_identify.py": ("identify", []),
 }
 
 
@@ -38,5 +39,7 @@ def test_benchmark_runs_quick_and_writes_its_results(script, tmp_path):
         assert data["command"]["wall_s"] > 0
     elif name == "sweep":
         assert data["parallel_efficiency"] > 0
+    elif name == "identify":
+        assert data["wall_s"] > 0 and data["figures"]["kinv_d_error"] < 0.5
     else:
         assert data["runs"]["long"]["steps"] > data["runs"]["short"]["steps"]

@@ -106,6 +106,7 @@ def test_elbow_from_a_short_excitation_with_encoders(elbow_short, tmp_path):
     assert report["scale"]["how"] == "datasheet"
     assert report["parameters"]["joint1.Bv"]["std"] > 0
     assert report["parameters"]["link1.Ixx"]["std"] is None
+    assert set(report["held_out_nrmse"]["acceleration_moving"]) == {"joint1", "joint2"}
     assert (out / "fit.png").read_bytes()[:4] == b"\x89PNG"
 
 
@@ -161,6 +162,8 @@ def test_elbow_from_mujoco_dry_friction(elbow_dry_friction):
     result = elbow_dry_friction
     _check_against_truth(result, "elbow", accelerations=False)
     assert result.nrmse_acceleration[0] < 0.05
+    # the elbow's sticking samples are where its q̈ is missed
+    assert result.nrmse_acceleration_moving[1] < 0.5 * result.nrmse_acceleration[1]
 
 
 @pytest.mark.slow

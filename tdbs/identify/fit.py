@@ -130,6 +130,13 @@ def structural_rank(robot, lay: Layout, samples: int = 400, seed: int = 0,
     return _seen(Vt, rank), rank
 
 
+def _spread(resid, rows, n) -> np.ndarray:
+    """Each joint's residual standard deviation [V] (0 for a joint with no rows: one that
+    never moved faster than ``min_speed``)."""
+    return np.array([resid[rows == i].std() if np.sum(rows == i) > 1 else 0.0
+                     for i in range(n)])
+
+
 def _base(names, A_scaled, rank, scale) -> list[str]:
     """The base parameters of a column-pivoted QR: each kept column plus the combination of
     the dropped ones it absorbs, in physical units."""
@@ -268,8 +275,7 @@ def _fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: boo
 
     phi = solve(np.ones(len(b)))[-1]
     resid = A @ phi - b
-    sigma = np.maximum([resid[rows == i].std() for i in range(n)],
-                       1e-12 * max(1.0, np.abs(b).max()))
+    sigma = np.maximum(_spread(resid, rows, n), 1e-12 * max(1.0, np.abs(b).max()))
     Aw, bw, scale, seen, rank, sv, Vt, phi_ls = solve(1.0 / sigma[rows])
     unseen = [names[i] for i in np.flatnonzero(seen < UNSEEN)]
     structural, _ = structural_rank(robot, lay, rcond=rcond)
@@ -278,8 +284,9 @@ def _fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: boo
         raise IdentificationError(
             "the excitation leaves parameters unseen that a richer one would identify: "
             + ", ".join(poor[:12]) + (" ..." if len(poor) > 12 else ""), file=where,
-            hint="move every joint over a wide range at several speeds (tdbs excite), or "
-                 "pass --allow-unseen to keep the nominal's values for them")
+            hint="move every joint over a wide range at several speeds (tdbs excite; each "
+                 "joint's samples slower than --min-speed are left out), or pass "
+                 "--allow-unseen to keep the nominal's values for them")
     dof = max(len(bw) - rank, 1)
     s2 = float(np.sum((Aw @ phi_ls - bw) ** 2)) / dof
     Vr, svr = Vt[:rank], sv[:rank]
@@ -290,7 +297,7 @@ def _fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: boo
     resid = A @ phi_hat - b
     return Fit(lay, phi_hat, phi_ls, phi_nominal, cov, seen, unseen,
                _base(names, Aw / scale, rank, scale),
-               np.array([resid[rows == i].std() for i in range(n)]), rank,
+               _spread(resid, rows, n), rank,
                float(svr[0] / svr[-1]) if rank else float("inf"), len(moving) // n)
 
 

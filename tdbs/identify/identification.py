@@ -42,6 +42,8 @@ class Identification:
         K1: the scale [N·m/V]; scale: how it was fixed (a key of :data:`SCALES`).
         K: the identified K_i [N·m/V].
         nrmse_voltage, nrmse_acceleration: per joint, on the held-out data [-].
+        nrmse_acceleration_moving: the same on the held-out samples where the joint moves
+            at least ``min_speed`` (a sticking joint's q̈ follows no model of q̇) [-].
         held_out: the held-out samples (:class:`~tdbs.identify.logs.Samples`), with
             ``predicted_u`` and ``predicted_ddq``.
         files: the robot folder's files, name → text.
@@ -61,6 +63,7 @@ class Identification:
     predicted_ddq: list
     files: dict
     settings: dict = field(default_factory=dict)
+    nrmse_acceleration_moving: np.ndarray | None = None
 
     @property
     def phi_physical(self) -> np.ndarray:
@@ -120,7 +123,10 @@ class Identification:
                                                    strict=True)),
                                "acceleration": dict(zip(lay.joints,
                                                         map(float, self.nrmse_acceleration),
-                                                        strict=True))},
+                                                        strict=True)),
+                               "acceleration_moving": dict(zip(
+                                   lay.joints, map(float, self.nrmse_acceleration_moving),
+                                   strict=True))},
             # of the parameters above in their units (SI), in the order of "parameters"
             "covariance": (self.fit.cov * np.outer(T, T)).tolist(),
             "settings": self.settings,
@@ -251,7 +257,11 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
                 "static_friction_velocity_rad_s": lay.static_friction_velocity,
                 "min_speed_rad_s": min_speed,
                 "rows": result.rows}
+    a_pred_all = np.concatenate(a_pred)
+    moving = np.abs(np.concatenate([b.dq for b in held])) >= min_speed
+    err = np.where(moving, a_pred_all - a_all, 0.0)
+    moving_nrmse = np.sqrt(np.sum(err**2, axis=0) / np.maximum(moving.sum(axis=0), 1)) \
+        / np.maximum(a_all.std(axis=0), 1e-300)
     return Identification(identified, robot, result, K1, scale, K,
-                          nrmse(u_all, np.concatenate(u_pred)),
-                          nrmse(a_all, np.concatenate(a_pred)), held, u_pred, a_pred, files,
-                          settings)
+                          nrmse(u_all, np.concatenate(u_pred)), nrmse(a_all, a_pred_all),
+                          held, u_pred, a_pred, files, settings, moving_nrmse)
