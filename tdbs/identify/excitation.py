@@ -145,7 +145,7 @@ def design(robot, duration: float, *, period: float | None = None, harmonics: in
         # whose drive has room left (a distal one, a light one) moves faster
         scales = np.zeros(n)
         for joints in [np.arange(n), *([j] for j in range(n))]:
-            def fits(s, joints=joints):
+            def fits(s, joints=joints, scales=scales, a=a, b=b):
                 trial = scales.copy()
                 trial[joints] = s
                 c = trial[:, None]
@@ -205,7 +205,7 @@ def config_text(robot_ref: str, excitation: Excitation, gains: dict, name: str) 
     p = excitation.path
     rows = lambda m: "\n".join(f"    - [{', '.join(f'{v:.6g}' for v in row)}]"  # noqa: E731
                                for row in m)
-    return f"""# An excitation for identification, written by 'tdbs excite' (docs/identification.md).
+    return f"""# An excitation for identification, by 'tdbs excite' (docs/identification.md).
 # A finite Fourier series per joint (Swevers et al. 1997), q(0) = start, at rest every period;
 # condition number of the scaled regressor {excitation.condition:.4g}. Along one period it
 # uses {100 * excitation.position:.0f} % of the joints' room, {100 * excitation.speed:.0f} % of the

@@ -9,7 +9,8 @@ r"""The fit: from filtered samples to physically consistent parameters with thei
    decomposed, W A S⁻¹ = U Σ Vᵀ; singular values below ``rcond``·σ_max span the directions the
    data cannot see (r seen ones). Among the least-squares fits the one closest to the nominal
    is taken, measured relative to each parameter's size p (:func:`prior_scale`: a mass in
-   kg, an inertia in m L²): the truncated SVD of W A diag(p) at rank r, from the nominal. A parameter is *unseen* when its column lies (almost) wholly in them; the
+   kg, an inertia in m L²): the truncated SVD of W A diag(p) at rank r, from the nominal.
+   A parameter is *unseen* when its column lies (almost) wholly in them; the
    *base parameters* are the combinations a column-pivoted QR keeps, each with what it
    absorbs of the others (Gautier's base parameters). An unseen direction that a rich
    excitation would see (random states of the nominal arm) means the log's excitation is
@@ -25,9 +26,10 @@ r"""The fit: from filtered samples to physically consistent parameters with thei
    least-squares fit is physical already it is the answer; when the optimiser does not improve
    on its start (each body moved from the nominal toward the fit as far as it stays
    physical), that start is.
-4. **Spread.** cov φ = s² P V Σ⁻² Vᵀ P over the seen directions (P = diag(p), this SVD), s² the weighted residual
-   variance: the linear model's Jacobian is A, so this is the usual (JᵀJ)⁻¹ s² at the
-   solution. Unseen parameters have no standard deviation (they are the nominal's).
+4. **Spread.** cov φ = s² P V Σ⁻² Vᵀ P over the seen directions (P = diag(p), this SVD),
+   s² the weighted residual variance: the linear model's Jacobian is A, so this is the usual
+   (JᵀJ)⁻¹ s² at the solution. Unseen parameters have no standard deviation (they are the
+   nominal's).
 """
 
 from __future__ import annotations

@@ -86,7 +86,7 @@ class Identification:
         lay, p = self.fit.layout, self.parameters()
         lines = []
         for i, joint in enumerate(lay.joints):
-            def show(what, unit):
+            def show(what, unit, joint=joint):
                 e = p[f"{joint}.{what}"]
                 s = "" if e["std"] is None else f" ± {e['std']:.2g}"
                 return f"{what} {e['value']:.4g}{s} {unit}"
@@ -104,7 +104,7 @@ class Identification:
         lay = self.fit.layout
         T = _physical(lay, np.ones(lay.size), self.K1)        # scaled φ → SI units
         links = {}
-        for j, link in enumerate(lay.links):
+        for link in lay.links:
             links[link] = {p: self.parameters()[f"{link}.{p}"] for p in INERTIAL}
         return {
             "format": 1,
