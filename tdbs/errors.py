@@ -174,6 +174,7 @@ EXIT_CODES = {
         "that did not end ok); the table of trials is written",
     18: "tdbs identify: a log cannot be identified from (IdentificationError): too short, "
         "NaN, time not increasing, missing or mis-named columns, voltages in another unit, "
-        "or an excitation that leaves parameters unseen (named); nothing is written",
+        "or an excitation that leaves parameters unseen (named); nothing is written; or "
+        "tdbs check: an identified folder's identification.json cannot be read",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

@@ -103,6 +103,15 @@ def test_no_identification_file_no_confidence_line(identified, tmp_path):
     assert "time-delay (identified)" not in [f.name for f in report.findings]
 
 
+def test_a_broken_identification_file_is_named(identified, tmp_path):
+    from tdbs.errors import IdentificationError
+
+    config = _edited(identified, tmp_path, lambda report: report.pop("covariance"))
+    with pytest.raises(IdentificationError, match="has no 'covariance'") as info:
+        check_config(config)
+    assert "identification.json" in str(info.value)
+
+
 @pytest.mark.slow
 def test_simulation_1_with_the_identified_estimate(identified):
     from tdbs.experiment import run_experiment

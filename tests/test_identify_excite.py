@@ -13,7 +13,7 @@ from tdbs.cli import main
 from tdbs.config import load_config
 from tdbs.errors import ConfigError
 from tdbs.experiment import build
-from tdbs.identify.excitation import _budget, design
+from tdbs.identify.excitation import _budget, default_start, design
 from tdbs.identify.fit import structural_rank
 from tdbs.identify.regressor import layout, regressor
 
@@ -47,7 +47,7 @@ def test_the_written_config_runs_within_the_budget(tmp_path, capsys):
 
 def test_the_panda_path_stays_inside_its_limits_speed_and_voltage():
     robot = tdbs.load_robot("panda")
-    excitation = design(robot, 10.0, candidates=2, seed=3)
+    excitation = design(robot, 10.0, candidates=1, seed=3)
     Q, dQ, ddQ = _along(excitation.path)
     lo, hi, speed = _budget(robot)
     assert np.all(Q > lo) and np.all(Q < hi)
@@ -67,9 +67,11 @@ def _condition(robot, path, rank):
 def test_the_chosen_excitation_is_better_conditioned_than_random_ones():
     robot = tdbs.load_robot("elbow")
     _, rank = structural_rank(robot, layout(robot, ratios=False))
-    chosen = _condition(robot, design(robot, 10.0, candidates=20, seed=5).path, rank)
-    single = [_condition(robot, design(robot, 10.0, candidates=1, seed=s).path, rank)
-              for s in range(6)]
+    start = default_start(robot, np.random.default_rng(0))      # the same for all
+    chosen = _condition(robot, design(robot, 10.0, candidates=12, seed=5, start=start).path,
+                        rank)
+    single = [_condition(robot, design(robot, 10.0, candidates=1, seed=s, start=start).path,
+                         rank) for s in range(6)]
     assert chosen < np.median(single)
 
 
