@@ -46,6 +46,8 @@ nav:
       - Identification: identification.md
       - Comparing controllers: comparison.md
       - Replay: replay.md
+      - Real time on an arm: realtime.md
+      - Reports: report.md
   - Reference:
       - Configuration: configuration.md
       - Models and files: models.md

@@ -47,6 +47,8 @@ def _parser() -> argparse.ArgumentParser:
     cont.add_argument("--out", help="write the whole run there instead of back into RUN_DIR")
     cont.add_argument("--force", action="store_true", help="overwrite an earlier run in --out")
     cont.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    cont.add_argument("--allow-model-change", action="store_true",
+                      help="continue although the robot's files changed since the run")
 
     sweep = _command(sub, "sweep", help="run configs over lists of values, in parallel")
     sweep.add_argument("configs", nargs="+", help="one or more run configurations")
@@ -86,6 +88,8 @@ def _parser() -> argparse.ArgumentParser:
     mc.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
                                         "else local processes)")
     mc.add_argument("--force", action="store_true", help="re-run samples already done")
+    mc.add_argument("--keep-runs", action="store_true", help="also write each sample's run "
+                    "folder (default: only the table and cases.jsonl)")
 
     compare = _command(sub, "compare", help="several controllers on one task")
     compare.add_argument("config", help="run configuration (YAML)")
@@ -139,6 +143,8 @@ def _parser() -> argparse.ArgumentParser:
     tn.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
                                         "else local processes)")
     tn.add_argument("--force", action="store_true", help="re-run trials already done")
+    tn.add_argument("--keep-runs", action="store_true", help="also write each trial's run "
+                    "folder (default: only the tables and cases.jsonl)")
 
     export = _command(sub, "export", help="write a run's time series as .mat (MATLAB, "
                                            "Octave) or CSV, columns named with units")
@@ -311,7 +317,8 @@ def cmd_continue(args) -> int:
     try:
         result = continue_run(args.run_dir, until=args.until, out=args.out, force=args.force,
                               progress=update, stop=stop,
-                              plots=False if args.no_plots else None)
+                              plots=False if args.no_plots else None,
+                              allow_model_change=args.allow_model_change)
     finally:
         close()
     from .config import RunConfig
@@ -635,7 +642,8 @@ def cmd_tune(args) -> int:
         report = tune(config.source, out, trials=args.trials, seed=args.seed, fixed=fixed,
                       ranges=ranges, robust=args.robust, objective=args.objective,
                       jobs=args.jobs,
-                      scheduler=args.scheduler, force=args.force, progress=update)
+                      scheduler=args.scheduler, force=args.force, progress=update,
+                      keep_runs=args.keep_runs)
     except KeyboardInterrupt:
         print(f"tdbs: interrupted: the trials that finished are in {out}/ (run the same "
               "command to resume)", file=sys.stderr)
@@ -734,7 +742,7 @@ def cmd_montecarlo(args) -> int:
     fixed = parse_overrides(args.sets)
     out = Path(args.out) if args.out else Path("runs") / f"montecarlo-{Path(args.config).stem}"
     _, cases, _ = make_samples(args.config, args.samples, args.seed, fixed)
-    todo, _ = pending_cases(cases, out, args.force)
+    todo, _ = pending_cases(cases, out, args.force, args.keep_runs)
     where = scheduler_address(args.scheduler) or f"{args.jobs or 'all'} local cores"
     print(f"{len(cases)} samples (seed {args.seed}) into {out}/, {len(cases) - len(todo)} "
           f"already done; running on {where}")
@@ -742,7 +750,8 @@ def cmd_montecarlo(args) -> int:
     try:
         report = run_montecarlo(args.config, out, samples=args.samples, seed=args.seed,
                                 fixed=fixed, jobs=args.jobs, force=args.force,
-                                scheduler=args.scheduler, progress=update)
+                                scheduler=args.scheduler, progress=update,
+                                keep_runs=args.keep_runs)
     finally:
         close()
     s = report["statistics"]
@@ -807,8 +816,9 @@ COMMANDS = {"run": cmd_run, "continue": cmd_continue, "sweep": cmd_sweep, "info"
 def _one_line_notices(message, category, filename, lineno, file=None, line=None):
     """tdbs's notices (the compiled backend falling back to Python) as one line each."""
     from .control import BackendNotice
+    from .run_folder import RunFolderNotice
 
-    if issubclass(category, BackendNotice):
+    if issubclass(category, (BackendNotice, RunFolderNotice)):
         return f"tdbs: note: {message}\n"
     return _default_format(message, category, filename, lineno, line)
 

@@ -21,6 +21,9 @@ __all__ = [
     "ParameterLocked",
     "KernelError",
     "OutputError",
+    "FolderLocked",
+    "IncompleteRun",
+    "RealtimeError",
     "IdentificationError",
     "EXIT_CODES",
 ]
@@ -140,13 +143,36 @@ class OutputError(TdbsError):
     exit_code = 14
 
 
+class FolderLocked(OutputError):
+    """Another tdbs process (named by pid, host and start time) is writing the run or study
+    folder: two writers never share one (tdbs.run_folder)."""
+
+    exit_code = 18
+
+
+class IncompleteRun(TdbsError):
+    """A run folder does not hold one whole run: its save was cut short (or a file changed
+    since), so its files do not match its manifest.json (tdbs.run_folder)."""
+
+    exit_code = 19
+
+
+class RealtimeError(TdbsError):
+    """A real-time loop stopped for its link to the arm (``tdbs hil``, ``tdbs serve-plant``):
+    the plant stopped answering or ended the session, its watchdog tripped, or the two ends
+    do not agree (joints, period, address). Zero voltage was sent first; the periods run so
+    far are saved."""
+
+    exit_code = 20
+
+
 class IdentificationError(TdbsError):
     """A log cannot be identified from (``tdbs identify``, docs/identification.md): too short,
     NaN, time not increasing, a missing column, joint names that do not match the nominal
     robot's, a voltage column in another unit, or an excitation that leaves a parameter
     unseen. Nothing is written."""
 
-    exit_code = 18
+    exit_code = 21
 
 
 #: Exit codes of the ``tdbs`` command, also listed in docs/troubleshooting.md.
@@ -172,7 +198,13 @@ EXIT_CODES = {
         "the voltage budget, a singular point, ...); tdbs run is not stopped by it",
     17: "tdbs tune: no trial kept the constraints (a period at the voltage limit, or a run "
         "that did not end ok); the table of trials is written",
-    18: "tdbs identify: a log cannot be identified from (IdentificationError): too short, "
+    18: "the folder is being written by another tdbs (FolderLocked): the error names its pid "
+        "and host",
+    19: "incomplete run (IncompleteRun): the folder's files do not match its manifest.json "
+        "(a save cut short); re-run it",
+    20: "real-time loop stopped (RealtimeError): the plant was lost, stale or refused the "
+        "session, or its watchdog tripped; zero voltage sent first, periods so far saved",
+    21: "tdbs identify: a log cannot be identified from (IdentificationError): too short, "
         "NaN, time not increasing, missing or mis-named columns, voltages in another unit, "
         "or an excitation that leaves parameters unseen (named); nothing is written; or "
         "tdbs check: an identified folder's identification.json cannot be read",

@@ -1,10 +1,15 @@
-"""From a :class:`~tdbs.config.RunConfig` to objects, a simulation and a run folder."""
+"""From a :class:`~tdbs.config.RunConfig` to objects, a simulation and a run folder.
+
+Over 500 lines: the builders, and the two entry points that run them into a folder
+(:func:`run_experiment`, :func:`continue_run`) with the helpers they share; continuing a run
+could move to a module of its own.
+"""
 
 from __future__ import annotations
 
 import json
 import math
-import tempfile
+from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -19,21 +24,20 @@ from .control.transpose_pd import JacobianTransposePD
 from .errors import (
     ConfigError,
     ContinueError,
-    OutputError,
-    OutputExists,
     RobotModelError,
     TaskError,
 )
 from .model import Disturbance, Robot, Uncertainty, estimate, load_robot
 from .model.ik import check_reachable, distance, inverse_kinematics, miss
 from .results import Result, summarize
+from .run_folder import changed_model_files, lock, model_files, prepare_output, writing
 from .sim import simulate
 from .sim.sensors import Sensors
 from .sim.simulate import track_status
 from .trajectories import Circle, JointFourier, Line, MinimumJerk, Pose, Trajectory
 
-__all__ = ["Experiment", "build", "build_controller", "build_sensors", "run_experiment",
-           "continue_run", "prepare_output", "CONTROLLER_BUILDERS"]
+__all__ = ["Experiment", "BuildCache", "build", "build_controller", "build_sensors",
+           "run_experiment", "continue_run", "prepare_output", "CONTROLLER_BUILDERS"]
 
 
 @dataclass
@@ -53,9 +57,19 @@ class Experiment:
     #: the backend asked for (auto, python, compiled); the controller was built with it
     backend: str = "auto"
 
-    def simulate(self, progress=None, stop=None, start=None) -> Result:
-        """The closed loop; ``start``: an earlier run's checkpoint to continue."""
+    def simulate(self, progress=None, stop=None, start=None, checkpoint=None) -> Result:
+        """The closed loop; ``start``: an earlier run's checkpoint to continue;
+        ``checkpoint``: called with the run so far every ``output.checkpoint_every`` [s] of
+        wall time (see :func:`tdbs.sim.simulate`)."""
         sim = self.config.simulation
+        every = self.config.output.checkpoint_every
+        if checkpoint is not None and every > 0:
+            so_far = checkpoint
+
+            def checkpoint(partial):
+                so_far(self._described(partial))
+        else:
+            checkpoint = None
         result = simulate(self.plant, self.controller, self.trajectory,
                           duration=sim.duration, substeps=self.config.substeps, q0=self.q0,
                           engine=self.config.plant.engine, engine_options=engine_options(
@@ -64,7 +78,12 @@ class Experiment:
                           max_error=sim.max_error, backend=self.backend,
                           tolerance=sim.tolerance,
                           transient=sim.transient, progress=progress, stop=stop,
-                          sensors=self.sensors, start=start)
+                          sensors=self.sensors, start=start, checkpoint=checkpoint,
+                          checkpoint_every=every)
+        return self._described(result)
+
+    def _described(self, result: Result) -> Result:
+        """``result`` with the start and the config that made it in its summary."""
         result.summary["q0_rad"] = self.q0.tolist()
         result.summary["config"] = self.config.model_dump(exclude={"base_dir"})
         # where the config's relative paths start, for 'tdbs continue'
@@ -142,13 +161,55 @@ def _position_trajectory(cfg, m: int, offset) -> Trajectory:
     return MinimumJerk(offset + cfg.start, offset + cfg.goal, cfg.duration, cfg.t0)
 
 
-def build(config: RunConfig, backend: str = "auto") -> Experiment:
+class BuildCache:
+    """What :func:`build` can reuse between runs of one process (the cases of a study): the
+    loaded robots, by folder and the text of their files, and the paths already found
+    reachable, by what decides it (the robot, its task, the path, the duration and q₀: the
+    estimate, the gains, the payload or the disturbance do not change the true plant's
+    kinematics). A run built with it is the run built without it."""
+
+    def __init__(self):
+        self._robots: dict = {}
+        self._reachable: set = set()
+
+    def robot(self, path: Path) -> Robot:
+        key = (str(path), _folder_stamp(path))
+        robot = self._robots.get(key)
+        if robot is None:
+            if len(self._robots) >= 8:
+                self._robots.clear()
+            robot = self._robots[key] = load_robot(path)
+        return robot
+
+    def check_reachable(self, config: RunConfig, plant: Robot, trajectory, q0) -> None:
+        key = (str(config.robot_path), _folder_stamp(config.robot_path),
+               json.dumps(config.task.model_dump() if config.task else None),
+               json.dumps(config.trajectory.model_dump()), config.simulation.duration,
+               tuple(float(v) for v in q0))
+        if key not in self._reachable:
+            check_reachable(plant, trajectory, config.simulation.duration, q0)
+            self._reachable.add(key)
+
+
+def _folder_stamp(folder: Path) -> tuple:
+    """Names, sizes and modification times of a robot folder's files: a changed file is a
+    new robot for :class:`BuildCache`."""
+    try:
+        return tuple(sorted((p.name, p.stat().st_size, p.stat().st_mtime_ns)
+                            for p in Path(folder).iterdir() if p.is_file()))
+    except OSError:
+        return ()
+
+
+def build(config: RunConfig, backend: str = "auto", *, cache: BuildCache | None = None
+          ) -> Experiment:
     """Load the robot, make the estimated model, controller, trajectory and start state.
 
     ``backend``: of the controller and the plant (``auto``, ``python``, ``compiled``).
+    ``cache``: a :class:`BuildCache` shared by the runs of one process (a study's worker).
     Errors about the config's values name the config file."""
     try:
-        return _build(config, backend)
+        return _build(config, backend, cache)
     except (ConfigError, TaskError) as exc:
         exc.file = exc.file or config.source or None
         raise
@@ -261,8 +322,9 @@ def true_plant(config: RunConfig, robot: Robot) -> Robot:
     return plant
 
 
-def _build(config: RunConfig, backend: str) -> Experiment:
-    robot = with_task(load_robot(config.robot_path), config.task)
+def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> Experiment:
+    loaded = load_robot(config.robot_path) if cache is None else cache.robot(config.robot_path)
+    robot = with_task(loaded, config.task)
     # the estimate is made before the payload is added: the payload is unmodelled
     estimated = estimate(robot, Uncertainty(**config.uncertainty.model_dump()))
     if config.estimate is not None:
@@ -282,7 +344,10 @@ def _build(config: RunConfig, backend: str) -> Experiment:
     trajectory = build_trajectory(config.trajectory, plant.task, reference)
     q0 = initial_configuration(config, plant, trajectory)
     if config.simulation.check_workspace:
-        check_reachable(plant, trajectory, config.simulation.duration, q0)
+        if cache is None:
+            check_reachable(plant, trajectory, config.simulation.duration, q0)
+        else:
+            cache.check_reachable(config, plant, trajectory, q0)
     dq0 = config.simulation.initial.dq0
     return Experiment(config, plant, estimated, controller, trajectory, q0,
                       None if dq0 is None else np.array(dq0, dtype=float),
@@ -369,41 +434,34 @@ def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajector
     return q0
 
 
-def prepare_output(folder, force: bool = False) -> Path:
-    """Create the run folder, before anything runs; refuse an earlier run's folder unless
-    ``force``, and a path that cannot hold a run (a file, a read-only folder) at once."""
-    folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise OutputError("is a file, not a folder for the run", file=folder,
-                          hint="give --out a folder (new or empty)")
-    if (folder / "summary.json").exists() or (folder / "result.npz").exists():
-        if not force:
-            raise OutputExists("an earlier run is in this folder", file=folder,
-                               hint="pass --force to overwrite it, or --out another folder")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = tempfile.NamedTemporaryFile(dir=folder, prefix=".tdbs-write-test-")
-        probe.close()
-    except OSError as exc:
-        raise OutputError(f"cannot write here: {exc.strerror or exc}", file=folder,
-                          hint="choose a folder you can write to with --out") from None
-    return folder
-
-
 def run_experiment(config: RunConfig, out, *, force=False, overrides=(), progress=None,
-                   stop=None, plots=None, on_built=None) -> Result:
-    """Build, simulate, save ``result.npz``/``summary.json`` and the plots into ``out``.
+                   stop=None, plots=None, on_built=None, cache: BuildCache | None = None
+                   ) -> Result:
+    """Build, simulate, save ``result.npz``/``summary.json`` and the plots into ``out``
+    (None: save nothing, return the result).
 
     ``on_built``: called with the :class:`Experiment` before it runs (``tdbs run`` prints
-    the verdict of :func:`tdbs.check.check` there)."""
-    out = prepare_output(out, force)
-    experiment = build(config)
-    if on_built is not None:
-        on_built(experiment)
-    result = experiment.simulate(progress=progress, stop=stop)
-    result.summary["overrides"] = [f"{k}={json.dumps(v)}" for k, v in overrides]
-    result.summary["label"] = run_label(config.name, result.summary["overrides"])
-    _save(result, experiment, out, plots)
+    the verdict of :func:`tdbs.check.check` there). ``cache``: see :func:`build`. ``out``
+    is locked until the run is saved, and the run so far is saved there every
+    ``output.checkpoint_every`` [s] of wall time (:mod:`tdbs.run_folder`)."""
+    with nullcontext() if out is None else writing(out, force) as out:
+        experiment = build(config, cache=cache)
+        if on_built is not None:
+            on_built(experiment)
+        overrides = [f"{k}={json.dumps(v)}" for k, v in overrides]
+        recorded = {"overrides": overrides, "label": run_label(config.name, overrides)}
+        if out is not None:
+            recorded["model_files"] = model_files(config.robot_path, config.source)
+
+        def save_so_far(partial: Result) -> None:
+            partial.summary.update(recorded)
+            partial.save(out)
+
+        result = experiment.simulate(progress=progress, stop=stop,
+                                     checkpoint=None if out is None else save_so_far)
+        result.summary.update(recorded)
+        if out is not None:
+            _save(result, experiment, out, plots)
     return result
 
 
@@ -413,38 +471,60 @@ def run_label(name, overrides) -> str:
 
 
 def _save(result: Result, experiment: Experiment, out, plots) -> None:
+    """The run and its plots into ``out``, as one whole (:meth:`Result.save`)."""
     config = experiment.config
-    result.save(out)
+    derived = None
     if config.output.plots if plots is None else plots:
         from .plots import plot_run
 
-        plot_run(result, out, u_max=experiment.plant.u_max,
-                 title=result.summary.get("label") or config.name,
-                 format=config.output.plot_format)
+        def derived(staging):
+            plot_run(result, staging, u_max=experiment.plant.u_max,
+                     title=result.summary.get("label") or config.name,
+                     format=config.output.plot_format)
+    result.save(out, derived)
 
 
 def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, stop=None,
-                 plots=None) -> Result:
+                 plots=None, allow_model_change=False) -> Result:
     """Continue the run in ``run_dir`` from its last sample to ``until`` [s] (default: the
     duration it was configured with) and save the whole run, earlier samples and new ones,
-    into ``out`` (default: ``run_dir`` itself, replaced file by file, atomically).
+    into ``out`` (default: ``run_dir`` itself, replaced as one whole).
 
     The result equals one run of the same config to ``until``, sample for sample (the
     plant's state, the held voltages and the controller's and sensors' memory come from the
-    run's ``checkpoint.json``); the figures of the summary cover the whole run.
+    run's ``checkpoint.json``); the figures of the summary cover the whole run. ``run_dir``
+    (and ``out``) stay locked until it is saved; the run so far is saved every
+    ``output.checkpoint_every`` [s] of wall time, as by :func:`run_experiment`.
 
     Raises:
-        ContinueError: no result or checkpoint in ``run_dir``, or nothing left to run.
+        ContinueError: no result or checkpoint in ``run_dir``, nothing left to run, or the
+            robot's files (or the config file) changed since the run, unless
+            ``allow_model_change``.
     """
     run_dir = Path(run_dir)
     if not (run_dir / "result.npz").exists():
         raise ContinueError("no result.npz here: not a run folder", file=run_dir,
                             hint="give the folder a 'tdbs run' wrote")
+    with lock(run_dir):
+        if out is not None and Path(out).resolve() != run_dir.resolve():
+            with writing(out, force) as out:
+                return _continue(run_dir, until, out, progress, stop, plots,
+                                 allow_model_change)
+        return _continue(run_dir, until, run_dir, progress, stop, plots, allow_model_change)
+
+
+def _continue(run_dir: Path, until, out: Path, progress, stop, plots,
+              allow_model_change: bool) -> Result:
     try:
         earlier = Result.load(run_dir)
     except (OSError, ValueError) as exc:
         raise ContinueError(f"cannot read the run: {exc}", file=run_dir) from None
     status = earlier.summary.get("status", "?")
+    if "realtime" in earlier.summary:
+        raise ContinueError("a real-time run (tdbs hil) cannot be continued: its plant was "
+                            "another process (or an arm), whose state this folder does not "
+                            "hold", file=run_dir,
+                            hint="run 'tdbs hil' again, or 'tdbs run' the config offline")
     if earlier.checkpoint is None:
         raise ContinueError(f"no checkpoint.json: a run that stopped '{status}' cannot be "
                             "continued (only runs that ended 'ok' or were interrupted)",
@@ -460,17 +540,38 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
         raise ContinueError(f"the run already reached t = {t_last:g} s; nothing to run to "
                             f"t = {until:g} s", file=run_dir,
                             hint=f"pass --until a time after {t_last:g} s to extend it")
-    if out is not None and Path(out).resolve() != run_dir.resolve():
-        out = prepare_output(out, force)
-    out = run_dir if out is None else Path(out)
+    recorded = earlier.summary.get("model_files")
+    changed = changed_model_files(recorded) if isinstance(recorded, dict) else []
+    if changed and not allow_model_change:
+        more = f" (and {len(changed) - 1} more)" if len(changed) > 1 else ""
+        raise ContinueError(f"the model changed since this run: {changed[0]}{more}",
+                            file=run_dir, hint="start a new run with 'tdbs run', or pass "
+                            "--allow-model-change to go on with the robot's files as they "
+                            "are now (the run's own config is used either way)")
     config = config.model_copy(update={"simulation": config.simulation.model_copy(
         update={"duration": until})})
     experiment = build(config)
+    files = model_files(config.robot_path, config.source)
+
+    def joined(piece: Result) -> Result:
+        result = _joined(earlier, piece, experiment)
+        result.summary["model_files"] = files
+        return result
+
     try:
-        piece = experiment.simulate(progress=progress, stop=stop, start=earlier.checkpoint)
+        piece = experiment.simulate(progress=progress, stop=stop, start=earlier.checkpoint,
+                                    checkpoint=lambda partial: joined(partial).save(out))
     except ValueError as exc:          # the checkpoint does not fit this config
         raise ContinueError(f"the checkpoint does not fit the run's config: {exc}",
                             file=run_dir) from None
+    result = joined(piece)
+    _save(result, experiment, out, plots)
+    return result
+
+
+def _joined(earlier: Result, piece: Result, experiment: Experiment) -> Result:
+    """The run ``earlier`` with its continuation ``piece`` appended, summarised as one."""
+    config = experiment.config
     result = Result.concatenate(earlier, piece)
     pieces = earlier.summary.get("pieces") or [_piece(earlier.summary, earlier.arrays)]
     pieces = [*pieces, _piece(piece.summary, piece.arrays)]
@@ -496,7 +597,6 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
             summary[key] = piece.summary[key]
     summary["pieces"] = pieces
     result.summary = summary
-    _save(result, experiment, out, plots)
     return result
 
 

@@ -1,4 +1,4 @@
-"""Bad logs for tdbs identify: one clear line naming the file and what is wrong, exit code 18
+"""Bad logs for tdbs identify: one clear line naming the file and what is wrong, exit code 21
 (IdentificationError), nothing written."""
 
 import numpy as np
@@ -70,13 +70,13 @@ def test_bad_logs_are_named_with_what_is_wrong(tmp_path, case, expected):
         assert "shoulder" in str(info.value) and "joint1" in str(info.value)
 
 
-def test_the_command_says_one_line_exits_18_and_writes_nothing(tmp_path, capsys):
+def test_the_command_says_one_line_exits_21_and_writes_nothing(tmp_path, capsys):
     t, q, u = _signals()
     q[5, 0] = np.nan
     path = _csv(tmp_path / "nan.csv", t, q, u)
     code = main(["identify", str(path), "--robot", "elbow", "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
-    assert code == IdentificationError.exit_code == 18 and 18 in EXIT_CODES
+    assert code == IdentificationError.exit_code == 21 and 21 in EXIT_CODES
     assert "nan.csv" in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()
 

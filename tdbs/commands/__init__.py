@@ -47,6 +47,9 @@ BUILTIN = {
     "kernel": "kernel",
     "excite": "excite",
     "identify": "identify",
+    "report": "report",
+    "serve-plant": "serve_plant",
+    "hil": "hil",
 }
 
 _registered: dict[str, Command] = {}

@@ -15,10 +15,13 @@ from ..trajectories import Trajectory
 from .plant import Plant
 from .sensors import Sensors
 
-__all__ = ["simulate", "default_tolerance", "CHECKPOINT_FORMAT"]
+__all__ = ["simulate", "make_plant", "tracking_summary", "default_tolerance",
+           "CHECKPOINT_FORMAT"]
 
 #: version of the checkpoint a result carries (see :func:`simulate`'s ``start``)
 CHECKPOINT_FORMAT = 1
+#: periods between two reads of the wall clock for a periodic checkpoint
+CHECK_PERIODS = 256
 
 
 def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, duration: float,
@@ -27,7 +30,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
              progress=None, stop=None, sensors: Sensors | None = None,
              start: dict | None = None, backend: str = "auto",
              tolerance: float | None = None, engine: str = "pinocchio",
-             engine_options: dict | None = None) -> Result:
+             engine_options: dict | None = None, checkpoint=None,
+             checkpoint_every: float = 10.0) -> Result:
     """Run the controller on the true plant ``robot`` along ``trajectory``.
 
     Each period λ (the controller's ``period`` [s]) the controller reads q, q̇ (encoders), X
@@ -70,6 +74,11 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         start: the :attr:`Result.checkpoint` of an earlier run of the same setup, to continue
             it from its last sample (q0, dq0 are then ignored): the samples after it equal
             those of one uninterrupted run.
+        checkpoint: a callable given the run so far (a :class:`Result` with status
+            ``interrupted`` and a checkpoint, as a stop would leave it) every
+            ``checkpoint_every`` seconds of wall time [s] (at least ten times the time the
+            last call took, so saving costs under a tenth of the run), or None. The clock
+            is read every :data:`CHECK_PERIODS` periods, not every period.
 
     Returns:
         A :class:`Result` whose summary has ``status`` (ok, off_track, singular, diverged,
@@ -92,14 +101,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     if not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"substeps must be a whole number >= 1, got {substeps!r}")
     N = int(round(duration / period)) + 1       # samples of the whole run, from t = 0
-    if engine == "mujoco":   # the second engine (docs/engines.md)
-        from .mujoco_plant import MujocoPlant
-
-        plant = MujocoPlant(robot, period / substeps, saturation, **(engine_options or {}))
-    elif engine == "pinocchio":
-        plant = Plant(robot, period / substeps, saturation, backend)
-    else:
-        raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
+    plant = make_plant(robot, period / substeps, saturation, backend, engine, engine_options)
     if sensors is not None and sensors.ideal:
         sensors = None
     if start is None:
@@ -145,7 +147,34 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     every = max(N // 100, 1)
     k = k0
     clean = False                  # the loop left between two periods: a checkpoint is valid
+    if tolerance is None:
+        tolerance = default_tolerance(trajectory, duration)
+
+    def result(k, status, message, wall, clean) -> Result:
+        """The run's samples before sample k."""
+        count = k - k0
+        resume = None
+        if clean and count > 0:
+            resume = {"format": CHECKPOINT_FORMAT, "k": k, "t": float(t_log[count - 1]),
+                      "period": period, "state": state_log[count - 1].tolist(),
+                      "u": log_u[count - 1].tolist(), "controller": controller.state(),
+                      "sensors": None if sensors is None else sensors.state()}
+        arrays = {"q": state_log[:count, n:], "dq": state_log[:count, :n]}
+        arrays.update((name, value[:count]) for name, value in log.items())
+        arrays["t"] = t_log[:count]
+        summary = tracking_summary(arrays, robot, trajectory, duration, status=status,
+                                   message=message, transient=transient, tolerance=tolerance)
+        summary["wall_time_s"] = wall
+        summary["backend"] = {"controller": getattr(controller, "backend", "python"),
+                              "plant": plant.backend}
+        summary["real_time_factor"] = (
+            float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
+            if count > 1 and wall > 0 else None)
+        summary.update(_what_ran(robot))
+        return Result(arrays, summary, resume)
+
     wall = time.perf_counter()
+    due = wall + checkpoint_every
     try:
         for k in range(k0, N):
             i = k - k0
@@ -193,22 +222,30 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                 advance(u, substeps)
             if progress is not None and k % every == 0:
                 progress(k, N)
+            if checkpoint is not None and (k + 1 - k0) % CHECK_PERIODS == 0 and k < N - 1 \
+                    and time.perf_counter() >= due:
+                saving = time.perf_counter()
+                checkpoint(result(k + 1, "interrupted", (
+                    f"saved at t = {t:.4f} s while the run went on (output.checkpoint_every):"
+                    " if it was killed, 'tdbs continue' finishes it"), saving - wall, True))
+                now = time.perf_counter()
+                due = now + max(checkpoint_every, 10.0 * (now - saving))
         else:
             k = N
             clean = True
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted at t = {k * period:.4f} s"
     wall = time.perf_counter() - wall
-    count = k - k0
-    checkpoint = None
-    if clean and count > 0:
-        checkpoint = {"format": CHECKPOINT_FORMAT, "k": k, "t": float(t_log[count - 1]),
-                      "period": period, "state": state_log[count - 1].tolist(),
-                      "u": log_u[count - 1].tolist(), "controller": controller.state(),
-                      "sensors": None if sensors is None else sensors.state()}
-    arrays = {"q": state_log[:count, n:], "dq": state_log[:count, :n]}
-    arrays.update((name, value[:count]) for name, value in log.items())
-    arrays["t"] = t_log[:count]
+    return result(k, status, message, wall, clean)
+
+
+def tracking_summary(arrays: dict, robot: Robot, trajectory: Trajectory, duration: float, *,
+                     status: str, message: str, transient: float,
+                     tolerance: float | None) -> dict:
+    """Add ``error_norm`` (and ``orientation_error`` for pose tasks) to a run's ``arrays``
+    and judge it: the summary's ``status`` (``off_track`` for an ``ok`` run beyond
+    ``tolerance`` [m], None: :func:`default_tolerance`), ``message``, ``tolerance_m`` and
+    the figures of :func:`~tdbs.results.summarize`."""
     # ‖p − p_d‖ row by row, with one (k, 3) temporary
     error = np.subtract(arrays["x"][:, :3], arrays["x_des"][:, :3])
     error *= error
@@ -221,16 +258,21 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     if tolerance is None:
         tolerance = default_tolerance(trajectory, duration)
     status, message = track_status(status, message, figures, tolerance)
-    summary = {"status": status, "message": message, "tolerance_m": tolerance}
-    summary.update(figures)
-    summary["wall_time_s"] = wall
-    summary["backend"] = {"controller": getattr(controller, "backend", "python"),
-                          "plant": plant.backend}
-    summary["real_time_factor"] = (
-        float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
-        if count > 1 and wall > 0 else None)
-    summary.update(_what_ran(robot))
-    return Result(arrays, summary, checkpoint)
+    return {"status": status, "message": message, "tolerance_m": tolerance, **figures}
+
+
+def make_plant(robot: Robot, dt: float, saturation: bool = True, backend: str = "auto",
+               engine: str = "pinocchio", engine_options: dict | None = None):
+    """The true plant integrated with the step ``dt`` [s]: tdbs's RK4
+    (:class:`~tdbs.sim.plant.Plant`, engine ``pinocchio``) or MuJoCo (engine ``mujoco``,
+    docs/engines.md)."""
+    if engine == "mujoco":   # the second engine (docs/engines.md)
+        from .mujoco_plant import MujocoPlant
+
+        return MujocoPlant(robot, dt, saturation, **(engine_options or {}))
+    if engine == "pinocchio":
+        return Plant(robot, dt, saturation, backend)
+    raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
 
 
 def _what_ran(robot: Robot) -> dict:
