@@ -27,6 +27,7 @@ __all__ = [
     "IncompleteRun",
     "RealtimeError",
     "BackendNotice",
+    "IdentificationError",
     "EXIT_CODES",
 ]
 
@@ -189,6 +190,15 @@ class RealtimeError(TdbsError):
     exit_code = 20
 
 
+class IdentificationError(TdbsError):
+    """A log cannot be identified from (``tdbs identify``, docs/identification.md): too short,
+    NaN, time not increasing, a missing column, joint names that do not match the nominal
+    robot's, a voltage column in another unit, or an excitation that leaves a parameter
+    unseen. Nothing is written."""
+
+    exit_code = 21
+
+
 class BackendNotice(UserWarning):
     """Not an error: the compiled backend cannot run something (it lacks a feature, or the
     built module is damaged), so the Python code runs it (same results, slower). One line;
@@ -225,5 +235,9 @@ EXIT_CODES = {
         "(a save cut short); re-run it",
     20: "real-time loop stopped (RealtimeError): the plant was lost, stale or refused the "
         "session, or its watchdog tripped; zero voltage sent first, periods so far saved",
+    21: "tdbs identify: a log cannot be identified from (IdentificationError): too short, "
+        "NaN, time not increasing, missing or mis-named columns, voltages in another unit, "
+        "or an excitation that leaves parameters unseen (named); nothing is written; or "
+        "tdbs check: an identified folder's identification.json cannot be read",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }
