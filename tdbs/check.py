@@ -153,6 +153,14 @@ def path_states(robot, trajectory, duration: float, q_start, samples: int = SAMP
 def check(experiment, samples: int = SAMPLES) -> CheckReport:
     """The checks of the module's docstring for a built :class:`~tdbs.experiment.Experiment`
     (``tdbs.build(config)``), along ``samples`` + 1 points of its path."""
+    from . import budget
+
+    samples = budget.bound_count(
+        samples, key="--samples", limit=budget.MAX_CHECK_SAMPLES, unit="path points",
+        why=f"about {budget.CHECK_POINT_S * 1e3:.2g} ms and {budget.CHECK_POINT_B / 1e3:.0f} "
+            "kB each; the margins vary on the scale of the path, not of its points")
+    budget.announce(f"tdbs check of {samples + 1:,} path points",
+                    (samples + 1) * budget.CHECK_POINT_S, (samples + 1) * budget.CHECK_POINT_B)
     plant, controller = experiment.plant, experiment.controller
     duration = experiment.config.simulation.duration
     t, Q, dQ, ddQ = path_states(plant, experiment.trajectory, duration, experiment.q0, samples)
@@ -195,6 +203,9 @@ def check(experiment, samples: int = SAMPLES) -> CheckReport:
             say=lambda v: f"ρ(I − D⁻¹ K K̂⁻¹ D̂) = {v:.3g}" + (
                 "" if v < 1 else ": the estimate diverges (D̂ or K̂ too far from D, K)")))
         findings.append(_task_gain_finding(task_gain, t))
+        identified = _identified_finding(experiment, D_hat_of, K_hat, Q, t)
+        if identified is not None:
+            findings.append(identified)
     findings.append(_voltage_finding(u_need, terms, drives.u_max, t, plant.joint_names))
     findings.append(_worst(
         "singularity", rcond, SINGULAR_RCOND, t, larger_is_worse=False,
@@ -223,9 +234,13 @@ def check_config(path, fixed=(), *, samples: int = SAMPLES, monte_carlo: int | N
     report = check(build(config), samples=samples)
     count = (20 if monte_carlo is None else monte_carlo) if config.montecarlo else 0
     if count:
+        from . import budget
         from .montecarlo import make_samples
 
         _, cases, _ = make_samples(path, count, seed, list(fixed))
+        points = max(50, samples // 4) + 1
+        budget.announce(f"tdbs check of {count:,} Monte Carlo samples", count * (
+            budget.RUN_START_S + points * budget.CHECK_POINT_S), points * budget.CHECK_POINT_B)
         worst = {f.name: (f, "the nominal config") for f in report.findings}
         for case in cases:
             other = check(build(load_config(path, list(case.overrides))),
@@ -238,6 +253,37 @@ def check_config(path, fixed=(), *, samples: int = SAMPLES, monte_carlo: int | N
                            for f, where in worst.values()]
         report.name += f" (+{count} Monte Carlo samples, seed {seed})"
     return report
+
+
+#: samples of the identified parameters' confidence set, and the confidence level
+IDENTIFIED_SAMPLES = 200
+IDENTIFIED_LEVEL = 0.95
+
+
+def _identified_finding(experiment, D_hat_of, K_hat, Q, t):
+    """The time-delay condition over the confidence set of the identified parameters
+    (:mod:`tdbs.identify.confidence`) when the controller's model is an identified folder
+    (``estimate:`` with its ``identification.json``); None otherwise. At most 100 points of
+    the path are used."""
+    from pathlib import Path
+
+    config = experiment.config
+    if getattr(config, "estimate", None) is None:
+        return None
+    from .identify.confidence import read_identification, tde_confidence
+
+    folder = Path(config.base_dir) / config.estimate
+    report = read_identification(folder)
+    if report is None:
+        return None
+    every = max(1, len(Q) // 100)
+    c = tde_confidence(experiment.estimated, report, D_hat_of, K_hat, Q[::every],
+                       count=IDENTIFIED_SAMPLES, level=IDENTIFIED_LEVEL)
+    margin = 1.0 - c.bound
+    return Finding("time-delay (identified)", c.bound, 1.0, margin, None,
+                   "ok" if margin > 0 else "fail",
+                   c.text() + "; the task-space gain does not depend on them (the "
+                   "kinematics are the nominal's)")
 
 
 def _tdc_parts(controller, q0):

@@ -271,7 +271,19 @@ class MinimumJerkConfig(PathConfig):
     t0: NonNegative = 0.0               # [s]
 
 
-TrajectoryConfig = Annotated[CircleConfig | LineConfig | MinimumJerkConfig,
+class FourierConfig(PathConfig):
+    """A joint-space excitation: a finite Fourier series per joint (tdbs excite,
+    docs/identification.md); q(0) = start, followed by controller type joint_pid."""
+
+    type: Literal["fourier"]
+    space: Literal["joint"] = "joint"
+    period: PositiveFloat               # base period 2π/ω [s]
+    start: list[float]                  # q(0) [rad], one per joint
+    sine: list[list[float]]             # a_il [rad/s]: q̇_i = Σ a_il cos(lωt) + b_il sin(lωt)
+    cosine: list[list[float]]           # b_il [rad/s]
+
+
+TrajectoryConfig = Annotated[CircleConfig | LineConfig | MinimumJerkConfig | FourierConfig,
                              Field(discriminator="type")]
 
 
@@ -289,12 +301,28 @@ class SimulationConfig(Strict):
     # and the amplifier's (plant.saturation); false lifts both for studies
     voltage_limit: Flag = True
     max_error: PositiveFloat = 1.0      # [m], beyond: status 'diverged'
-    transient: NonNegative = 1.0        # [s], excluded from max_error_after_transient_m
+    # [s], the start-up excluded from max_error_after_transient_m and the verdict; None: 1 s,
+    # or half the run when it is shorter (a run no longer than it is judged whole)
+    transient: NonNegative | None = None
     # [m]: the error after the transient an 'ok' run may keep (else status 'off_track');
     # None: 10 % of the path's extent, at least 5 mm
     tolerance: PositiveFloat | None = None
     check_workspace: Flag = True        # check the path is reachable before the run
     initial: InitialConfig = InitialConfig()
+
+
+    @property
+    def transient_s(self) -> float:
+        """The start-up transient [s] of a run of this duration (``transient``, or its
+        default; derived from the duration, so a run continued to a later end gets the
+        transient of one run to that end)."""
+        return default_transient(self.duration) if self.transient is None else self.transient
+
+
+def default_transient(duration: float) -> float:
+    """The start-up transient [s] a run's verdict leaves out by default: 1 s, or half the
+    run when it is shorter (so that a short run is judged on its second half)."""
+    return min(1.0, 0.5 * float(duration))
 
 
 class EncoderConfig(Strict):
@@ -354,6 +382,9 @@ class RunConfig(Strict):
     name: str | None = None
     robot: str
     task: TaskConfig | None = None
+    #: a robot folder (tdbs identify's) whose model is the controller's estimate, in place
+    #: of the uncertainty factors applied to ``robot``; relative to the config's folder
+    estimate: str | None = None
     uncertainty: UncertaintyConfig = UncertaintyConfig()
     payload: PayloadConfig = PayloadConfig()
     plant: PlantConfig = PlantConfig()

@@ -17,12 +17,17 @@ __all__ = [
     "OutputExists",
     "ReplayError",
     "ContinueError",
+    "ArgumentError",
+    "ArgumentTypeError",
     "ControllerInputError",
     "ParameterLocked",
     "KernelError",
     "OutputError",
     "FolderLocked",
     "IncompleteRun",
+    "RealtimeError",
+    "BackendNotice",
+    "IdentificationError",
     "EXIT_CODES",
 ]
 
@@ -93,6 +98,14 @@ class SingularJacobian(TdbsError):
 
     exit_code = 10
 
+    @classmethod
+    def of_inverse(cls, rcond: float, limit: float, t: float) -> SingularJacobian:
+        """The error of the inverse strategy at time ``t`` [s], where Ĵ's reciprocal condition
+        number ``rcond`` is below ``limit`` (the Python and the compiled law raise it)."""
+        return cls(f"estimated Jacobian is singular (reciprocal condition number {rcond:.2e} < "
+                   f"{limit:.0e}); the inverse law (34) cannot pass this point", time=t,
+                   hint="use the transpose law (36) or 'dls' for paths through singular points")
+
 
 class OutputExists(TdbsError):
     """An earlier run's folder would be overwritten."""
@@ -112,7 +125,20 @@ class ContinueError(TdbsError):
     exit_code = 8
 
 
-class ControllerInputError(TdbsError, ValueError):
+class ArgumentError(TdbsError, ValueError):
+    """A Python call was given a wrong argument (a negative duration, a q0 of the wrong
+    length, a non-finite value, a trajectory that returns the wrong shapes): the message
+    names the argument. A ValueError too, for callers that catch those."""
+
+    exit_code = 9
+
+
+class ArgumentTypeError(ArgumentError, TypeError):
+    """An argument of the wrong type (a robot that is not a :class:`~tdbs.model.Robot`) or
+    an unknown keyword: the message names it. A TypeError (and ValueError) too."""
+
+
+class ControllerInputError(ArgumentError):
     """A ``reset``/``step`` argument has the wrong length, is not numeric, or is not finite.
 
     Raised by :class:`~tdbs.control.Controller` before any backend runs, so every backend
@@ -155,6 +181,30 @@ class IncompleteRun(TdbsError):
     exit_code = 19
 
 
+class RealtimeError(TdbsError):
+    """A real-time loop stopped for its link to the arm (``tdbs hil``, ``tdbs serve-plant``):
+    the plant stopped answering or ended the session, its watchdog tripped, or the two ends
+    do not agree (joints, period, address). Zero voltage was sent first; the periods run so
+    far are saved."""
+
+    exit_code = 20
+
+
+class IdentificationError(TdbsError):
+    """A log cannot be identified from (``tdbs identify``, docs/identification.md): too short,
+    NaN, time not increasing, a missing column, joint names that do not match the nominal
+    robot's, a voltage column in another unit, or an excitation that leaves a parameter
+    unseen. Nothing is written."""
+
+    exit_code = 21
+
+
+class BackendNotice(UserWarning):
+    """Not an error: the compiled backend cannot run something (it lacks a feature, or the
+    built module is damaged), so the Python code runs it (same results, slower). One line;
+    the command line prints it as ``tdbs: note: ...``."""
+
+
 #: Exit codes of the ``tdbs`` command, also listed in docs/troubleshooting.md.
 EXIT_CODES = {
     0: "success (run status 'ok')",
@@ -166,7 +216,8 @@ EXIT_CODES = {
     6: "output folder exists (OutputExists): pass --force to overwrite",
     7: "replay error (ReplayError): the run or its robot cannot be shown",
     8: "continue error (ContinueError): the run folder cannot be continued",
-    9: "controller misuse from Python (ControllerInputError, ParameterLocked)",
+    9: "misuse from Python: a wrong argument (ArgumentError), controller input "
+       "(ControllerInputError) or a locked parameter (ParameterLocked)",
     10: "run stopped at a singular Jacobian (status 'singular'); results so far saved",
     11: "run diverged (status 'diverged'); results so far saved",
     12: "sweep finished with failed cases (see the table)",
@@ -182,5 +233,11 @@ EXIT_CODES = {
         "and host",
     19: "incomplete run (IncompleteRun): the folder's files do not match its manifest.json "
         "(a save cut short); re-run it",
+    20: "real-time loop stopped (RealtimeError): the plant was lost, stale or refused the "
+        "session, or its watchdog tripped; zero voltage sent first, periods so far saved",
+    21: "tdbs identify: a log cannot be identified from (IdentificationError): too short, "
+        "NaN, time not increasing, missing or mis-named columns, voltages in another unit, "
+        "or an excitation that leaves parameters unseen (named); nothing is written; or "
+        "tdbs check: an identified folder's identification.json cannot be read",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .config import RunConfig
+from .config import MAX_SAMPLES, RunConfig
 from .control import Controller, TDCBackstepping
 from .control.computed_torque import ComputedTorque
 from .control.joint_pid import JointPID
@@ -28,13 +28,13 @@ from .errors import (
     TaskError,
 )
 from .model import Disturbance, Robot, Uncertainty, estimate, load_robot
-from .model.ik import check_reachable, distance, inverse_kinematics, miss
+from .model.ik import check_reachable, check_within_limits, distance, inverse_kinematics, miss
 from .results import Result, summarize
 from .run_folder import changed_model_files, lock, model_files, prepare_output, writing
 from .sim import simulate
 from .sim.sensors import Sensors
-from .sim.simulate import track_status
-from .trajectories import Circle, Line, MinimumJerk, Pose, Trajectory
+from .sim.simulate import judged_error, track_status
+from .trajectories import Circle, JointFourier, Line, MinimumJerk, Pose, Trajectory
 
 __all__ = ["Experiment", "BuildCache", "build", "build_controller", "build_sensors",
            "run_experiment", "continue_run", "prepare_output", "CONTROLLER_BUILDERS"]
@@ -77,7 +77,7 @@ class Experiment:
                           dq0=self.dq0, saturation=self.config.amplifier_saturation,
                           max_error=sim.max_error, backend=self.backend,
                           tolerance=sim.tolerance,
-                          transient=sim.transient, progress=progress, stop=stop,
+                          transient=sim.transient_s, progress=progress, stop=stop,
                           sensors=self.sensors, start=start, checkpoint=checkpoint,
                           checkpoint_every=every)
         return self._described(result)
@@ -98,6 +98,9 @@ def build_trajectory(cfg, task, reference=None) -> Trajectory:
         reference: X at the start guess (see :func:`start_guess`), for ``relative`` paths
             and an ``initial`` orientation; needed only by those.
     """
+    if cfg.type == "fourier":
+        raise ConfigError("a joint-space path needs the robot: use joint_path",
+                          key="trajectory.type")
     size = 3 if task.kind == "pose" else task.m
     offset = np.zeros(size)
     if cfg.relative or (cfg.orientation is not None and cfg.orientation.start == "initial"):
@@ -121,6 +124,23 @@ def build_trajectory(cfg, task, reference=None) -> Trajectory:
         raise ConfigError("orientation is for pose tasks only (task.kind: pose in robot.yaml)",
                           key="trajectory.orientation")
     return _position_trajectory(cfg, task.m, offset)
+
+
+def joint_path(cfg, robot: Robot) -> JointFourier:
+    """The joint-space path of a ``fourier`` trajectory section, its task path X(q_d(t)) by
+    ``robot``'s kinematics."""
+    for key in ("start", "sine", "cosine"):
+        if len(getattr(cfg, key)) != robot.n:
+            raise ConfigError(f"needs {robot.n} entries, one per joint, got "
+                              f"{len(getattr(cfg, key))}", key=f"trajectory.{key}")
+    if cfg.relative or cfg.orientation is not None:
+        raise ConfigError("a joint-space path takes neither 'relative' nor 'orientation'",
+                          key="trajectory.relative" if cfg.relative else
+                          "trajectory.orientation")
+    try:
+        return JointFourier(cfg.start, cfg.sine, cfg.cosine, cfg.period, robot)
+    except ValueError as exc:
+        raise ConfigError(str(exc), key="trajectory") from None
 
 
 def _position_trajectory(cfg, m: int, offset) -> Trajectory:
@@ -223,12 +243,15 @@ def _jacobian_transpose_pd(c, estimated: Robot, voltage_limit: bool, backend: st
                                voltage_limit=voltage_limit)
 
 
-def _joint_pid(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
+def _joint_pid(c, estimated: Robot, voltage_limit: bool, backend: str,
+               trajectory=None) -> Controller:
+    reference = trajectory.joint if isinstance(trajectory, JointFourier) else None
     return JointPID(estimated, kp=c.kp, ki=c.ki, kd=c.kd, period=c.period, gravity=c.gravity,
-                    voltage_limit=voltage_limit)
+                    voltage_limit=voltage_limit, reference=reference)
 
 
-#: controller.type → builder(controller config, estimated model, voltage_limit, backend)
+#: controller.type → builder(controller config, estimated model, voltage_limit, backend);
+#: joint_pid's also takes the trajectory (a joint-space path is followed as it is)
 CONTROLLER_BUILDERS = {
     "tdc_backstepping": _tdc_backstepping,
     "computed_torque": _computed_torque,
@@ -237,11 +260,17 @@ CONTROLLER_BUILDERS = {
 }
 
 
-def build_controller(config: RunConfig, estimated: Robot, backend: str = "auto") -> Controller:
+def build_controller(config: RunConfig, estimated: Robot, backend: str = "auto",
+                     trajectory=None) -> Controller:
     """The controller of ``config.controller`` on the estimated model (never the plant)."""
     c = config.controller
+    if config.trajectory.type == "fourier" and c.type != "joint_pid":
+        raise ConfigError("a joint-space path (trajectory.type: fourier) is followed by "
+                          "controller.type: joint_pid", key="controller.type")
+    extra = {"trajectory": trajectory} if c.type == "joint_pid" else {}
     try:
-        return CONTROLLER_BUILDERS[c.type](c, estimated, config.law_voltage_limit, backend)
+        return CONTROLLER_BUILDERS[c.type](c, estimated, config.law_voltage_limit, backend,
+                                           **extra)
     except ValueError as exc:
         raise ConfigError(str(exc), key="controller") from None
 
@@ -298,7 +327,18 @@ def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> 
     robot = with_task(loaded, config.task)
     # the estimate is made before the payload is added: the payload is unmodelled
     estimated = estimate(robot, Uncertainty(**config.uncertainty.model_dump()))
+    if config.estimate is not None:
+        estimated = estimated_robot(config, robot)
     plant = true_plant(config, robot)
+    if config.trajectory.type == "fourier":
+        # X_d = X(q_d) by the loaded arm's kinematics (on a real arm: its nominal model)
+        trajectory = joint_path(config.trajectory, robot)
+        controller = build_controller(config, estimated, backend, trajectory)
+        q0 = trajectory.joint(0.0)[0]
+        dq0 = config.simulation.initial.dq0
+        return Experiment(config, plant, estimated, controller, trajectory, q0,
+                          None if dq0 is None else np.array(dq0, dtype=float),
+                          build_sensors(config, plant), backend)
     controller = build_controller(config, estimated, backend)
     reference = plant.task_position(start_guess(config, plant))
     trajectory = build_trajectory(config.trajectory, plant.task, reference)
@@ -308,10 +348,36 @@ def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> 
             check_reachable(plant, trajectory, config.simulation.duration, q0)
         else:
             cache.check_reachable(config, plant, trajectory, q0)
+    if config.plant.obstacle is not None:    # the tip inside it at t = 0: refused now
+        from .sim.mujoco_plant import MujocoPlant
+
+        MujocoPlant(plant, config.controller.period, **engine_options(config.plant)).reset(
+            0.0, q0, np.zeros(plant.n))
     dq0 = config.simulation.initial.dq0
     return Experiment(config, plant, estimated, controller, trajectory, q0,
                       None if dq0 is None else np.array(dq0, dtype=float),
                       build_sensors(config, plant), backend)
+
+
+def estimated_robot(config: RunConfig, robot: Robot) -> Robot:
+    """The robot folder of ``estimate`` (an identified arm) as the controller's model, with
+    the run's task; its joints must be the plant's."""
+    path = Path(config.base_dir) / config.estimate
+    if not path.exists():
+        raise ConfigError(f"robot folder not found: {path}", key="estimate",
+                          hint="the path is relative to the config's folder")
+    try:
+        other = load_robot(path)
+    except RobotModelError as exc:
+        raise ConfigError(f"the estimate's robot cannot be loaded: {exc}",
+                          key="estimate") from None
+    if other.joint_names != robot.joint_names:
+        raise ConfigError("the estimate's joints are not the robot's: "
+                          + ", ".join(other.joint_names) + " against "
+                          + ", ".join(robot.joint_names), key="estimate")
+    from .model.robot import TaskSpace
+
+    return other.with_task(TaskSpace(robot.task.frame, robot.task.axes, robot.task.kind))
 
 
 def with_task(robot: Robot, task) -> Robot:
@@ -356,6 +422,7 @@ def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajector
     point = ", ".join(f"{v:.4f}" for v in x0[:3])
     if init.q0 is not None:
         q0 = np.array(init.q0, dtype=float)
+        check_within_limits(plant, q0, key="simulation.initial.q0")
         off = float(np.linalg.norm(plant.task_error(plant.task_position(q0), x0)))
         if off > init.tolerance:
             raise TaskError(f"the start configuration q0 puts the task frame "
@@ -370,6 +437,7 @@ def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajector
                         f"{miss(plant, q0, x0)}", key="trajectory", time=0.0,
                         hint="move the path into the workspace, or try another "
                         "simulation.initial.q_guess")
+    check_within_limits(plant, q0, key="trajectory", what="the start solved for X_d(0)")
     return q0
 
 
@@ -459,6 +527,11 @@ def _continue(run_dir: Path, until, out: Path, progress, stop, plots,
     except (OSError, ValueError) as exc:
         raise ContinueError(f"cannot read the run: {exc}", file=run_dir) from None
     status = earlier.summary.get("status", "?")
+    if "realtime" in earlier.summary:
+        raise ContinueError("a real-time run (tdbs hil) cannot be continued: its plant was "
+                            "another process (or an arm), whose state this folder does not "
+                            "hold", file=run_dir,
+                            hint="run 'tdbs hil' again, or 'tdbs run' the config offline")
     if earlier.checkpoint is None:
         raise ContinueError(f"no checkpoint.json: a run that stopped '{status}' cannot be "
                             "continued (only runs that ended 'ok' or were interrupted)",
@@ -470,6 +543,11 @@ def _continue(run_dir: Path, until, out: Path, progress, stop, plots,
     if not math.isfinite(until):
         raise ContinueError(f"--until {until} is not a finite time", file=run_dir,
                             hint="give the end time in seconds, e.g. --until 20")
+    if until / period + 1 > MAX_SAMPLES:       # as a run's duration (RunConfig's check)
+        raise ContinueError(f"--until {until:g} s at controller.period = {period:g} s is "
+                            f"{until / period + 1:.3g} samples, more than the "
+                            f"{MAX_SAMPLES:.0e} a run holds in memory", file=run_dir,
+                            hint=f"continue to at most {(MAX_SAMPLES - 1) * period:g} s")
     if until < t_last + 0.5 * period:
         raise ContinueError(f"the run already reached t = {t_last:g} s; nothing to run to "
                             f"t = {until:g} s", file=run_dir,
@@ -513,14 +591,15 @@ def _joined(earlier: Result, piece: Result, experiment: Experiment) -> Result:
                                                      "robot_path", "q0_rad")
                if key in earlier.summary}
     figures = summarize(result.arrays, experiment.plant.u_max,
-                        transient=config.simulation.transient)
+                        transient=config.simulation.transient_s)
     status = piece.summary["status"]
     message = piece.summary["message"] if status != "off_track" else ""
     if status == "off_track":                   # judged again on the whole run below
         status = "ok"
     tolerance = piece.summary.get("tolerance_m")
     status, message = track_status(status, message, figures, tolerance)
-    summary.update(status=status, message=message, tolerance_m=tolerance)
+    summary.update(status=status, message=message, tolerance_m=tolerance,
+                   judged_over=judged_error(figures)[1])
     summary.update(figures)
     wall = sum(p["wall_time_s"] for p in pieces)
     summary["wall_time_s"] = wall

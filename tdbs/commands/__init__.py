@@ -45,7 +45,11 @@ class Command:
 #: package that defines ``COMMAND``
 BUILTIN = {
     "kernel": "kernel",
+    "excite": "excite",
+    "identify": "identify",
     "report": "report",
+    "serve-plant": "serve_plant",
+    "hil": "hil",
 }
 
 _registered: dict[str, Command] = {}

@@ -15,7 +15,8 @@ from ..trajectories import Trajectory
 from .plant import Plant
 from .sensors import Sensors
 
-__all__ = ["simulate", "default_tolerance", "CHECKPOINT_FORMAT"]
+__all__ = ["simulate", "make_plant", "tracking_summary", "default_tolerance",
+           "CHECKPOINT_FORMAT"]
 
 #: version of the checkpoint a result carries (see :func:`simulate`'s ``start``)
 CHECKPOINT_FORMAT = 1
@@ -25,7 +26,7 @@ CHECK_PERIODS = 256
 
 def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, duration: float,
              period: float | None = None, substeps: int = 1, q0=None, dq0=None,
-             saturation: bool = True, max_error: float = 1.0, transient: float = 1.0,
+             saturation: bool = True, max_error: float = 1.0, transient: float | None = None,
              progress=None, stop=None, sensors: Sensors | None = None,
              start: dict | None = None, backend: str = "auto",
              tolerance: float | None = None, engine: str = "pinocchio",
@@ -67,6 +68,9 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
             ``static_friction``, ``joint_limits``, ``obstacle``, ``tip_radius``; its contact
             force [N] is logged as ``contact_force`` when there is an obstacle).
         max_error: ‖X − X_d‖ [m] beyond which the run stops with status ``diverged``.
+        transient: the start-up [s] the verdict (and ``max_error_after_transient_m``) leaves
+            out; None: 1 s, or half the run when it is shorter. A run no longer than it is
+            judged over its whole length (:func:`judged_error`).
         progress: a callable(k, N) told the step count now and then, or None.
         stop: a callable returning True to stop now with status ``interrupted``.
         sensors: the measurement model, or None for exact measurements.
@@ -87,36 +91,16 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         ``stop``) lets :func:`simulate` continue the run.
     """
     n, m, size = robot.n, robot.m, robot.task.size
-    own = getattr(controller, "period", None)
-    if period is None:
-        if own is None:
-            raise ValueError("simulate needs the control period: the controller has no "
-                             "'period' attribute, pass period=...")
-        period = own
-    elif own is not None and float(period) != float(own):
-        raise ValueError(f"the controller was built for a period of {own} s, simulate was "
-                         f"given {period} s: build the controller with the period to run")
-    period = float(period)
-    if not isinstance(substeps, int) or substeps < 1:
-        raise ValueError(f"substeps must be a whole number >= 1, got {substeps!r}")
+    period, q0, dq0 = _checked_arguments(robot, controller, trajectory, duration, period,
+                                         substeps, q0, dq0, start, max_error, transient,
+                                         tolerance, engine)
     N = int(round(duration / period)) + 1       # samples of the whole run, from t = 0
-    if engine == "mujoco":   # the second engine (docs/engines.md)
-        from .mujoco_plant import MujocoPlant
-
-        plant = MujocoPlant(robot, period / substeps, saturation, **(engine_options or {}))
-    elif engine == "pinocchio":
-        plant = Plant(robot, period / substeps, saturation, backend)
-    else:
-        raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
+    plant = make_plant(robot, period / substeps, saturation, backend, engine, engine_options)
     if sensors is not None and sensors.ideal:
         sensors = None
     if start is None:
-        if q0 is None:
-            raise ValueError("simulate needs q0, the initial joint positions [rad] (or start, "
-                             "an earlier run's checkpoint)")
         k0 = 0
         u_applied = None                        # before t = 0: the reset's u (zero)
-        q0 = np.asarray(q0, dtype=float)
         plant.reset(0.0, q0, np.zeros(n) if dq0 is None else dq0)
         if sensors is None:
             controller.reset(0.0, plant.q, plant.dq)
@@ -155,6 +139,10 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     clean = False                  # the loop left between two periods: a checkpoint is valid
     if tolerance is None:
         tolerance = default_tolerance(trajectory, duration)
+    if transient is None:
+        from ..config import default_transient
+
+        transient = default_transient(duration)
 
     def result(k, status, message, wall, clean) -> Result:
         """The run's samples before sample k."""
@@ -168,21 +156,12 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         arrays = {"q": state_log[:count, n:], "dq": state_log[:count, :n]}
         arrays.update((name, value[:count]) for name, value in log.items())
         arrays["t"] = t_log[:count]
-        # ‖p − p_d‖ row by row, with one (k, 3) temporary
-        error = np.subtract(arrays["x"][:, :3], arrays["x_des"][:, :3])
-        error *= error
-        arrays["error_norm"] = np.sqrt(error.sum(axis=1))
-        del error
-        if robot.task.kind == "pose":
-            arrays["orientation_error"] = _rotation_angle(arrays["x"][:, 3:7],
-                                                          arrays["x_des"][:, 3:7])
-        figures = summarize(arrays, robot.u_max, transient=transient)
-        status, message = track_status(status, message, figures, tolerance)
-        summary = {"status": status, "message": message, "tolerance_m": tolerance}
-        summary.update(figures)
+        summary = tracking_summary(arrays, robot, trajectory, duration, status=status,
+                                   message=message, transient=transient, tolerance=tolerance)
         summary["wall_time_s"] = wall
         summary["backend"] = {"controller": getattr(controller, "backend", "python"),
-                              "plant": plant.backend}
+                              "plant": plant.backend,
+                              "loop": "python" if compiled is None else "compiled"}
         summary["real_time_factor"] = (
             float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
             if count > 1 and wall > 0 else None)
@@ -191,8 +170,34 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
 
     wall = time.perf_counter()
     due = wall + checkpoint_every
+
+    def save_now(k_next: int) -> None:
+        """The periodic checkpoint before sample k_next, if one is due (between periods)."""
+        nonlocal due
+        if k_next >= N or time.perf_counter() < due:
+            return
+        saving = time.perf_counter()
+        checkpoint(result(k_next, "interrupted", (
+            f"saved at t = {(k_next - 1) * period:.4f} s while the run went on "
+            "(output.checkpoint_every): if it was killed, 'tdbs continue' finishes it"),
+            saving - wall, True))
+        now = time.perf_counter()
+        due = now + max(checkpoint_every, 10.0 * (now - saving))
+
+    # the whole loop in C++ where the run allows (tdbs.kernel.loop), up to the first period
+    # out of the ordinary, which the Python loop below then does (and says why)
+    k_start, ended = k0, None
+    compiled = _compiled_loop(plant, controller, trajectory, sensors)
     try:
-        for k in range(k0, N):
+        if compiled is not None:
+            k_start, u_applied, ended = compiled.run(
+                k0, N, period, substeps, max_error, state_log, log, u_applied, tell_applied,
+                progress, stop, None if checkpoint is None else save_now, CHECK_PERIODS)
+            if k_start > k0:
+                step = law
+            if ended is not None:
+                status, message = ended
+        for k in range(k_start, N if ended is None else k_start):
             i = k - k0
             t = k * period
             row = state_log[i]
@@ -238,21 +243,105 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
                 advance(u, substeps)
             if progress is not None and k % every == 0:
                 progress(k, N)
-            if checkpoint is not None and (k + 1 - k0) % CHECK_PERIODS == 0 and k < N - 1 \
-                    and time.perf_counter() >= due:
-                saving = time.perf_counter()
-                checkpoint(result(k + 1, "interrupted", (
-                    f"saved at t = {t:.4f} s while the run went on (output.checkpoint_every):"
-                    " if it was killed, 'tdbs continue' finishes it"), saving - wall, True))
-                now = time.perf_counter()
-                due = now + max(checkpoint_every, 10.0 * (now - saving))
+            if checkpoint is not None and (k + 1 - k0) % CHECK_PERIODS == 0:
+                save_now(k + 1)
         else:
-            k = N
+            k = N if ended is None else k_start
             clean = True
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted at t = {k * period:.4f} s"
     wall = time.perf_counter() - wall
     return result(k, status, message, wall, clean)
+
+
+def _compiled_loop(plant, controller, trajectory, sensors):
+    """The compiled loop for this run (:func:`tdbs.kernel.loop.compiled_loop`), or None."""
+    from ..kernel.loop import compiled_loop
+
+    return compiled_loop(plant, controller, trajectory, sensors)
+
+
+def tracking_summary(arrays: dict, robot: Robot, trajectory: Trajectory, duration: float, *,
+                     status: str, message: str, transient: float,
+                     tolerance: float | None) -> dict:
+    """Add ``error_norm`` (and ``orientation_error`` for pose tasks) to a run's ``arrays``
+    and judge it: the summary's ``status`` (``off_track`` for an ``ok`` run beyond
+    ``tolerance`` [m], None: :func:`default_tolerance`), ``message``, ``tolerance_m`` and
+    the figures of :func:`~tdbs.results.summarize`."""
+    # ‖p − p_d‖ row by row, with one (k, 3) temporary
+    error = np.subtract(arrays["x"][:, :3], arrays["x_des"][:, :3])
+    error *= error
+    arrays["error_norm"] = np.sqrt(error.sum(axis=1))
+    del error
+    if robot.task.kind == "pose":
+        arrays["orientation_error"] = _rotation_angle(arrays["x"][:, 3:7],
+                                                      arrays["x_des"][:, 3:7])
+    figures = summarize(arrays, robot.u_max, transient=transient)
+    if tolerance is None:
+        tolerance = default_tolerance(trajectory, duration)
+    status, message = track_status(status, message, figures, tolerance)
+    return {"status": status, "message": message, "tolerance_m": tolerance,
+            "judged_over": judged_error(figures)[1], **figures}
+
+
+def make_plant(robot: Robot, dt: float, saturation: bool = True, backend: str = "auto",
+               engine: str = "pinocchio", engine_options: dict | None = None):
+    """The true plant integrated with the step ``dt`` [s]: tdbs's RK4
+    (:class:`~tdbs.sim.plant.Plant`, engine ``pinocchio``) or MuJoCo (engine ``mujoco``,
+    docs/engines.md)."""
+    if engine == "mujoco":   # the second engine (docs/engines.md)
+        from .mujoco_plant import MujocoPlant
+
+        return MujocoPlant(robot, dt, saturation, **(engine_options or {}))
+    if engine == "pinocchio":
+        return Plant(robot, dt, saturation, backend)
+    raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
+
+
+def _checked_arguments(robot, controller, trajectory, duration, period, substeps, q0, dq0,
+                       start, max_error, transient, tolerance, engine):
+    """(period [s], q0, dq0) after checking every argument of :func:`simulate`; an
+    :class:`~tdbs.errors.ArgumentError` naming the first wrong one."""
+    from .. import _arguments as a
+    from ..config import MAX_SAMPLES
+    from ..errors import ArgumentError
+
+    a.of_type(robot, "robot", Robot, "a Robot (tdbs.load_robot)")
+    own = getattr(controller, "period", None)
+    if period is None:
+        if own is None:
+            raise ArgumentError("simulate needs the control period: the controller has no "
+                                "'period' attribute, pass period=...", key="period")
+        period = own
+    elif own is not None and float(period) != float(own):
+        raise ArgumentError(f"the controller was built for a period of {own} s, simulate was "
+                            f"given {period} s: build the controller with the period to run",
+                            key="period")
+    period = a.number(period, "period", "s")
+    duration = a.number(duration, "duration", "s")
+    if duration / period + 1 > MAX_SAMPLES:
+        raise ArgumentError(
+            f"duration = {duration:g} s at a period of {period:g} s is "
+            f"{duration / period + 1:.3g} samples, more than the {MAX_SAMPLES:.0e} a run "
+            "holds in memory", key="duration", hint="run it in pieces (start=the last "
+            "result's checkpoint)")
+    a.whole(substeps, "substeps")
+    a.number(max_error, "max_error", "m")
+    if transient is not None:
+        a.number(transient, "transient", "s", strict=False)
+    if tolerance is not None:
+        a.number(tolerance, "tolerance", "m")
+    if engine not in ("pinocchio", "mujoco"):
+        raise ArgumentError(f"engine must be pinocchio or mujoco, got {engine!r}", key="engine")
+    a.trajectory_shapes(trajectory, robot.task.size, robot.m)
+    if start is None:
+        if q0 is None:
+            raise ArgumentError("simulate needs q0, the initial joint positions [rad] (or "
+                                "start, an earlier run's checkpoint)", key="q0")
+        q0 = a.joint_vector(q0, "q0", robot.n, "rad")
+        if dq0 is not None:
+            dq0 = a.joint_vector(dq0, "dq0", robot.n, "rad/s")
+    return period, q0, dq0
 
 
 def _what_ran(robot: Robot) -> dict:
@@ -274,13 +363,27 @@ def _what_ran(robot: Robot) -> dict:
 
 
 def track_status(status: str, message: str, figures: dict, tolerance: float):
-    """``off_track`` (and why) for a run that ended ``ok`` with its error after the transient
-    above ``tolerance`` [m]; the status and message unchanged otherwise."""
-    late = figures.get("max_error_after_transient_m")
+    """``off_track`` (and why) for a run that ended ``ok`` with its judged error (see
+    :func:`judged_error`) above ``tolerance`` [m]; the status and message unchanged
+    otherwise."""
+    late, over = judged_error(figures)
     if status == "ok" and late is not None and late > tolerance:
-        return "off_track", (f"tracking error after the transient {late * 1e3:.3g} mm exceeds "
+        where = ("after the transient" if over == "after_transient" else
+                 f"over the whole run (it holds no sample after the transient of "
+                 f"{figures.get('transient_s', 0.0):g} s, simulation.transient)")
+        return "off_track", (f"tracking error {where} {late * 1e3:.3g} mm exceeds "
                              f"the tolerance {tolerance * 1e3:.3g} mm (simulation.tolerance)")
     return status, message
+
+
+def judged_error(figures: dict):
+    """(error [m], ``after_transient`` or ``whole_run``): what a run's verdict rests on, the
+    largest error after the transient, or over the whole run when no sample lies after the
+    transient (a run no longer than ``simulation.transient`` is judged too)."""
+    late = figures.get("max_error_after_transient_m")
+    if late is not None:
+        return late, "after_transient"
+    return figures.get("max_error_m"), "whole_run"
 
 
 def default_tolerance(trajectory: Trajectory, duration: float) -> float:
