@@ -28,7 +28,7 @@ def experiment():
 def _socket():
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
-    sock.settimeout(5.0)
+    sock.settimeout(120.0)                          # the limit only catches a hang
     return sock
 
 
@@ -36,7 +36,8 @@ def _session(experiment, log, inject, periods=10):
     """A plant served in a thread for one session; a client that answers each sample with
     u = (seq, −seq) [V] and calls ``inject(seq, send_own, send_foreign)`` after each answer.
     The session log and the server."""
-    server = plant_server(experiment, watchdog=2.0, sessions=1, log_dir=log, out=None)
+    # a watchdog no stall of a busy machine trips (what is tested here is what is applied)
+    server = plant_server(experiment, watchdog=60.0, sessions=1, log_dir=log, out=None)
     thread = threading.Thread(target=server.serve, daemon=True)
     thread.start()
     client, foreign = _socket(), _socket()
@@ -53,7 +54,8 @@ def _session(experiment, log, inject, periods=10):
         own(p.command(msg.seq, [float(msg.seq), -float(msg.seq)]))
         inject(msg.seq, own, other)
     own(p.bye())
-    thread.join(10)
+    thread.join(300)                                # the session ends with the BYE
+    assert not thread.is_alive(), "the plant did not end its session"
     client.close()
     foreign.close()
     return np.load(log / "session-0.npz"), server

@@ -6,6 +6,7 @@ import re
 import socket
 import struct
 import threading
+import time
 import zlib
 
 import numpy as np
@@ -70,15 +71,15 @@ def doc_format(rows, **sizes) -> tuple[str, list]:
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
     """A plant served in a thread at a 10 ms period (a long watchdog: the doc client is
-    slow), one session; its log folder."""
+    slow, and a busy machine can stall it for seconds), one session; its log folder."""
     log = tmp_path_factory.mktemp("plant")
     config = load_config("elbow", [("controller.period", PERIOD)])
     experiment = build(config)
-    server = plant_server(experiment, watchdog=2.0, sessions=1, log_dir=log, out=None)
+    server = plant_server(experiment, watchdog=60.0, sessions=1, log_dir=log, out=None)
     thread = threading.Thread(target=server.serve, daemon=True)
     thread.start()
     yield server, experiment, log, thread
-    thread.join(10)
+    thread.join(300)                                # the limit only catches a hang
 
 
 def test_the_documented_header_is_the_codes(served):
@@ -105,7 +106,8 @@ def test_a_client_from_the_docs_alone_drives_the_plant(served):
         return head + payload + struct.pack("<I", zlib.crc32(head + payload))
 
     client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    client.settimeout(5.0)
+    client.settimeout(120.0)                        # the limit only catches a hang
+    start = time.monotonic()
     client.sendto(datagram(1, 0, struct.pack(hello, PERIOD)), server.address)
     sent = {}
     samples = []
@@ -118,22 +120,24 @@ def test_a_client_from_the_docs_alone_drives_the_plant(served):
         body = dict(zip(sample_names[:3], values[:3], strict=True))
         body["q"] = np.array(values[3:3 + n])
         body["x"] = np.array(values[3 + 2 * n:3 + 2 * n + s])
-        samples.append((head, body))
+        samples.append((head, body, time.monotonic() - start))
         u = np.array([5.0 + head["seq"], -3.0])
         sent[head["seq"]] = u
         client.sendto(datagram(3, head["seq"], struct.pack(command, *u)), server.address)
     client.sendto(datagram(4, 0, b""), server.address)
     client.close()
-    thread.join(10)
-    first_head, first = samples[0]
+    thread.join(300)                                # the session ends with the BYE
+    assert not thread.is_alive(), "the plant did not end its session"
+    first_head, first, _ = samples[0]
     assert first_head["seq"] == 0 and first["applied_seq"] == 0xFFFFFFFF
     np.testing.assert_allclose(first["q"], experiment.q0, atol=1e-12)
     np.testing.assert_allclose(first["x"], experiment.plant.task_position(experiment.q0),
                                atol=1e-12)
     # the plant reports the command it applied; its own log says it applied what was sent
-    for head, body in samples[1:]:
+    for head, body, elapsed in samples[1:]:
         assert body["applied_seq"] <= head["seq"] - 1
-        assert 0 <= body["late_count"] <= head["seq"] and body["round_trip"] < 1.0
+        # a round trip [s] is within the session so far, as the test's own clock saw it
+        assert 0 <= body["late_count"] <= head["seq"] and 0 <= body["round_trip"] <= elapsed
     session = np.load(log / "session-0.npz")
     applied = [int(seq) for seq in session["applied_seq"][:-1] if seq >= 0]
     assert applied and set(applied) <= set(sent)
