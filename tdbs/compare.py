@@ -147,7 +147,3 @@ def _plot(cases, table, out: Path, title: str) -> None:
     axes[-1, 0].set_xlabel("time [s]")
     axes[0, 0].set_title(f"{title}: voltages")
     save_png(fig, out / "voltages.png")
-
-
-def _mm(value) -> str:
-    return "—" if value is None else f"{1e3 * value:.3f}"

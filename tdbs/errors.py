@@ -22,6 +22,14 @@ __all__ = [
     "KernelError",
     "OutputError",
     "EXIT_CODES",
+    "STATUS_EXIT",
+    "EXIT_OK",
+    "EXIT_INTERNAL",
+    "EXIT_FAILED_CASES",
+    "EXIT_CHECK_FAILED",
+    "EXIT_TUNE_INFEASIBLE",
+    "EXIT_INTERRUPTED",
+    "status_exit",
 ]
 
 
@@ -164,3 +172,20 @@ EXIT_CODES = {
         "that did not end ok); the table of trials is written",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }
+
+#: the exit codes the commands return themselves (not an error's ``exit_code``)
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_FAILED_CASES = 12
+EXIT_CHECK_FAILED = 16
+EXIT_TUNE_INFEASIBLE = 17
+EXIT_INTERRUPTED = 130
+
+#: a run's status → the exit code of ``tdbs run`` / ``tdbs continue`` (:data:`EXIT_CODES`)
+STATUS_EXIT = {"ok": EXIT_OK, "singular": SingularJacobian.exit_code, "diverged": 11,
+               "off_track": 15, "interrupted": EXIT_INTERRUPTED}
+
+
+def status_exit(status: str) -> int:
+    """The exit code of a run that ended with ``status`` (1, a bug, for a status unknown)."""
+    return STATUS_EXIT.get(status, EXIT_INTERNAL)

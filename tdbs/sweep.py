@@ -28,6 +28,7 @@ import numpy as np
 
 from .config import load_config, parse_overrides, split_values
 from .errors import ConfigError, TdbsError
+from .progress import progress_bar  # noqa: F401  (its former home: kept importable from here)
 from .results import atomic_write_bytes, atomic_write_text
 
 __all__ = ["Case", "make_cases", "run_cases", "run_sweep", "pending_cases", "progress_bar",
@@ -136,24 +137,6 @@ def scheduler_address(scheduler: str | None = None) -> str | None:
     """The Dask scheduler to use: ``scheduler``, else ``$TDBS_SCHEDULER``, else None (local)."""
     address = scheduler if scheduler is not None else os.environ.get("TDBS_SCHEDULER", "")
     return address.strip() or None
-
-
-def progress_bar(total: int, desc: str, unit: str = "case"):
-    """A tqdm bar over cases (off when standard error is not a terminal).
-
-    Returns:
-        ``(update, close)``: ``update(name)`` after each finished case; ``close()`` at the end.
-    """
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, desc=desc, unit=unit, disable=None, file=sys.stderr,
-               dynamic_ncols=True)
-
-    def update(name):
-        bar.set_postfix_str(str(name)[-40:], refresh=False)
-        bar.update(1)
-
-    return update, bar.close
 
 
 def pending_cases(cases, out: Path, force: bool = False) -> tuple[list[Case], dict[str, dict]]:

@@ -44,6 +44,18 @@ class Command:
 #: the commands tdbs ships, in the order ``tdbs --help`` lists them: name → module of this
 #: package that defines ``COMMAND``
 BUILTIN = {
+    "run": "run",
+    "continue": "continue_",
+    "sweep": "sweep",
+    "info": "info",
+    "robots": "robots",
+    "init": "init",
+    "montecarlo": "montecarlo",
+    "compare": "compare",
+    "check": "check",
+    "tune": "tune",
+    "export": "export",
+    "replay": "replay",
     "kernel": "kernel",
 }
 

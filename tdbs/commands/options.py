@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 
 def _argument(convert, what: str, valid, rule: str):
@@ -24,6 +25,8 @@ def _argument(convert, what: str, valid, rule: str):
 count = _argument(int, "a whole number", lambda v: v >= 1, "needs at least 1")
 count0 = _argument(int, "a whole number", lambda v: v >= 0, "needs 0 or more")
 port = _argument(int, "a port number", lambda v: 1 <= v <= 65535, "a port is 1 to 65535")
+tcp_port = _argument(int, "a port number", lambda v: 1 <= v <= 65535,
+                     "a TCP port is 1 to 65535")
 seconds = _argument(float, "a number of seconds", lambda v: 0 <= v < float("inf"),
                     "needs a finite time >= 0 [s]")
 
@@ -38,11 +41,21 @@ def add_force(p: argparse.ArgumentParser, what: str = "overwrite an earlier run'
     p.add_argument("--force", action="store_true", help=what)
 
 
-def add_study(p: argparse.ArgumentParser, out: str) -> None:
+def add_study(p: argparse.ArgumentParser, out: str, done: str = "cases") -> None:
     """The options every study (sweep, montecarlo, compare, tune) has: --out, --jobs,
-    --scheduler, --force."""
+    --scheduler, --force (re-run the ``done`` ones)."""
     p.add_argument("--out", help=out)
     p.add_argument("--jobs", type=count, help="worker processes (default: all cores)")
     p.add_argument("--scheduler", help="Dask scheduler address (default: $TDBS_SCHEDULER, "
                                        "else local processes)")
-    add_force(p, "re-run cases already done")
+    add_force(p, f"re-run {done} already done")
+
+
+def plot_file(text: str) -> str:
+    """A plot's file name: its suffix one of the formats tdbs writes."""
+    from ..plots import FORMATS
+
+    if Path(text).suffix.lower().lstrip(".") not in FORMATS:
+        raise argparse.ArgumentTypeError(f"a plot is written as {', '.join(FORMATS)}: name a "
+                                         f"file ending in one of them, got {text!r}")
+    return text

@@ -121,11 +121,13 @@ def unsupported_robot(robot) -> str | None:
 def unsupported_controller(controller) -> str | None:
     """Why the backend cannot run ``controller`` (one phrase: "lacks ..."), or None."""
     from ..control.jacobian import STRATEGIES
-    from ..control.tdc_backstepping import TDCBackstepping
 
     if load() is None:
         return _not_loaded()
-    if type(controller)._step is not TDCBackstepping._python_step:
+    # the law of TDCBackstepping, not a subclass's own step (read off the controller's class:
+    # importing tdc_backstepping here would close an import cycle, as it imports this module)
+    law = getattr(type(controller), "_python_step", None)
+    if law is None or type(controller)._step is not law:
         return f"lacks the step of the subclass {type(controller).__name__}"
     strategy = controller.strategy
     if (strategy.name not in FEATURES["strategies"]

@@ -22,7 +22,7 @@ from .scene import Frames, ReplayError, build_scene, frames_of
 
 __all__ = ["export_html", "replay_page", "inline", "InlineReplay", "replay", "load_run",
            "robot_of", "LiveViewer", "ReplayError", "Frames", "frames_of", "build_scene",
-           "DEFAULT_HOST"]
+           "DEFAULT_HOST", "require_viewer", "size_text"]
 
 
 def load_run(run_dir):
@@ -87,7 +87,7 @@ def _result_and_robot(run_dir_or_result, robot):
     return result, robot_of(result, robot)
 
 
-def _require_viewer() -> None:
+def require_viewer() -> None:
     try:
         import meshcat  # noqa: F401
         import pinocchio.visualize  # noqa: F401
@@ -147,7 +147,7 @@ def replay_page(run_dir_or_result, robot=None, fps: float = 30.0, *, speed: floa
     """The self-contained HTML page of :func:`export_html`, as text."""
     from .html import RecordingWindow
 
-    _require_viewer()
+    require_viewer()
     import meshcat
 
     result, robot = _result_and_robot(run_dir_or_result, robot)
@@ -212,7 +212,7 @@ def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
         if open_browser:
             webbrowser.open(path.resolve().as_uri(), new=2)
         return path
-    _require_viewer()
+    require_viewer()
     result, robot = _result_and_robot(result, robot)
     viewer = LiveViewer(port=port)
     try:
@@ -226,5 +226,5 @@ def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
     return viewer
 
 
-def _size_text(size: int) -> str:
+def size_text(size: int) -> str:
     return f"{size / 1e6:.1f} MB" if size >= 100_000 else f"{size / 1e3:.0f} kB"

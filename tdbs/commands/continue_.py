@@ -1,0 +1,49 @@
+"""``tdbs continue RUN_DIR``: continue a run folder from its last sample
+(docs/configuration.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import status_exit
+from . import Command
+from .options import add_force, seconds
+from .run import StopFlag, print_summary
+
+
+def arguments(p) -> None:
+    p.add_argument("run_dir", help="a run folder written by 'tdbs run' (status ok or "
+                                   "interrupted)")
+    p.add_argument("--until", type=seconds, metavar="T",
+                   help="simulated time to end at [s] (default: the configured duration)")
+    p.add_argument("--out", help="write the whole run there instead of back into RUN_DIR")
+    add_force(p, "overwrite an earlier run in --out")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+
+def run(args) -> int:
+    from ..experiment import continue_run
+    from ..progress import progress_bar
+
+    stop = StopFlag()
+    stop.install()
+    update, close = progress_bar(None, Path(args.run_dir).name, unit="step")
+    try:
+        result = continue_run(args.run_dir, until=args.until, out=args.out, force=args.force,
+                              progress=update, stop=stop,
+                              plots=False if args.no_plots else None)
+    finally:
+        close()
+    from ..config import RunConfig
+
+    config = RunConfig.model_validate({**result.summary["config"],
+                                       "base_dir": result.summary["config_dir"]})
+    print_summary(config, result.summary)
+    print(f"  in {len(result.summary['pieces'])} pieces; written to "
+          f"{args.out or args.run_dir}/")
+    return status_exit(result.summary["status"])
+
+
+COMMAND = Command("continue", help="continue a run folder from its last sample",
+                  example="tdbs continue runs/elbow --until 20", docs="docs/configuration.md",
+                  arguments=arguments, run=run)
