@@ -99,7 +99,7 @@ class CheckReport:
 
     def plot(self, path=None, format=None):
         """The margins along the path (Figure; written when ``path`` is given)."""
-        from .plots import _done, figure
+        from .plots import figure, finished
 
         s = self.samples
         fig, axes = figure((7, 7.5), nrows=3, sharex=True)
@@ -126,7 +126,7 @@ class CheckReport:
         for ax in axes:
             ax.grid(alpha=0.3, which="both")
         axes[0].set_title(f"{self.name}: tdbs check" if self.name else "tdbs check")
-        return _done(fig, path, format)
+        return finished(fig, path, format)
 
 
 def path_states(robot, trajectory, duration: float, q_start, samples: int = SAMPLES):
@@ -213,13 +213,15 @@ def check_config(path, fixed=(), *, samples: int = SAMPLES, monte_carlo: int | N
                  seed: int = 0) -> CheckReport:
     """:func:`check` of a config file (``fixed``: ``--set`` overrides) and, when it has a
     ``montecarlo`` section, over ``monte_carlo`` of its samples (default 20; 0: none): each
-    margin is then the worst over the nominal config and the samples, and says which."""
+    margin is then the worst over the nominal config and the samples, and says which.
+    ``path`` may be the config already loaded with ``fixed`` (a :class:`RunConfig`)."""
     from dataclasses import replace
 
-    from .config import load_config
+    from .config import RunConfig, load_config
     from .experiment import build
 
-    config = load_config(path, list(fixed))
+    config = path if isinstance(path, RunConfig) else load_config(path, list(fixed))
+    path = config.source
     report = check(build(config), samples=samples)
     count = (20 if monte_carlo is None else monte_carlo) if config.montecarlo else 0
     if count:

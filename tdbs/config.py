@@ -7,6 +7,7 @@ relative to the folder of the config file. Errors name the file, the key path an
 from __future__ import annotations
 
 import copy
+from dataclasses import fields
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -15,13 +16,18 @@ from pydantic import (
     PositiveFloat,
     PositiveInt,
     StrictBool,
+    create_model,
     field_validator,
     model_validator,
 )
 
 from ._yaml import KeyedValueError, Strict, parse_yaml, read_yaml, validate
+from .control.base import DEFAULT_PERIOD, VELOCITY_SOURCES
+from .control.filters import FILTER_ORDERS
 from .control.jacobian import STRATEGIES
+from .control.tdc_backstepping import INERTIA_MODELS, TDE_FILTER_INPUTS
 from .errors import ConfigError
+from .model.uncertainty import MAY_BE_ZERO, Uncertainty
 
 __all__ = ["RunConfig", "ControllerConfig", "TDCBacksteppingConfig", "SensorsConfig",
            "ComputedTorqueConfig", "JacobianTransposePDConfig", "JointPIDConfig",
@@ -38,25 +44,18 @@ StrategyName = Literal[tuple(STRATEGIES)]  # type: ignore[valid-type]
 #: computed torque needs a right inverse: every strategy but the transpose
 InverseStrategyName = Literal[tuple(n for n in STRATEGIES if n != "transpose")]  # type: ignore
 Factor = Annotated[float, Field(gt=0)]
+#: where a task-space law takes its task velocity from (tdbs.control.base)
+VelocitySource = Literal[VELOCITY_SOURCES]  # type: ignore[valid-type]
+#: the control period λ [s]
+Period = PositiveFloat
 
-
-class UncertaintyConfig(Strict):
-    """Estimate/true factors [-]; see tdbs.model.uncertainty."""
-
-    kinematics: Factor = 1.0
-    tool: Factor = 1.0
-    mass: Factor = 1.0
-    com: Factor = 1.0
-    inertia: Factor = 1.0
-    r: Factor = 1.0
-    Jm: Factor = 1.0
-    R: Factor = 1.0
-    Km: Factor = 1.0
-    Kb: Factor = 1.0
-    Bm: NonNegative = 1.0
-    Fd: NonNegative = 1.0
-    Fs: NonNegative = 1.0
-    disturbance: NonNegative = 0.0
+#: Estimate/true factors [-], one key per field of tdbs.model.Uncertainty (its defaults; 0
+#: allowed where the model allows it)
+UncertaintyConfig = create_model(
+    "UncertaintyConfig", __base__=Strict, __doc__="Estimate/true factors [-]; see "
+    "tdbs.model.uncertainty.",
+    **{f.name: (NonNegative if f.name in MAY_BE_ZERO else Factor, f.default)
+       for f in fields(Uncertainty)})
 
 
 class PayloadConfig(Strict):
@@ -68,8 +67,8 @@ class TDEFilterConfig(Strict):
     """Butterworth low-pass on the time-delay estimate (not in the paper; docs/sensors.md)."""
 
     cutoff: PositiveFloat               # [Hz], below the Nyquist frequency 1/(2λ)
-    order: Literal[1, 2] = 1
-    input: Literal["estimate", "acceleration"] = "estimate"   # ĥ of Eq. (8), or q̈ in it
+    order: Literal[FILTER_ORDERS] = 1  # type: ignore[valid-type]
+    input: Literal[TDE_FILTER_INPUTS] = "estimate"   # type: ignore[valid-type]  # ĥ of Eq. (8), or q̈ in it
 
 
 class TDCBacksteppingConfig(Strict):
@@ -77,12 +76,12 @@ class TDCBacksteppingConfig(Strict):
 
     type: Literal["tdc_backstepping"] = "tdc_backstepping"
     jacobian: StrategyName = "inverse"
-    velocity: Literal["measured", "estimated"] = "measured"
+    velocity: VelocitySource = "measured"
     mu: PositiveFloat = 10.0            # [1/s]
     sigma: PositiveFloat = 0.1          # [m/s]
     rho: NonNegative = 5.0              # [m/s²]
-    period: PositiveFloat = 0.001       # λ [s]
-    inertia: Literal["estimated", "diagonal"] = "estimated"
+    period: Period = DEFAULT_PERIOD     # λ [s]
+    inertia: Literal[INERTIA_MODELS] = "estimated"  # type: ignore[valid-type]
     inertia_diagonal: list[PositiveFloat] | None = None   # [kg·m²]
     singular_rcond: PositiveFloat = 1e-3                  # inverse: refuse below this
     pinv_rcond: PositiveFloat = 1e-6                      # pinv: singular-value cut-off
@@ -115,8 +114,8 @@ class ComputedTorqueConfig(Strict):
     type: Literal["computed_torque"]
     kp: PositiveFloat = 500.0           # [1/s²]
     kd: PositiveFloat = 60.0            # [1/s]
-    period: PositiveFloat = 0.001       # control period [s]
-    velocity: Literal["measured", "estimated"] = "measured"
+    period: Period = DEFAULT_PERIOD     # control period [s]
+    velocity: VelocitySource = "measured"
     jacobian: InverseStrategyName = "inverse"
     singular_rcond: PositiveFloat = 1e-3
     pinv_rcond: PositiveFloat = 1e-6
@@ -138,8 +137,8 @@ class JacobianTransposePDConfig(Strict):
     type: Literal["jacobian_transpose_pd"]
     kp: PositiveFloat = 8000.0          # [N/m]
     kd: NonNegative = 1000.0            # [N·s/m]
-    period: PositiveFloat = 0.001       # control period [s]
-    velocity: Literal["measured", "estimated"] = "estimated"
+    period: Period = DEFAULT_PERIOD     # control period [s]
+    velocity: VelocitySource = "estimated"
     gravity: Flag = True                # add Ĝ(q) of the estimated model
     voltage_limit: Flag | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
 
@@ -151,7 +150,7 @@ class JointPIDConfig(Strict):
     kp: PositiveFloat = 30000.0         # [V/rad]
     ki: NonNegative = 300000.0          # [V/(rad·s)]
     kd: NonNegative = 300.0             # [V·s/rad]
-    period: PositiveFloat = 0.001       # control period [s]
+    period: Period = DEFAULT_PERIOD     # control period [s]
     gravity: Flag = False               # add Ĝ(q)/K̂ of the estimated model [V]
     voltage_limit: Flag | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
 

@@ -274,8 +274,7 @@ def start_guess(config: RunConfig, plant: Robot) -> np.ndarray:
             if len(value) != plant.n:
                 break  # initial_configuration reports the wrong length with its key
             return np.array(value, dtype=float)
-    return 0.5 * (np.clip(plant.lower_limits, -np.pi, np.pi) +
-                  np.clip(plant.upper_limits, -np.pi, np.pi))
+    return plant.rest_posture
 
 
 def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajectory):
@@ -363,7 +362,7 @@ def _save(result: Result, experiment: Experiment, out, plots) -> None:
 
 
 def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, stop=None,
-                 plots=None) -> Result:
+                 plots=None, on_built=None) -> Result:
     """Continue the run in ``run_dir`` from its last sample to ``until`` [s] (default: the
     duration it was configured with) and save the whole run, earlier samples and new ones,
     into ``out`` (default: ``run_dir`` itself, replaced file by file, atomically).
@@ -371,6 +370,7 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
     The result equals one run of the same config to ``until``, sample for sample (the
     plant's state, the held voltages and the controller's and sensors' memory come from the
     run's ``checkpoint.json``); the figures of the summary cover the whole run.
+    ``on_built``: called with the :class:`Experiment` (its config the run's) before it runs.
 
     Raises:
         ContinueError: no result or checkpoint in ``run_dir``, or nothing left to run.
@@ -405,6 +405,8 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
     config = config.model_copy(update={"simulation": config.simulation.model_copy(
         update={"duration": until})})
     experiment = build(config)
+    if on_built is not None:
+        on_built(experiment)
     try:
         piece = experiment.simulate(progress=progress, stop=stop, start=earlier.checkpoint)
     except ValueError as exc:          # the checkpoint does not fit this config

@@ -30,14 +30,14 @@ import numpy as np
 
 from .config import MonteCarloConfig, RunConfig, load_config
 from .errors import ConfigError, OutputExists
-from .results import atomic_write_text, jsonable
+from .results import STOPPED_EARLY, atomic_write_text, jsonable
 from .sweep import Case, run_cases, scheduler_address
 
 __all__ = ["sample_values", "make_samples", "run_montecarlo", "statistics",
            "METRICS"]
 
 #: statuses of runs that stopped before the end, ranked worst in the rank correlations
-STOPPED = ("diverged", "singular")
+STOPPED = STOPPED_EARLY
 
 #: figures of each sample's run, in the table after the sampled values
 METRICS = ("max_error_m", "max_error_after_transient_m", "rms_error_m", "final_error_m",

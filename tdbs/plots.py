@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["figure", "save", "save_png", "joint_labels", "preload", "envelope", "MAX_POINTS",
-           "FORMATS", "plot_run", "plot_path", "plot_voltages", "plot_error", "plot_error_overlay"]
+           "FORMATS", "plot_run", "plot_path", "plot_voltages", "plot_error", "plot_error_overlay",
+           "finished"]
 
 #: runs with more samples than this are plotted through :func:`envelope`
 MAX_POINTS = 20_000
@@ -81,7 +82,7 @@ def save_png(fig, path) -> Path:
     return save(fig, path, "png")
 
 
-def _done(fig, path, format=None):
+def finished(fig, path, format=None):
     """The figure, written first when a path is given."""
     if path is not None:
         save(fig, path, format)
@@ -163,7 +164,7 @@ def plot_path(result, path=None, title="", format=None):
     ax.legend(loc="best")
     ax.grid(alpha=0.3)
     ax.set_title(f"{title}: task path" if title else "task path")
-    return _done(fig, path, format)
+    return finished(fig, path, format)
 
 
 def plot_voltages(result, path=None, u_max=None, title="", format=None):
@@ -181,7 +182,7 @@ def plot_voltages(result, path=None, u_max=None, title="", format=None):
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     ax.set_title(f"{title}: control inputs" if title else "control inputs")
-    return _done(fig, path, format)
+    return finished(fig, path, format)
 
 
 def plot_error(result, path=None, title="", format=None):
@@ -208,7 +209,7 @@ def plot_error(result, path=None, title="", format=None):
     if angle is not None:
         linear.legend(loc="best", fontsize=8)
     linear.set_title(f"{title}: tracking error" if title else "tracking error")
-    return _done(fig, path, format)
+    return finished(fig, path, format)
 
 
 def plot_error_overlay(results: dict, path=None, title="", log=False, format=None):
@@ -225,7 +226,7 @@ def plot_error_overlay(results: dict, path=None, title="", log=False, format=Non
     ax.grid(alpha=0.3)
     if title:
         ax.set_title(title)
-    return _done(fig, path, format)
+    return finished(fig, path, format)
 
 
 def plot_run(result, folder=None, u_max=None, title="", format="png") -> dict:

@@ -50,6 +50,11 @@ __all__ = ["Result", "summarize", "jsonable", "atomic_write_bytes", "atomic_writ
 #: ok: ran to the end within the tolerance; off_track: ran to the end, the error after the
 #: transient above simulation.tolerance; the others stopped early
 STATUSES = ("ok", "off_track", "singular", "diverged", "interrupted")
+#: the statuses of a run that ran to the end; of one stopped early by the law or the plant;
+#: of a finished one (a case of a study that is not run again on resume: all but interrupted)
+RAN_TO_END = ("ok", "off_track")
+STOPPED_EARLY = ("singular", "diverged")
+FINISHED = RAN_TO_END + STOPPED_EARLY
 CHECKPOINT = "checkpoint.json"
 #: the resolved run configuration, which ``tdbs run RUN/config.yaml`` runs again
 CONFIG = "config.yaml"

@@ -29,7 +29,7 @@ import numpy as np
 from .config import load_config, parse_overrides, split_values
 from .errors import ConfigError, TdbsError
 from .progress import progress_bar  # noqa: F401  (its former home: kept importable from here)
-from .results import atomic_write_bytes, atomic_write_text
+from .results import FINISHED, atomic_write_bytes, atomic_write_text
 
 __all__ = ["Case", "make_cases", "run_cases", "run_sweep", "pending_cases", "progress_bar",
            "interrupted",
@@ -90,9 +90,6 @@ def make_cases(configs, sweep_sets=(), fixed_sets=()) -> list[Case]:
 def _override_strings(case: Case) -> list[str]:
     return [f"{k}={json.dumps(v)}" for k, v in case.overrides]
 
-
-#: statuses of a finished case; an ``interrupted`` case is run again on resume
-FINISHED = ("ok", "off_track", "singular", "diverged")
 
 
 def _run_case(case: Case, folder: str, force: bool, plots: bool | None = None) -> dict:

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError
+from .results import RAN_TO_END
 
 __all__ = ["tune", "GAINS", "DEFAULT_RANGES"]
 
@@ -94,7 +95,7 @@ def _score(index: int, gains: dict, runs: list[dict], objective: str = "late") -
         return math.inf if value is None else value
 
     worst = max(runs, key=late)
-    feasible = all(r.get("status") in ("ok", "off_track")
+    feasible = all(r.get("status") in RAN_TO_END
                    and (r.get("saturation_fraction") or 0.0) == 0.0 for r in runs)
     error = late(worst)
     if feasible and math.isfinite(error):
@@ -117,6 +118,7 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
          robust: int = 0, objective: str = "late", jobs: int | None = None,
          scheduler: str | None = None, force: bool = False, progress=None) -> dict:
     """Tune μ, σ, ρ of the config ``path`` (see the module's docstring) into ``out``.
+    ``path`` may be the config already loaded with ``fixed`` (a :class:`RunConfig`).
 
     Args:
         trials: the budget of closed-loop trials (rounded to whole generations of
@@ -135,14 +137,15 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
     from scipy.optimize import differential_evolution
 
     from .check import check
-    from .config import load_config
+    from .config import RunConfig, load_config
     from .experiment import build
 
     if objective not in OBJECTIVES:
         raise ConfigError(f"the objective is 'late' or 'max', not '{objective}'",
                           key="--objective")
     out = Path(out)
-    config = load_config(path, list(fixed))
+    config = path if isinstance(path, RunConfig) else load_config(path, list(fixed))
+    path = config.source
     if config.controller.type != "tdc_backstepping":
         raise ConfigError("tdbs tune chooses μ, σ, ρ of the TDC-backstepping law",
                           file=config.source, key="controller.type")
@@ -224,7 +227,7 @@ def _write(report: dict, out: Path, config, u_max: float) -> None:
 
 def plot_pareto(report: dict, path=None, u_max=None):
     """Error after the transient [mm] against the peak voltage [V] of every trial."""
-    from .plots import _done, figure
+    from .plots import figure, finished
 
     fig, ax = figure((7, 4.5))
     rows = report["trials"]
@@ -247,7 +250,7 @@ def plot_pareto(report: dict, path=None, u_max=None):
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="best", fontsize=8)
     ax.set_title("tdbs tune: trials")
-    return _done(fig, path)
+    return finished(fig, path)
 
 
 def _mm(row) -> str:

@@ -29,7 +29,7 @@ def run(args) -> int:
 
     fixed = parse_overrides(args.sets)
     config = load_config(args.config, fixed)
-    report = check_config(config.source, fixed, samples=args.samples,
+    report = check_config(config, fixed, samples=args.samples,
                           monte_carlo=args.monte_carlo, seed=args.seed)
     print(f"{report.name}: along the path, {args.samples + 1} points over "
           f"{config.simulation.duration:g} s (docs/theory.md)")

@@ -28,17 +28,14 @@ def run(args) -> int:
     stop = StopFlag()
     stop.install()
     update, close = progress_bar(None, Path(args.run_dir).name, unit="step")
+    built = []     # the run's config, loaded once (by continue_run)
     try:
         result = continue_run(args.run_dir, until=args.until, out=args.out, force=args.force,
                               progress=update, stop=stop,
-                              plots=False if args.no_plots else None)
+                              plots=False if args.no_plots else None, on_built=built.append)
     finally:
         close()
-    from ..config import RunConfig
-
-    config = RunConfig.model_validate({**result.summary["config"],
-                                       "base_dir": result.summary["config_dir"]})
-    print_summary(config, result.summary)
+    print_summary(built[0].config, result.summary)
     print(f"  in {len(result.summary['pieces'])} pieces; written to "
           f"{args.out or args.run_dir}/")
     return status_exit(result.summary["status"])

@@ -62,7 +62,7 @@ def run(args) -> int:
                                  "run")
     interrupt_on_sigterm()
     try:
-        report = tune(config.source, out, trials=args.trials, seed=args.seed, fixed=fixed,
+        report = tune(config, out, trials=args.trials, seed=args.seed, fixed=fixed,
                       ranges=ranges(args, GAINS), robust=args.robust,
                       objective=args.objective, jobs=args.jobs,
                       scheduler=args.scheduler, force=args.force, progress=update)

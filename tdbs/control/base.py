@@ -17,10 +17,14 @@ import numpy as np
 
 from ..errors import ControllerInputError, ParameterLocked
 
-__all__ = ["Controller", "task_velocity", "voltage_limits", "VELOCITY_SOURCES"]
+__all__ = ["Controller", "task_velocity", "voltage_limits", "VELOCITY_SOURCES",
+           "DEFAULT_PERIOD", "positive_period", "velocity_source"]
 
 #: where a task-space law takes its task velocity from
 VELOCITY_SOURCES = ("measured", "estimated")
+#: the control period λ [s] of every controller unless it is given (the paper's 1 ms); the
+#: simulator and the sensors run at the controller's own period
+DEFAULT_PERIOD = 1e-3
 
 _F64 = np.dtype(float)
 _ndarray = np.ndarray
@@ -251,11 +255,20 @@ def _get(obj, dotted: str):
     return obj
 
 
-def _positive_period(period) -> float:
+def positive_period(period) -> float:
+    """``period`` [s] as a float, or a ValueError when it is not > 0 and finite."""
     period = float(period)
     if not (period > 0 and math.isfinite(period)):
         raise ValueError(f"period must be > 0 and finite [s], got {period}")
     return period
+
+
+def velocity_source(velocity: str) -> str:
+    """``velocity``, or a ValueError when it is not one of :data:`VELOCITY_SOURCES`."""
+    if velocity not in VELOCITY_SOURCES:
+        raise ValueError("velocity must be " + " or ".join(map(repr, VELOCITY_SOURCES))
+                         + f", got {velocity!r}")
+    return velocity
 
 
 def task_velocity(source: str, J: np.ndarray, dq: np.ndarray, dx: np.ndarray | None):

@@ -25,7 +25,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.robot import Robot
-from .base import Controller, _positive_period, task_velocity, voltage_limits
+from .base import (
+    DEFAULT_PERIOD,
+    Controller,
+    positive_period,
+    task_velocity,
+    velocity_source,
+    voltage_limits,
+)
 from .jacobian import JacobianStrategy, make_strategy
 
 __all__ = ["ComputedTorque"]
@@ -49,16 +56,14 @@ class ComputedTorque(Controller):
 
     def __init__(self, model: Robot, *, kp=500.0, kd=60.0, velocity="measured",
                  jacobian: str | JacobianStrategy = "inverse", jacobian_options=None,
-                 voltage_limit=True, period=1e-3):
+                 voltage_limit=True, period=DEFAULT_PERIOD):
         if not kp > 0 or not kd > 0:
             raise ValueError(f"kp and kd must be > 0, got kp = {kp}, kd = {kd}")
-        if velocity not in ("measured", "estimated"):
-            raise ValueError(f"velocity must be 'measured' or 'estimated', got {velocity!r}")
         self.model = model
         self.n, self.m = model.n, model.m
         self.kp, self.kd = float(kp), float(kd)
-        self.period = _positive_period(period)
-        self.velocity = velocity
+        self.period = positive_period(period)
+        self.velocity = velocity_source(velocity)
         self.strategy = (jacobian if isinstance(jacobian, JacobianStrategy)
                          else make_strategy(jacobian, **(jacobian_options or {})))
         if self.strategy.name == "inverse" and self.m != self.n:

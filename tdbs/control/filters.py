@@ -11,7 +11,23 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["LowPass", "butterworth"]
+__all__ = ["LowPass", "butterworth", "check_filter", "FILTER_ORDERS"]
+
+#: the orders of Butterworth low-pass the filter runs
+FILTER_ORDERS = (1, 2)
+
+
+def check_filter(cutoff: float, period: float, order: int) -> None:
+    """A ValueError unless ``cutoff`` [Hz] is below the Nyquist frequency 1/(2·period) of the
+    control period [s] and ``order`` is one of :data:`FILTER_ORDERS`: the one check of a
+    filter's settings. (``TDCParameters`` in tdc_backstepping.py still repeats it; that
+    module's owner is asked to call this one instead.)"""
+    nyquist = 0.5 / period
+    if not 0 < cutoff < nyquist:
+        raise ValueError(f"the filter cut-off must be in (0, {nyquist:g}) Hz (below the "
+                         f"Nyquist frequency of the control period), got {cutoff} Hz")
+    if order not in FILTER_ORDERS:
+        raise ValueError(f"the filter order must be 1 or 2, got {order}")
 
 
 def butterworth(cutoff: float, period: float, order: int) -> tuple[np.ndarray, np.ndarray]:
@@ -32,12 +48,7 @@ class LowPass:
     """
 
     def __init__(self, cutoff: float, period: float, size: int, order: int = 1):
-        nyquist = 0.5 / period
-        if not 0 < cutoff < nyquist:
-            raise ValueError(f"the filter cut-off must be in (0, {nyquist:g}) Hz (below the "
-                             f"Nyquist frequency of the control period), got {cutoff} Hz")
-        if order not in (1, 2):
-            raise ValueError(f"the filter order must be 1 or 2, got {order}")
+        check_filter(cutoff, period, order)
         self.cutoff, self.order, self.period = float(cutoff), order, float(period)
         self.b, self.a = butterworth(cutoff, period, order)
         self.z = np.zeros((order, size))        # the delay line of direct form II transposed

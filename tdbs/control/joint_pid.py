@@ -25,7 +25,7 @@ import numpy as np
 
 from ..model.ik import inverse_kinematics
 from ..model.robot import Robot
-from .base import Controller, _positive_period, voltage_limits
+from .base import DEFAULT_PERIOD, Controller, positive_period, voltage_limits
 
 __all__ = ["JointPID"]
 
@@ -46,7 +46,7 @@ class JointPID(Controller):
     state_attributes = ("u", "integral", "q_des", "dq_des", "_guess")
     parameters = ("kp", "ki", "kd", "period", "gravity", "voltage_limit", "K", "u_max")
 
-    def __init__(self, model: Robot, *, kp=30000.0, ki=300000.0, kd=300.0, period=1e-3,
+    def __init__(self, model: Robot, *, kp=30000.0, ki=300000.0, kd=300.0, period=DEFAULT_PERIOD,
                  gravity=False, voltage_limit=True):
         if not kp > 0 or not ki >= 0 or not kd >= 0 or not period > 0:
             raise ValueError(f"needs kp > 0, ki >= 0, kd >= 0, period > 0; got kp = {kp}, "
@@ -54,7 +54,7 @@ class JointPID(Controller):
         self.model = model
         self.n, self.m = model.n, model.m
         self.kp, self.ki, self.kd = float(kp), float(ki), float(kd)
-        self.period = _positive_period(period)
+        self.period = positive_period(period)
         self.gravity = bool(gravity)
         self.voltage_limit = bool(voltage_limit)
         self.K = model.K.copy()

@@ -36,6 +36,9 @@ design. The step is written for a 1 kHz loop (docs/performance.md): the model te
 one forward-kinematics pass (:meth:`~tdbs.model.Robot.jacobian_and_drift`) and intermediate
 vectors live in buffers made once. The published values ``u``, ``Z`` and ``h_hat`` are fresh
 arrays each period, so a caller may keep them.
+
+One module over 500 lines: the parameters, the law and the attachment of its backend share
+the memory the compiled backend mirrors (``state``/``restore``), and read best together.
 """
 
 from __future__ import annotations

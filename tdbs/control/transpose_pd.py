@@ -16,7 +16,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.robot import Robot
-from .base import Controller, _positive_period, task_velocity, voltage_limits
+from .base import (
+    DEFAULT_PERIOD,
+    Controller,
+    positive_period,
+    task_velocity,
+    velocity_source,
+    voltage_limits,
+)
 
 __all__ = ["JacobianTransposePD"]
 
@@ -37,16 +44,14 @@ class JacobianTransposePD(Controller):
     parameters = ("kp", "kd", "period", "velocity", "gravity", "voltage_limit", "K", "u_max")
 
     def __init__(self, model: Robot, *, kp=8000.0, kd=1000.0, velocity="estimated",
-                 gravity=True, voltage_limit=True, period=1e-3):
+                 gravity=True, voltage_limit=True, period=DEFAULT_PERIOD):
         if not kp > 0 or not kd >= 0:
             raise ValueError(f"kp must be > 0 and kd >= 0, got kp = {kp}, kd = {kd}")
-        if velocity not in ("measured", "estimated"):
-            raise ValueError(f"velocity must be 'measured' or 'estimated', got {velocity!r}")
         self.model = model
         self.n, self.m = model.n, model.m
         self.kp, self.kd = float(kp), float(kd)
-        self.period = _positive_period(period)
-        self.velocity = velocity
+        self.period = positive_period(period)
+        self.velocity = velocity_source(velocity)
         self.gravity = bool(gravity)
         self.voltage_limit = bool(voltage_limit)
         self.K = model.K.copy()

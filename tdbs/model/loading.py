@@ -285,10 +285,6 @@ def robot_from_spec(spec: RobotFile, urdf: Path, actuators: Path, package_dirs, 
     joint_names = [model.names[j] for j in range(1, model.njoints)]
     drives = load_actuators(actuators, joint_names, tuple(spec.locked_joints))
     task = TaskSpace(spec.task.frame, tuple(spec.task.axes), spec.task.kind)
-    if task.kind == "pose" and model.nv < 6:
-        raise RobotModelError(f"a 6-D pose task needs at least 6 joints, this arm has "
-                              f"{model.nv}", file=source, key="task.kind",
-                              hint="use kind: position with the axes you need")
     try:
         return Robot(model, drives, task, name=name, urdf=urdf, package_dirs=package_dirs,
                      origin=origin, locked_joints=spec.locked_joints)

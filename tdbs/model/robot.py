@@ -231,6 +231,13 @@ class Robot:
     def upper_limits(self) -> np.ndarray:
         return self.model.upperPositionLimit.copy()
 
+    @property
+    def rest_posture(self) -> np.ndarray:
+        """The middle of the joint limits, each clipped to ±π [rad]: where a run starts its
+        search for q₀ and where the law's null-space posture task pulls, unless told."""
+        return 0.5 * (np.clip(self.lower_limits, -np.pi, np.pi) +
+                      np.clip(self.upper_limits, -np.pi, np.pi))
+
     # --- dynamics, Eq. (1)–(3) -------------------------------------------------------------
     def inertia(self, q) -> np.ndarray:
         """D(q) [kg·m²], shape (n, n), reflected rotor inertia included (Eq. 38–40)."""

@@ -27,7 +27,11 @@ from ..errors import RobotModelError
 from .drives import Disturbance, Drive, JointFriction
 from .robot import Robot
 
-__all__ = ["Uncertainty", "estimate"]
+__all__ = ["Uncertainty", "estimate", "MAY_BE_ZERO"]
+
+#: the factors that may be 0 (a friction or damping left out of the estimate, no
+#: disturbance); every other factor is > 0
+MAY_BE_ZERO = ("Bm", "Fd", "Fs", "disturbance")
 
 
 @dataclass(frozen=True)
@@ -53,7 +57,7 @@ class Uncertainty:
         for f in fields(self):
             value = getattr(self, f.name)
             if not np.isfinite(value) or value < 0 or (value == 0 and f.name not in
-                                                         ("disturbance", "Fd", "Fs", "Bm")):
+                                                         MAY_BE_ZERO):
                 raise RobotModelError(f"uncertainty factor must be finite and > 0, got {value}",
                                       key=f"uncertainty.{f.name}")
 
