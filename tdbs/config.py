@@ -12,10 +12,13 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import (
+    AfterValidator,
+    ConfigDict,
     Field,
     PositiveFloat,
     PositiveInt,
     StrictBool,
+    ValidationError,
     create_model,
     field_validator,
     model_validator,
@@ -28,6 +31,7 @@ from .control.jacobian import STRATEGIES
 from .control.tdc_backstepping import INERTIA_MODELS, TDE_FILTER_INPUTS
 from .errors import ConfigError
 from .model.uncertainty import MAY_BE_ZERO, Uncertainty
+from .sim.engines import ENGINES
 
 __all__ = ["RunConfig", "ControllerConfig", "TDCBacksteppingConfig", "SensorsConfig",
            "ComputedTorqueConfig", "JacobianTransposePDConfig", "JointPIDConfig",
@@ -39,10 +43,21 @@ NonNegative = Annotated[float, Field(ge=0)]
 #: a switch: true or false only (a number is refused, so `voltage_limit: 0` cannot lift the
 #: limit by accident)
 Flag = StrictBool
+
+
+def _strategy(name: str, refused: tuple[str, ...] = ()) -> str:
+    """``name`` if the registry holds it (read when a config is validated, so a strategy
+    registered later is accepted too) and it is not ``refused``."""
+    choices = [n for n in STRATEGIES if n not in refused]
+    if name not in choices:
+        raise ValueError("Input should be " + ", ".join(f"'{n}'" for n in choices))
+    return name
+
+
 #: the Jacobian strategies a config accepts: the names of the one registry
-StrategyName = Literal[tuple(STRATEGIES)]  # type: ignore[valid-type]
+StrategyName = Annotated[str, AfterValidator(_strategy)]
 #: computed torque needs a right inverse: every strategy but the transpose
-InverseStrategyName = Literal[tuple(n for n in STRATEGIES if n != "transpose")]  # type: ignore
+InverseStrategyName = Annotated[str, AfterValidator(lambda n: _strategy(n, ("transpose",)))]
 Factor = Annotated[float, Field(gt=0)]
 #: where a task-space law takes its task velocity from (tdbs.control.base)
 VelocitySource = Literal[VELOCITY_SOURCES]  # type: ignore[valid-type]
@@ -165,37 +180,55 @@ ControllerConfig = Annotated[
     Field(discriminator="type")]
 
 
-class ObstacleConfig(Strict):
-    """A box in the world that a sphere at the task frame touches (MuJoCo plant only)."""
-
-    center: Annotated[list[float], Field(min_length=3, max_length=3)]      # [m]
-    half_size: Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]  # [m]
-    tip_radius: PositiveFloat = 0.01    # [m], the sphere at the task frame
-
-
 class PlantConfig(Strict):
-    """The true plant itself (not the estimate): its engine and factors."""
+    """The true plant itself (not the estimate): its engine and factors.
+
+    The other keys of the section are the engine's own settings, validated by the engine's
+    config model (``tdbs.sim.engines.ENGINES[engine].options``; :attr:`options`)."""
+
+    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
 
     disturbance: NonNegative = 1.0      # scales T_d of the actuator file (constant, amplitude)
     # the amplifier clips what it applies to ±u_max of the true drives; None:
     # simulation.voltage_limit
     saturation: Flag | None = None
-    # pinocchio: tdbs's RK4 on Pinocchio's dynamics; mujoco: MuJoCo's (docs/engines.md)
-    engine: Literal["pinocchio", "mujoco"] = "pinocchio"
-    # MuJoCo plant: tdbs's reading of F_s per RK4 stage, or MuJoCo's frictionloss
-    static_friction: Literal["tdbs", "frictionloss"] = "tdbs"
-    joint_limits: Flag = True           # MuJoCo plant: the URDF's limits as constraints
-    obstacle: ObstacleConfig | None = None   # MuJoCo plant: contact with a box
+    # pinocchio: tdbs's RK4 on Pinocchio's dynamics; mujoco: MuJoCo's (docs/engines.md); the
+    # names of the engine registry
+    engine: str = "pinocchio"
+
+    @field_validator("engine")
+    @classmethod
+    def _registered_engine(cls, v):
+        if v not in ENGINES:
+            raise ValueError(f"the plant engines are {', '.join(ENGINES)}, not '{v}'")
+        return v
 
     @model_validator(mode="after")
-    def _mujoco_only(self):
-        if self.engine == "pinocchio":
-            for key, default in (("static_friction", "tdbs"), ("obstacle", None),
-                                 ("joint_limits", True)):
-                if getattr(self, key) != default:
-                    raise KeyedValueError(key, f"plant.{key} is a setting of the MuJoCo "
-                                          "plant: set plant.engine: mujoco")
+    def _engine_settings(self):
+        self.options      # noqa: B018  (validated now, so a wrong key names its line)
         return self
+
+    @property
+    def options(self):
+        """The engine's settings, an instance of its config model."""
+        engine = ENGINES[self.engine]
+        given = dict(self.model_extra or {})
+        declared = [k for e in ENGINES.values() for k in e.options.model_fields]
+        for key in sorted(given, key=lambda k: declared.index(k) if k in declared else 1e9):
+            if key not in engine.options.model_fields:
+                other = next((e for e in ENGINES.values() if key in e.options.model_fields),
+                             None)
+                raise KeyedValueError(key, f"plant.{key} is a setting of {other.label}: set "
+                                      f"plant.engine: {other.name}" if other else
+                                      f"plant.{key} is not a key of {engine.label} (its "
+                                      "keys: " + (", ".join(engine.options.model_fields)
+                                                  or "none") + ")")
+        try:
+            return engine.options.model_validate(given)
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            raise KeyedValueError(".".join(str(p) for p in first["loc"]),
+                                  first["msg"]) from None
 
 
 class SampledParameter(Strict):

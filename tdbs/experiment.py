@@ -58,8 +58,8 @@ class Experiment:
         sim = self.config.simulation
         result = simulate(self.plant, self.controller, self.trajectory,
                           duration=sim.duration, substeps=self.config.substeps, q0=self.q0,
-                          engine=self.config.plant.engine, engine_options=engine_options(
-                              self.config.plant),
+                          engine=self.config.plant.engine,
+                          engine_options=self.config.plant.options,
                           dq0=self.dq0, saturation=self.config.amplifier_saturation,
                           max_error=sim.max_error, backend=self.backend,
                           tolerance=sim.tolerance,
@@ -200,17 +200,6 @@ def build_sensors(config: RunConfig, plant: Robot) -> Sensors | None:
     except ValueError as exc:
         raise ConfigError(str(exc), key="sensors") from None
     return None if sensors.ideal else sensors
-
-
-def engine_options(plant) -> dict:
-    """The MuJoCo plant's settings of a config's ``plant`` section (docs/engines.md)."""
-    if plant.engine != "mujoco":
-        return {}
-    obstacle = None if plant.obstacle is None else {
-        "center": plant.obstacle.center, "half_size": plant.obstacle.half_size}
-    return {"static_friction": plant.static_friction, "joint_limits": plant.joint_limits,
-            "obstacle": obstacle,
-            "tip_radius": 0.01 if plant.obstacle is None else plant.obstacle.tip_radius}
 
 
 def true_plant(config: RunConfig, robot: Robot) -> Robot:

@@ -25,15 +25,36 @@ from __future__ import annotations
 
 import io
 import threading
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import Field, PositiveFloat, StrictBool
 
+from .._yaml import Strict
 from ..errors import ConfigError
 from .plant import Amplifier
 
-__all__ = ["MujocoPlant", "STATIC_FRICTION"]
+__all__ = ["MujocoPlant", "STATIC_FRICTION", "MujocoOptions", "ObstacleConfig",
+           "build_plant"]
 
 STATIC_FRICTION = ("tdbs", "frictionloss")
+
+
+class ObstacleConfig(Strict):
+    """A box in the world that a sphere at the task frame touches (MuJoCo plant only)."""
+
+    center: Annotated[list[float], Field(min_length=3, max_length=3)]      # [m]
+    half_size: Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]  # [m]
+    tip_radius: PositiveFloat = 0.01    # [m], the sphere at the task frame
+
+
+class MujocoOptions(Strict):
+    """The MuJoCo plant's keys of a config's ``plant`` section (docs/engines.md)."""
+
+    # tdbs's reading of F_s per RK4 stage, or MuJoCo's frictionloss
+    static_friction: Literal[STATIC_FRICTION] = "tdbs"  # type: ignore[valid-type]
+    obstacle: ObstacleConfig | None = None   # contact with a box
+    joint_limits: StrictBool = True     # the URDF's limits as constraints
 #: the passive callback is process-wide in MuJoCo: one plant steps at a time
 _LOCK = threading.Lock()
 
@@ -59,10 +80,10 @@ class MujocoPlant(Amplifier):
     def __init__(self, robot, dt: float, saturation: bool = True, *,
                  static_friction: str = "tdbs", joint_limits: bool = True, obstacle=None,
                  tip_radius: float = 0.01):
+        if static_friction not in STATIC_FRICTION:   # a config's value: checked by MujocoOptions
+            raise ValueError(f"static_friction is tdbs or frictionloss, not "
+                             f"'{static_friction}'")
         mujoco = _import()
-        if static_friction not in STATIC_FRICTION:
-            raise ConfigError(f"static_friction is tdbs or frictionloss, not "
-                              f"'{static_friction}'", key="plant.static_friction")
         self.robot = robot
         self.dt = float(dt)
         self.saturation = bool(saturation)
@@ -272,3 +293,13 @@ def _add_tip_and_obstacle(mujoco, spec, robot, obstacle, radius: float) -> None:
     for geom in spec.geoms:  # only the tip touches the obstacle
         if geom.name not in ("tdbs_tip", "tdbs_obstacle"):
             geom.contype, geom.conaffinity = 0, 0
+
+
+def build_plant(robot, dt: float, saturation: bool, backend: str, options: MujocoOptions):
+    """The engine's plant (tdbs.sim.engines; ``backend``: MuJoCo has its own integrator)."""
+    o = options.obstacle
+    return MujocoPlant(robot, dt, saturation, static_friction=options.static_friction,
+                       joint_limits=options.joint_limits,
+                       obstacle=None if o is None else {"center": o.center,
+                                                        "half_size": o.half_size},
+                       tip_radius=0.01 if o is None else o.tip_radius)

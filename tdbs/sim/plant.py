@@ -40,6 +40,9 @@ class Amplifier:
     """The voltage amplifier every plant has: its limits ``u_max`` [V] (inf: none) and what it
     really applies for a command (:meth:`apply`, clipping to ±u_max)."""
 
+    #: extra arrays simulate() logs each period, name → width (the Plant protocol): none
+    log_widths: dict[str, int] = {}
+
     @property
     def u_max(self) -> np.ndarray:
         """The amplifier's limits [V] (inf: none)."""

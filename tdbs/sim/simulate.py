@@ -4,30 +4,49 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
+from pydantic import BaseModel
 
 from ..control.base import Controller
 from ..errors import SingularJacobian
 from ..model.robot import Robot
 from ..results import Result, summarize
 from ..trajectories import Trajectory
-from .plant import Plant
+from .engines import ENGINES, Plant
 from .sensors import Sensors
 
-__all__ = ["simulate", "default_tolerance", "CHECKPOINT_FORMAT"]
+__all__ = ["simulate", "default_tolerance", "CHECKPOINT_FORMAT", "RunSettings"]
 
 #: version of the checkpoint a result carries (see :func:`simulate`'s ``start``)
 CHECKPOINT_FORMAT = 1
 
 
-def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, duration: float,
-             period: float | None = None, substeps: int = 1, q0=None, dq0=None,
-             saturation: bool = True, max_error: float = 1.0, transient: float = 1.0,
-             progress=None, stop=None, sensors: Sensors | None = None,
-             start: dict | None = None, backend: str = "auto",
-             tolerance: float | None = None, engine: str = "pinocchio",
-             engine_options: dict | None = None) -> Result:
+@dataclass(frozen=True)
+class RunSettings:
+    """How :func:`simulate` runs a closed loop (its keyword arguments of the same names are
+    these fields, one by one)."""
+
+    duration: float                     # [s], from t = 0
+    period: float | None = None         # [s]; None: the controller's own
+    substeps: int = 1                   # RK4 steps per control period
+    saturation: bool = True             # the amplifier clips to ±u_max of the true drives
+    max_error: float = 1.0              # [m] beyond which the run is 'diverged'
+    transient: float = 1.0              # [s] after which the error is judged
+    tolerance: float | None = None      # [m]; None: default_tolerance of the path
+    backend: str = "auto"               # the plant's integrator: auto, python, compiled
+    engine: str = "pinocchio"           # a name of tdbs.sim.engines.ENGINES
+    engine_options: BaseModel | dict | None = None   # the engine's settings
+
+
+_SETTINGS = {f.name for f in fields(RunSettings)}
+
+
+def simulate(robot: Robot, controller: Controller, trajectory: Trajectory,
+             settings: RunSettings | None = None, *, q0=None, dq0=None, progress=None,
+             stop=None, sensors: Sensors | None = None, start: dict | None = None,
+             **keywords) -> Result:
     """Run the controller on the true plant ``robot`` along ``trajectory``.
 
     Each period λ (the controller's ``period`` [s]) the controller reads q, q̇ (encoders), X
@@ -46,6 +65,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
 
     Args:
         robot: the true plant (the controller must hold the estimated model, not this one).
+        settings: a :class:`RunSettings`; or its fields as keywords (``duration=...``), which
+            also change those of ``settings`` when both are given.
         duration: the simulated time at which the run ends [s] (from t = 0, also when it
             continues an earlier run).
         period: the control period [s]; None: the controller's own (the only one allowed:
@@ -59,10 +80,13 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         tolerance: the tracking error after the transient [m] a run may keep and still be
             ``ok``; beyond it the status is ``off_track``. None: :func:`default_tolerance`
             of the path (10 % of its extent, at least 5 mm).
-        engine: ``pinocchio`` (tdbs's RK4, :class:`~tdbs.sim.plant.Plant`) or ``mujoco``
-            (:class:`~tdbs.sim.mujoco_plant.MujocoPlant`, whose ``engine_options`` are
-            ``static_friction``, ``joint_limits``, ``obstacle``, ``tip_radius``; its contact
-            force [N] is logged as ``contact_force`` when there is an obstacle).
+        engine: a name of the engine registry (:data:`tdbs.sim.engines.ENGINES`):
+            ``pinocchio`` (tdbs's RK4, :class:`~tdbs.sim.plant.Plant`) or ``mujoco``
+            (:class:`~tdbs.sim.mujoco_plant.MujocoPlant`, whose ``engine_options`` are a
+            :class:`~tdbs.sim.mujoco_plant.MujocoOptions`; its contact force [N] is logged
+            as ``contact_force`` when there is an obstacle).
+        engine_options: the engine's settings, an instance of its config model or a dict
+            of it (validated by it).
         max_error: ‖X − X_d‖ [m] beyond which the run stops with status ``diverged``.
         progress: a callable(k, N) told the step count now and then, or None.
         stop: a callable returning True to stop now with status ``interrupted``.
@@ -78,6 +102,18 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         before a stop are kept. Its ``checkpoint`` (for runs that end ok or are stopped by
         ``stop``) lets :func:`simulate` continue the run.
     """
+    unknown = set(keywords) - _SETTINGS
+    if unknown:
+        raise TypeError(f"simulate() got an unexpected keyword argument '{sorted(unknown)[0]}'")
+    if settings is None:
+        if "duration" not in keywords:
+            raise TypeError("simulate() needs settings or duration=...")
+        settings = RunSettings(**keywords)
+    elif keywords:
+        settings = replace(settings, **keywords)
+    s = settings
+    period, substeps, saturation, backend = s.period, s.substeps, s.saturation, s.backend
+    duration, max_error, transient, tolerance = s.duration, s.max_error, s.transient, s.tolerance
     n, m, size = robot.n, robot.m, robot.task.size
     own = getattr(controller, "period", None)
     if period is None:
@@ -92,14 +128,13 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     if not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"substeps must be a whole number >= 1, got {substeps!r}")
     N = int(round(duration / period)) + 1       # samples of the whole run, from t = 0
-    if engine == "mujoco":   # the second engine (docs/engines.md)
-        from .mujoco_plant import MujocoPlant
-
-        plant = MujocoPlant(robot, period / substeps, saturation, **(engine_options or {}))
-    elif engine == "pinocchio":
-        plant = Plant(robot, period / substeps, saturation, backend)
-    else:
-        raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
+    if s.engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {s.engine!r}")
+    engine = ENGINES[s.engine]
+    options = s.engine_options
+    if not isinstance(options, engine.options):
+        options = engine.options.model_validate(dict(options or {}))
+    plant: Plant = engine.build(robot, period / substeps, saturation, backend, options)
     if sensors is not None and sensors.ideal:
         sensors = None
     if start is None:
@@ -125,7 +160,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     widths = [("x", size), ("dx", m), ("x_des", size), ("dx_des", m), ("u", n), ("h_hat", n)]
     if sensors is not None:
         widths += [("q_meas", n), ("dq_meas", n), ("x_meas", size), ("dx_meas", m)]
-    extra = getattr(plant, "log_widths", {})          # name → width, read as plant.<name>
+    extra = plant.log_widths                          # name → width, read as plant.<name>
     widths += list(extra.items())
     log = {name: np.empty((count, width)) for name, width in widths}
     extra_logs = [(log[name], name) for name in extra]
