@@ -20,6 +20,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .config import CONTROLLER_TYPES, load_config, parse_overrides
+from .control.base import PAPER_LAWS
 from .errors import ConfigError
 from .results import Result
 from .sweep import Case, run_cases, write_table
@@ -27,10 +28,7 @@ from .sweep import Case, run_cases, write_table
 __all__ = ["PRESETS", "make_cases", "run_compare", "COLUMNS"]
 
 #: names for the paper's two laws, as settings of ``tdc_backstepping``
-PRESETS = {
-    "law34": {"type": "tdc_backstepping", "jacobian": "inverse", "velocity": "measured"},
-    "law36": {"type": "tdc_backstepping", "jacobian": "transpose", "velocity": "estimated"},
-}
+PRESETS = {name: {"type": "tdc_backstepping", **law} for name, law in PAPER_LAWS.items()}
 
 COLUMNS = ("controller", "type", "status", "max_error_m", "max_error_after_transient_m",
            "rms_error_m", "final_error_m", "max_abs_u_V", "saturation_fraction",

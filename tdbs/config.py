@@ -12,12 +12,10 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import (
-    AfterValidator,
     ConfigDict,
     Field,
     PositiveFloat,
     PositiveInt,
-    StrictBool,
     ValidationError,
     create_model,
     field_validator,
@@ -25,10 +23,18 @@ from pydantic import (
 )
 
 from ._yaml import KeyedValueError, Strict, parse_yaml, read_yaml, validate
-from .control.base import DEFAULT_PERIOD, VELOCITY_SOURCES
-from .control.filters import FILTER_ORDERS
-from .control.jacobian import STRATEGIES
-from .control.tdc_backstepping import INERTIA_MODELS, TDE_FILTER_INPUTS
+from .controller_config import (
+    CONTROLLER_CONFIGS,
+    CONTROLLER_TYPES,
+    ComputedTorqueConfig,
+    ControllerConfig,
+    Flag,
+    JacobianTransposePDConfig,
+    JointPIDConfig,
+    NonNegative,
+    TDCBacksteppingConfig,
+    TDEFilterConfig,
+)
 from .errors import ConfigError
 from .model.uncertainty import MAY_BE_ZERO, Uncertainty
 from .sim.engines import ENGINES
@@ -37,32 +43,9 @@ __all__ = ["RunConfig", "ControllerConfig", "TDCBacksteppingConfig", "SensorsCon
            "ComputedTorqueConfig", "JacobianTransposePDConfig", "JointPIDConfig",
            "MonteCarloConfig", "SampledParameter",
            "CONTROLLER_TYPES", "load_config", "parse_overrides", "apply_overrides",
-           "split_values"]
+           "split_values", "CONTROLLER_CONFIGS", "TDEFilterConfig"]
 
-NonNegative = Annotated[float, Field(ge=0)]
-#: a switch: true or false only (a number is refused, so `voltage_limit: 0` cannot lift the
-#: limit by accident)
-Flag = StrictBool
-
-
-def _strategy(name: str, refused: tuple[str, ...] = ()) -> str:
-    """``name`` if the registry holds it (read when a config is validated, so a strategy
-    registered later is accepted too) and it is not ``refused``."""
-    choices = [n for n in STRATEGIES if n not in refused]
-    if name not in choices:
-        raise ValueError("Input should be " + ", ".join(f"'{n}'" for n in choices))
-    return name
-
-
-#: the Jacobian strategies a config accepts: the names of the one registry
-StrategyName = Annotated[str, AfterValidator(_strategy)]
-#: computed torque needs a right inverse: every strategy but the transpose
-InverseStrategyName = Annotated[str, AfterValidator(lambda n: _strategy(n, ("transpose",)))]
 Factor = Annotated[float, Field(gt=0)]
-#: where a task-space law takes its task velocity from (tdbs.control.base)
-VelocitySource = Literal[VELOCITY_SOURCES]  # type: ignore[valid-type]
-#: the control period λ [s]
-Period = PositiveFloat
 
 #: Estimate/true factors [-], one key per field of tdbs.model.Uncertainty (its defaults; 0
 #: allowed where the model allows it)
@@ -78,107 +61,8 @@ class PayloadConfig(Strict):
     offset: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3)  # [m]
 
 
-class TDEFilterConfig(Strict):
-    """Butterworth low-pass on the time-delay estimate (not in the paper; docs/sensors.md)."""
-
-    cutoff: PositiveFloat               # [Hz], below the Nyquist frequency 1/(2λ)
-    order: Literal[FILTER_ORDERS] = 1  # type: ignore[valid-type]
-    input: Literal[TDE_FILTER_INPUTS] = "estimate"   # type: ignore[valid-type]  # ĥ of Eq. (8), or q̈ in it
-
-
-class TDCBacksteppingConfig(Strict):
-    """Laws (34)/(36) of the paper: time-delay control with a backstepping sliding surface."""
-
-    type: Literal["tdc_backstepping"] = "tdc_backstepping"
-    jacobian: StrategyName = "inverse"
-    velocity: VelocitySource = "measured"
-    mu: PositiveFloat = 10.0            # [1/s]
-    sigma: PositiveFloat = 0.1          # [m/s]
-    rho: NonNegative = 5.0              # [m/s²]
-    period: Period = DEFAULT_PERIOD     # λ [s]
-    inertia: Literal[INERTIA_MODELS] = "estimated"  # type: ignore[valid-type]
-    inertia_diagonal: list[PositiveFloat] | None = None   # [kg·m²]
-    singular_rcond: PositiveFloat = 1e-3                  # inverse: refuse below this
-    pinv_rcond: PositiveFloat = 1e-6                      # pinv: singular-value cut-off
-    damping: PositiveFloat = 0.05                         # dls: λ or λ_max [m]
-    manipulability_threshold: PositiveFloat | None = None  # dls: w₀ [m²]
-    posture_gain: NonNegative = 0.0                       # null-space k_p [1/s²]; 0 = off
-    posture_damping: NonNegative | None = None            # k_d [1/s]; default 2√k_p
-    q_rest: list[float] | None = None                     # [rad]; default mid-limits
-    tde_filter: TDEFilterConfig | None = None   # low-pass on the estimate of Eq. (8); None: off
-    voltage_limit: Flag | None = None   # the law clips to ±û_max (Constraint 2.1); None:
-    #                                     simulation.voltage_limit
-
-    def jacobian_options(self) -> dict:
-        return _jacobian_options(self)
-
-
-def _jacobian_options(c) -> dict:
-    """The chosen strategy's options from its config keys (the registry says which)."""
-    return {option: getattr(c, key)
-            for key, option in STRATEGIES[c.jacobian].config_options.items()}
-
-
-class ComputedTorqueConfig(Strict):
-    """Task-space computed torque on the estimated model, no time-delay estimation.
-
-    The defaults are the TDC's own linear gains inside its boundary layer with the paper's
-    μ = 10, σ = 0.1, ρ = 5: k_d = μ + ρ/σ = 60 1/s, k_p = μ ρ/σ = 500 1/s².
-    """
-
-    type: Literal["computed_torque"]
-    kp: PositiveFloat = 500.0           # [1/s²]
-    kd: PositiveFloat = 60.0            # [1/s]
-    period: Period = DEFAULT_PERIOD     # control period [s]
-    velocity: VelocitySource = "measured"
-    jacobian: InverseStrategyName = "inverse"
-    singular_rcond: PositiveFloat = 1e-3
-    pinv_rcond: PositiveFloat = 1e-6
-    damping: PositiveFloat = 0.05
-    manipulability_threshold: PositiveFloat | None = None
-    voltage_limit: Flag | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
-
-    def jacobian_options(self) -> dict:
-        return _jacobian_options(self)
-
-
-class JacobianTransposePDConfig(Strict):
-    """Jacobian-transpose PD in task space with gravity compensation (Takegaki–Arimoto).
-
-    The defaults give the TDC's stiffness 500 1/s² to the elbow's largest task inertia on the
-    paper's circle (16.8 kg): k_p = 8000 N/m, k_d = 1000 N·s/m.
-    """
-
-    type: Literal["jacobian_transpose_pd"]
-    kp: PositiveFloat = 8000.0          # [N/m]
-    kd: NonNegative = 1000.0            # [N·s/m]
-    period: Period = DEFAULT_PERIOD     # control period [s]
-    velocity: VelocitySource = "estimated"
-    gravity: Flag = True                # add Ĝ(q) of the estimated model
-    voltage_limit: Flag | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
-
-
-class JointPIDConfig(Strict):
-    """Joint-space PID on the inverse kinematics of the path, solved on the estimated model."""
-
-    type: Literal["joint_pid"]
-    kp: PositiveFloat = 30000.0         # [V/rad]
-    ki: NonNegative = 300000.0          # [V/(rad·s)]
-    kd: NonNegative = 300.0             # [V·s/rad]
-    period: Period = DEFAULT_PERIOD     # control period [s]
-    gravity: Flag = False               # add Ĝ(q)/K̂ of the estimated model [V]
-    voltage_limit: Flag | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
-
-
 #: the most samples one run holds in memory (a 7-joint pose task's log at 1e8 samples: 46 GB)
 MAX_SAMPLES = 50_000_000
-
-CONTROLLER_TYPES = ("tdc_backstepping", "computed_torque", "jacobian_transpose_pd", "joint_pid")
-
-ControllerConfig = Annotated[
-    TDCBacksteppingConfig | ComputedTorqueConfig | JacobianTransposePDConfig | JointPIDConfig,
-    Field(discriminator="type")]
-
 
 class PlantConfig(Strict):
     """The true plant itself (not the estimate): its engine and factors.

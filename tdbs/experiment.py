@@ -12,10 +12,8 @@ import numpy as np
 import pinocchio as pin
 
 from .config import RunConfig
-from .control import Controller, TDCBackstepping
-from .control.computed_torque import ComputedTorque
-from .control.joint_pid import JointPID
-from .control.transpose_pd import JacobianTransposePD
+from .control import Controller
+from .controller_config import CONTROLLER_CONFIGS
 from .errors import (
     ConfigError,
     ContinueError,
@@ -134,53 +132,16 @@ def build(config: RunConfig, backend: str = "auto") -> Experiment:
         raise
 
 
-def _tdc_backstepping(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
-    return TDCBackstepping(
-        estimated, mu=c.mu, sigma=c.sigma, rho=c.rho, period=c.period, jacobian=c.jacobian,
-        velocity=c.velocity, inertia=c.inertia, inertia_diagonal=c.inertia_diagonal,
-        voltage_limit=voltage_limit, jacobian_options=c.jacobian_options(),
-        posture_gain=c.posture_gain, posture_damping=c.posture_damping, q_rest=c.q_rest,
-        backend=backend, **_filter_options(c.tde_filter))
-
-
-def _filter_options(f) -> dict:
-    if f is None:
-        return {}
-    return {"tde_filter_cutoff": f.cutoff, "tde_filter_order": f.order,
-            "tde_filter_input": f.input}
-
-
-def _computed_torque(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
-    return ComputedTorque(estimated, kp=c.kp, kd=c.kd, period=c.period, velocity=c.velocity,
-                          jacobian=c.jacobian, jacobian_options=c.jacobian_options(),
-                          voltage_limit=voltage_limit)
-
-
-def _jacobian_transpose_pd(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
-    return JacobianTransposePD(estimated, kp=c.kp, kd=c.kd, period=c.period,
-                               velocity=c.velocity, gravity=c.gravity,
-                               voltage_limit=voltage_limit)
-
-
-def _joint_pid(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
-    return JointPID(estimated, kp=c.kp, ki=c.ki, kd=c.kd, period=c.period, gravity=c.gravity,
-                    voltage_limit=voltage_limit)
-
-
-#: controller.type → builder(controller config, estimated model, voltage_limit, backend)
-CONTROLLER_BUILDERS = {
-    "tdc_backstepping": _tdc_backstepping,
-    "computed_torque": _computed_torque,
-    "jacobian_transpose_pd": _jacobian_transpose_pd,
-    "joint_pid": _joint_pid,
-}
+#: controller.type → builder(controller config, estimated model, voltage_limit, backend): each
+#: section builds its own controller (tdbs/controller_config.py)
+CONTROLLER_BUILDERS = {name: section.build for name, section in CONTROLLER_CONFIGS.items()}
 
 
 def build_controller(config: RunConfig, estimated: Robot, backend: str = "auto") -> Controller:
     """The controller of ``config.controller`` on the estimated model (never the plant)."""
     c = config.controller
     try:
-        return CONTROLLER_BUILDERS[c.type](c, estimated, config.law_voltage_limit, backend)
+        return c.build(estimated, config.law_voltage_limit, backend)
     except ValueError as exc:
         raise ConfigError(str(exc), key="controller") from None
 

@@ -18,10 +18,14 @@ import numpy as np
 from ..errors import ControllerInputError, ParameterLocked
 
 __all__ = ["Controller", "task_velocity", "voltage_limits", "VELOCITY_SOURCES",
-           "DEFAULT_PERIOD", "positive_period", "velocity_source"]
+           "DEFAULT_PERIOD", "positive_period", "velocity_source", "PAPER_LAWS"]
 
 #: where a task-space law takes its task velocity from
 VELOCITY_SOURCES = ("measured", "estimated")
+#: the paper's two laws as settings of TDCBackstepping: law (34), the inverse Jacobian with
+#: the measured task velocity Ẋ; law (36), the transpose with Ĵ q̇
+PAPER_LAWS = {"law34": {"jacobian": "inverse", "velocity": "measured"},
+              "law36": {"jacobian": "transpose", "velocity": "estimated"}}
 #: the control period λ [s] of every controller unless it is given (the paper's 1 ms); the
 #: simulator and the sensors run at the controller's own period
 DEFAULT_PERIOD = 1e-3

@@ -1,0 +1,194 @@
+"""The controller section of a run config: one config model per controller, each of which
+builds its controller on the estimated model (:meth:`ControllerSection.build`).
+
+A section's keys are its controller's constructor keywords of the same names (the config's
+defaults are the controller's; docs/configuration.md lists them with their units), so a
+model declares its keys once and :meth:`~ControllerSection.build` passes them on. Adding a
+controller: its class in ``tdbs/control/``, its section here (a subclass of
+:class:`ControllerSection` naming the class in ``law``) and one line in
+:data:`CONTROLLER_CONFIGS`.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, ClassVar, Literal, Union
+
+from pydantic import AfterValidator, Field, PositiveFloat, StrictBool
+
+from ._yaml import Strict
+from .control.base import DEFAULT_PERIOD, VELOCITY_SOURCES, Controller
+from .control.computed_torque import ComputedTorque
+from .control.filters import FILTER_ORDERS
+from .control.jacobian import STRATEGIES
+from .control.joint_pid import JointPID
+from .control.tdc_backstepping import INERTIA_MODELS, TDE_FILTER_INPUTS, TDCBackstepping
+from .control.transpose_pd import JacobianTransposePD
+
+__all__ = ["ControllerSection", "TDCBacksteppingConfig", "ComputedTorqueConfig",
+           "JacobianTransposePDConfig", "JointPIDConfig", "TDEFilterConfig",
+           "CONTROLLER_CONFIGS", "CONTROLLER_TYPES", "ControllerConfig", "NonNegative", "Flag",
+           "StrategyName", "VelocitySource"]
+
+NonNegative = Annotated[float, Field(ge=0)]
+#: a switch: true or false only (a number is refused, so `voltage_limit: 0` cannot lift the
+#: limit by accident)
+Flag = StrictBool
+
+
+def _strategy(name: str, refused: tuple[str, ...] = ()) -> str:
+    """``name`` if the registry holds it (read when a config is validated, so a strategy
+    registered later is accepted too) and it is not ``refused``."""
+    choices = [n for n in STRATEGIES if n not in refused]
+    if name not in choices:
+        raise ValueError("Input should be " + ", ".join(f"'{n}'" for n in choices))
+    return name
+
+
+#: the Jacobian strategies a config accepts: the names of the one registry
+StrategyName = Annotated[str, AfterValidator(_strategy)]
+#: computed torque needs a right inverse: every strategy but the transpose
+InverseStrategyName = Annotated[str, AfterValidator(lambda n: _strategy(n, ("transpose",)))]
+#: where a task-space law takes its task velocity from (tdbs.control.base)
+VelocitySource = Literal[VELOCITY_SOURCES]  # type: ignore[valid-type]
+
+
+class ControllerSection(Strict):
+    """Base of a controller section: the keys every controller has, and :meth:`build`."""
+
+    #: the controller class the section builds
+    law: ClassVar[type[Controller]]
+    #: keys of the section that are not keywords of the constructor (read by :meth:`arguments`)
+    not_arguments: ClassVar[tuple[str, ...]] = ()
+
+    period: PositiveFloat = DEFAULT_PERIOD   # the control period λ [s]
+    voltage_limit: Flag | None = None   # the law clips to ±û_max (Constraint 2.1); None:
+    #                                     simulation.voltage_limit
+
+    def arguments(self) -> dict:
+        """The constructor's keywords: the section's keys of the same names."""
+        skip = {"type", "voltage_limit", *self.not_arguments}
+        return {key: getattr(self, key) for key in type(self).model_fields if key not in skip}
+
+    def build(self, estimated, voltage_limit: bool, backend: str = "auto") -> Controller:
+        """The controller on the ``estimated`` model; ``voltage_limit``: the run's resolved
+        choice (:attr:`tdbs.config.RunConfig.law_voltage_limit`); ``backend`` of the laws
+        that have one."""
+        return self.law(estimated, voltage_limit=voltage_limit, **self.arguments())
+
+
+class _StrategyKeys(Strict):
+    """The Jacobian strategies' options as config keys (the registry says which a strategy
+    reads: its ``config_options``)."""
+
+    singular_rcond: PositiveFloat = 1e-3                  # inverse: refuse below this
+    pinv_rcond: PositiveFloat = 1e-6                      # pinv: singular-value cut-off
+    damping: PositiveFloat = 0.05                         # dls: λ or λ_max [m]
+    manipulability_threshold: PositiveFloat | None = None  # dls: w₀ [m²]
+
+    def jacobian_options(self) -> dict:
+        """The chosen strategy's options from its config keys."""
+        return {option: getattr(self, key)
+                for key, option in STRATEGIES[self.jacobian].config_options.items()}
+
+    def arguments(self) -> dict:
+        skip = set(_StrategyKeys.model_fields)
+        return {**{k: v for k, v in super().arguments().items() if k not in skip},
+                "jacobian_options": self.jacobian_options()}
+
+
+class TDEFilterConfig(Strict):
+    """Butterworth low-pass on the time-delay estimate (not in the paper; docs/sensors.md)."""
+
+    cutoff: PositiveFloat               # [Hz], below the Nyquist frequency 1/(2λ)
+    order: Literal[FILTER_ORDERS] = 1  # type: ignore[valid-type]
+    # ĥ of Eq. (8), or q̈ in it
+    input: Literal[TDE_FILTER_INPUTS] = "estimate"   # type: ignore[valid-type]
+
+
+class TDCBacksteppingConfig(_StrategyKeys, ControllerSection):
+    """Laws (34)/(36) of the paper: time-delay control with a backstepping sliding surface."""
+
+    law: ClassVar = TDCBackstepping
+    not_arguments: ClassVar = ("tde_filter",)
+
+    type: Literal["tdc_backstepping"] = "tdc_backstepping"
+    jacobian: StrategyName = "inverse"
+    velocity: VelocitySource = "measured"
+    mu: PositiveFloat = 10.0            # [1/s]
+    sigma: PositiveFloat = 0.1          # [m/s]
+    rho: NonNegative = 5.0              # [m/s²]
+    inertia: Literal[INERTIA_MODELS] = "estimated"  # type: ignore[valid-type]
+    inertia_diagonal: list[PositiveFloat] | None = None   # [kg·m²]
+    posture_gain: NonNegative = 0.0                       # null-space k_p [1/s²]; 0 = off
+    posture_damping: NonNegative | None = None            # k_d [1/s]; default 2√k_p
+    q_rest: list[float] | None = None                     # [rad]; default mid-limits
+    tde_filter: TDEFilterConfig | None = None   # low-pass on the estimate of Eq. (8); None: off
+
+    def arguments(self) -> dict:
+        f = self.tde_filter
+        return {**super().arguments(), **({} if f is None else {
+            "tde_filter_cutoff": f.cutoff, "tde_filter_order": f.order,
+            "tde_filter_input": f.input})}
+
+    def build(self, estimated, voltage_limit: bool, backend: str = "auto") -> Controller:
+        return self.law(estimated, voltage_limit=voltage_limit, backend=backend,
+                        **self.arguments())
+
+
+class ComputedTorqueConfig(_StrategyKeys, ControllerSection):
+    """Task-space computed torque on the estimated model, no time-delay estimation.
+
+    The defaults are the TDC's own linear gains inside its boundary layer with the paper's
+    μ = 10, σ = 0.1, ρ = 5: k_d = μ + ρ/σ = 60 1/s, k_p = μ ρ/σ = 500 1/s².
+    """
+
+    law: ClassVar = ComputedTorque
+
+    type: Literal["computed_torque"]
+    kp: PositiveFloat = 500.0           # [1/s²]
+    kd: PositiveFloat = 60.0            # [1/s]
+    velocity: VelocitySource = "measured"
+    jacobian: InverseStrategyName = "inverse"
+
+
+class JacobianTransposePDConfig(ControllerSection):
+    """Jacobian-transpose PD in task space with gravity compensation (Takegaki–Arimoto).
+
+    The defaults give the TDC's stiffness 500 1/s² to the elbow's largest task inertia on the
+    paper's circle (16.8 kg): k_p = 8000 N/m, k_d = 1000 N·s/m.
+    """
+
+    law: ClassVar = JacobianTransposePD
+
+    type: Literal["jacobian_transpose_pd"]
+    kp: PositiveFloat = 8000.0          # [N/m]
+    kd: NonNegative = 1000.0            # [N·s/m]
+    velocity: VelocitySource = "estimated"
+    gravity: Flag = True                # add Ĝ(q) of the estimated model
+
+
+class JointPIDConfig(ControllerSection):
+    """Joint-space PID on the inverse kinematics of the path, solved on the estimated model."""
+
+    law: ClassVar = JointPID
+
+    type: Literal["joint_pid"]
+    kp: PositiveFloat = 30000.0         # [V/rad]
+    ki: NonNegative = 300000.0          # [V/(rad·s)]
+    kd: NonNegative = 300.0             # [V·s/rad]
+    gravity: Flag = False               # add Ĝ(q)/K̂ of the estimated model [V]
+
+
+#: controller.type → its section (the controller it builds is the section's ``law``)
+CONTROLLER_CONFIGS = {
+    "tdc_backstepping": TDCBacksteppingConfig,
+    "computed_torque": ComputedTorqueConfig,
+    "jacobian_transpose_pd": JacobianTransposePDConfig,
+    "joint_pid": JointPIDConfig,
+}
+
+CONTROLLER_TYPES = tuple(CONTROLLER_CONFIGS)
+
+#: the controller section of a run config: the section of its ``type``
+ControllerConfig = Annotated[Union[tuple(CONTROLLER_CONFIGS.values())],  # noqa: UP007
+                             Field(discriminator="type")]
