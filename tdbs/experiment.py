@@ -28,6 +28,7 @@ from .results import Result, summarize
 from .sim import simulate
 from .sim.sensors import Sensors
 from .sim.simulate import track_status
+from .summary import RunSummary
 from .trajectories import Circle, Line, MinimumJerk, Pose, Trajectory
 
 __all__ = ["Experiment", "build", "build_controller", "build_sensors", "run_experiment",
@@ -63,10 +64,10 @@ class Experiment:
                           tolerance=sim.tolerance,
                           transient=sim.transient, progress=progress, stop=stop,
                           sensors=self.sensors, start=start)
-        result.summary["q0_rad"] = self.q0.tolist()
-        result.summary["config"] = self.config.model_dump(exclude={"base_dir"})
-        # where the config's relative paths start, for 'tdbs continue'
-        result.summary["config_dir"] = self.config.base_dir
+        result.summary = RunSummary.from_json(result.summary).replace(
+            q0_rad=self.q0.tolist(), config=self.config.model_dump(exclude={"base_dir"}),
+            # where the config's relative paths start, for 'tdbs continue'
+            config_dir=self.config.base_dir)
         return result
 
 
@@ -289,8 +290,9 @@ def run_experiment(config: RunConfig, out, *, force=False, overrides=(), progres
     if on_built is not None:
         on_built(experiment)
     result = experiment.simulate(progress=progress, stop=stop)
-    result.summary["overrides"] = [f"{k}={json.dumps(v)}" for k, v in overrides]
-    result.summary["label"] = run_label(config.name, result.summary["overrides"])
+    overrides = [f"{k}={json.dumps(v)}" for k, v in overrides]
+    result.summary = result.summary.replace(overrides=overrides,
+                                            label=run_label(config.name, overrides))
     _save(result, experiment, out, plots)
     return result
 
@@ -363,39 +365,19 @@ def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, s
         raise ContinueError(f"the checkpoint does not fit the run's config: {exc}",
                             file=run_dir) from None
     result = Result.concatenate(earlier, piece)
-    pieces = earlier.summary.get("pieces") or [_piece(earlier.summary, earlier.arrays)]
-    pieces = [*pieces, _piece(piece.summary, piece.arrays)]
-    summary = {key: earlier.summary[key] for key in ("overrides", "label", "robot",
-                                                     "robot_path", "q0_rad")
-               if key in earlier.summary}
     figures = summarize(result.arrays, experiment.plant.u_max,
                         transient=config.simulation.transient)
-    status = piece.summary["status"]
-    message = piece.summary["message"] if status != "off_track" else ""
+    new = RunSummary.from_json(piece.summary)
+    status = new.status
+    message = new.message if status != "off_track" else ""
     if status == "off_track":                   # judged again on the whole run below
         status = "ok"
-    tolerance = piece.summary.get("tolerance_m")
-    status, message = track_status(status, message, figures, tolerance)
-    summary.update(status=status, message=message, tolerance_m=tolerance)
-    summary.update(figures)
-    wall = sum(p["wall_time_s"] for p in pieces)
-    summary["wall_time_s"] = wall
-    summary["real_time_factor"] = summary["duration_s"] / wall if wall > 0 else None
-    for key in ("backend", "robot", "joints", "joint_units", "task", "robot_path",
-                "robot_arm", "config", "config_dir", "provenance"):  # the last piece's
-        if key in piece.summary:
-            summary[key] = piece.summary[key]
-    summary["pieces"] = pieces
+    status, message = track_status(status, message, figures, new.tolerance_m)
+    summary = RunSummary.merge(earlier.summary, new, figures, status=status, message=message,
+                               times=(earlier.arrays["t"], piece.arrays["t"]))
     result.summary = summary
     _save(result, experiment, out, plots)
     return result
-
-
-def _piece(summary: dict, arrays) -> dict:
-    t = arrays["t"]
-    return {"t_start_s": float(t[0]) if t.size else None,
-            "t_end_s": float(t[-1]) if t.size else None,
-            "status": summary.get("status"), "wall_time_s": summary.get("wall_time_s", 0.0)}
 
 
 def _config_of(summary: dict, run_dir: Path) -> RunConfig:

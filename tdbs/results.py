@@ -39,6 +39,7 @@ import math
 import os
 import tempfile
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -180,7 +181,9 @@ class Result:
         missing = {"t", "x", "u", "error_norm"} - set(arrays)
         if missing:
             raise ValueError(f"result.npz lacks the arrays {sorted(missing)}: not a tdbs run")
-        summary = _read_json(folder / "summary.json", dict) or {}
+        from .summary import RunSummary
+
+        summary = RunSummary.from_json(_read_json(folder / "summary.json", dict) or {})
         checkpoint = _read_json(folder / CHECKPOINT, dict)
         if checkpoint is not None:
             _check_checkpoint(checkpoint)
@@ -409,7 +412,7 @@ def _without_none(value):
 
 def jsonable(value):
     """``value`` as JSON can hold it: numpy values as Python ones, NaN and infinities as None."""
-    if isinstance(value, dict):
+    if isinstance(value, Mapping):   # a dict, or a RunSummary's JSON view
         return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [jsonable(v) for v in value]

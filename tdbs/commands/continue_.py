@@ -36,9 +36,9 @@ def run(args) -> int:
     finally:
         close()
     print_summary(built[0].config, result.summary)
-    print(f"  in {len(result.summary['pieces'])} pieces; written to "
+    print(f"  in {len(result.summary.pieces)} pieces; written to "
           f"{args.out or args.run_dir}/")
-    return status_exit(result.summary["status"])
+    return status_exit(result.summary.status)
 
 
 COMMAND = Command("continue", help="continue a run folder from its last sample",

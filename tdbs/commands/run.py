@@ -82,34 +82,34 @@ def run(args) -> int:
         export_html(out, html)
         print(f"  replay: {html}")
     print(f"  written to {out}/")
-    return status_exit(result.summary["status"])
+    return status_exit(result.summary.status)
 
 
 def print_summary(config, s) -> None:
-    """The figures of a run's summary, a few lines."""
-    print(f"{config.name}: status {s['status']}" + (f" ({s['message']})" if s["message"] else ""))
-    if s.get("steps"):
-        late = s.get("max_error_after_transient_m")
-        late_txt = f", after {s['transient_s']:g} s {late * 1e3:.3f} mm" if late is not None else ""
-        print(f"  tracking error: max {s['max_error_m'] * 1e3:.3f} mm{late_txt}, "
-              f"rms {s['rms_error_m'] * 1e3:.3f} mm")
+    """The figures of a run's summary (a :class:`~tdbs.summary.RunSummary`), a few lines."""
+    print(f"{config.name}: status {s.status}" + (f" ({s.message})" if s.message else ""))
+    if s.steps:
+        late = s.max_error_after_transient_m
+        late_txt = f", after {s.transient_s:g} s {late * 1e3:.3f} mm" if late is not None else ""
+        print(f"  tracking error: max {s.max_error_m * 1e3:.3f} mm{late_txt}, "
+              f"rms {s.rms_error_m * 1e3:.3f} mm")
         if "max_orientation_error_rad" in s:
             late = s.get("max_orientation_error_after_transient_rad")
-            late_txt = (f", after {s['transient_s']:g} s {late * 1e3:.3f} mrad"
+            late_txt = (f", after {s.transient_s:g} s {late * 1e3:.3f} mrad"
                         if late is not None else "")
             print(f"  orientation error: max {s['max_orientation_error_rad'] * 1e3:.3f} mrad"
                   f"{late_txt}, rms {s['rms_orientation_error_rad'] * 1e3:.3f} mrad")
         limited = config.amplifier_saturation
-        print("  max |u|: " + ", ".join(f"{v:.1f}" for v in s["max_abs_u_V"]) +
+        print("  max |u|: " + ", ".join(f"{v:.1f}" for v in s.max_abs_u_V) +
               (" V; at the voltage limit " if limited else " V (limit lifted); at or over "
-               "u_max ") + f"{100 * s['saturation_fraction']:.1f} % of steps")
-        if limited and s["saturation_fraction"] > 0.05:
-            print(f"  warning: {100 * s['saturation_fraction']:.0f} % of the periods at the "
+               "u_max ") + f"{100 * s.saturation_fraction:.1f} % of steps")
+        if limited and s.saturation_fraction > 0.05:
+            print(f"  warning: {100 * s.saturation_fraction:.0f} % of the periods at the "
                   "voltage limit: the drives cannot follow this path as asked (docs/"
                   "reproduction.md, Fig. 3)")
-        rtf = s.get("real_time_factor")
-        backend = s.get("backend") or {}
-        print(f"  {s['duration_s']:.3f} s simulated in {s['wall_time_s']:.2f} s"
+        rtf = s.real_time_factor
+        backend = s.backend or {}
+        print(f"  {s.duration_s:.3f} s simulated in {s.wall_time_s:.2f} s"
               + (f" (real-time factor {rtf:.0f})" if rtf else "")
               + (f"; controller {backend['controller']}, plant {backend['plant']}"
                  if backend else ""))

@@ -13,6 +13,7 @@ from ..control.base import Controller
 from ..errors import SingularJacobian
 from ..model.robot import Robot
 from ..results import Result, summarize
+from ..summary import RunSummary
 from ..trajectories import Trajectory
 from .engines import ENGINES, Plant
 from .sensors import Sensors
@@ -259,13 +260,13 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory,
     summary = {"status": status, "message": message, "tolerance_m": tolerance}
     summary.update(figures)
     summary["wall_time_s"] = wall
-    summary["backend"] = {"controller": getattr(controller, "backend", "python"),
+    summary["backend"] = {"controller": controller.backend,
                           "plant": plant.backend}
     summary["real_time_factor"] = (
         float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
         if count > 1 and wall > 0 else None)
     summary.update(_what_ran(robot))
-    return Result(arrays, summary, checkpoint)
+    return Result(arrays, RunSummary.from_json(summary), checkpoint)
 
 
 def _what_ran(robot: Robot) -> dict:
