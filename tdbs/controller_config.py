@@ -60,6 +60,7 @@ class ControllerSection(Strict):
     #: keys of the section that are not keywords of the constructor (read by :meth:`arguments`)
     not_arguments: ClassVar[tuple[str, ...]] = ()
 
+    type: str                           # controller.type: its key in CONTROLLER_CONFIGS
     period: PositiveFloat = DEFAULT_PERIOD   # the control period λ [s]
     voltage_limit: Flag | None = None   # the law clips to ±û_max (Constraint 2.1); None:
     #                                     simulation.voltage_limit

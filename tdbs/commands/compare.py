@@ -3,10 +3,9 @@
 
 from __future__ import annotations
 
-from ..errors import EXIT_FAILED_CASES
 from . import Command
 from .options import add_sets, add_study
-from .study import config_name, interrupt_on_sigterm, interrupted_exit, out_folder
+from .study import config_name, interrupt_on_sigterm, out_folder, study_exit
 
 
 def arguments(p) -> None:
@@ -52,8 +51,7 @@ def run(args) -> int:
               f"{_mm(r['max_error_after_transient_m']):>12}{_mm(r['rms_error_m']):>10}"
               f"{u:>16}{'' if sat is None else f'{100 * sat:.1f} %':>10}")
     print(f"  table: {out / 'compare.csv'}; plots: errors.png, paths.png, voltages.png")
-    stopped = interrupted_exit(table, out)
-    return stopped if stopped else EXIT_FAILED_CASES if errors else 0
+    return study_exit(table, out, errors)
 
 
 COMMAND = Command("compare", help="several controllers on one task",

@@ -3,10 +3,9 @@
 
 from __future__ import annotations
 
-from ..errors import EXIT_FAILED_CASES
 from . import Command
 from .options import add_sets, add_study, count
-from .study import config_name, interrupt_on_sigterm, interrupted_exit, out_folder
+from .study import config_name, interrupt_on_sigterm, out_folder, study_exit
 
 
 def arguments(p) -> None:
@@ -54,8 +53,7 @@ def run(args) -> int:
               f"{s['influence_on']})")
     print(f"  table: {out / 'montecarlo.csv'}")
     errors = s["statuses"].get("error", 0)
-    stopped = interrupted_exit(report["table"], out)
-    return stopped if stopped else EXIT_FAILED_CASES if errors else 0
+    return study_exit(report["table"], out, errors)
 
 
 COMMAND = Command("montecarlo", help="closed loops over sampled uncertainty",

@@ -7,9 +7,9 @@ import signal
 import sys
 from pathlib import Path
 
-from ..errors import EXIT_INTERRUPTED
+from ..errors import EXIT_FAILED_CASES, EXIT_INTERRUPTED, EXIT_OK
 
-__all__ = ["interrupt_on_sigterm", "interrupted_exit", "out_folder", "config_name"]
+__all__ = ["interrupt_on_sigterm", "study_exit", "out_folder", "config_name"]
 
 
 def interrupt_on_sigterm() -> None:
@@ -20,13 +20,14 @@ def interrupt_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
-def interrupted_exit(table, out) -> int | None:
-    """130 and one line when a sweep was interrupted (its table is written), else None."""
+def study_exit(table, out, failed: int) -> int:
+    """The exit code of a study whose ``table`` is written in ``out``: 130 and one line when
+    it was interrupted; else 12 when ``failed`` cases could not run; else 0."""
     from ..sweep import interrupted
 
     missing = interrupted(table)
     if not missing:
-        return None
+        return EXIT_FAILED_CASES if failed else EXIT_OK
     print(f"tdbs: interrupted: {len(table) - missing} of {len(table)} cases finished; the "
           f"table of those is in {out}/ (run the same command to finish the rest)",
           file=sys.stderr)

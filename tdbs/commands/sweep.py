@@ -3,10 +3,9 @@
 
 from __future__ import annotations
 
-from ..errors import EXIT_FAILED_CASES
 from . import Command
 from .options import add_sets, add_study
-from .study import config_name, interrupt_on_sigterm, interrupted_exit, out_folder
+from .study import config_name, interrupt_on_sigterm, out_folder, study_exit
 
 
 def arguments(p) -> None:
@@ -43,8 +42,7 @@ def run(args) -> int:
             print(f"  {row['case']}: {row['status']}, max error {err * 1e3:.3f} mm{tag}"
                   if err is not None else f"  {row['case']}: {row['status']}{tag}")
     print(f"  table: {out / 'sweep.csv'}")
-    stopped = interrupted_exit(table, out)
-    return stopped if stopped else EXIT_FAILED_CASES if failed else 0
+    return study_exit(table, out, failed)
 
 
 COMMAND = Command("sweep", help="run configs over lists of values, in parallel",

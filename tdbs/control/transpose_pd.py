@@ -16,14 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.robot import Robot
-from .base import (
-    DEFAULT_PERIOD,
-    Controller,
-    positive_period,
-    task_velocity,
-    velocity_source,
-    voltage_limits,
-)
+from . import base
+from .base import DEFAULT_PERIOD, Controller, task_velocity, voltage_limits
 
 __all__ = ["JacobianTransposePD"]
 
@@ -50,8 +44,8 @@ class JacobianTransposePD(Controller):
         self.model = model
         self.n, self.m = model.n, model.m
         self.kp, self.kd = float(kp), float(kd)
-        self.period = positive_period(period)
-        self.velocity = velocity_source(velocity)
+        self.period = base.positive_period(period)
+        self.velocity = base.velocity_source(velocity)
         self.gravity = bool(gravity)
         self.voltage_limit = bool(voltage_limit)
         self.K = model.K.copy()
