@@ -44,7 +44,7 @@ def test_the_summary_is_frozen_and_replace_makes_a_copy(run):
     assert (other.status, other["label"], other.label) == ("diverged", "x", "x")
     assert s.status == "ok" and "label" not in s
     with pytest.raises(AttributeError, match="no 'nothing'"):
-        s.nothing
+        _ = s.nothing
 
 
 def test_merge_of_a_continued_run():

@@ -14,6 +14,8 @@ def arguments(p) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same table)")
     add_sets(p, "override a config key for every sample (repeatable)")
     add_study(p, "output folder (default runs/montecarlo-<config name>/)", done="samples")
+    p.add_argument("--keep-runs", action="store_true", help="also write each sample's run "
+                   "folder (default: only the table and cases.jsonl)")
 
 
 def run(args) -> int:
@@ -27,7 +29,7 @@ def run(args) -> int:
     fixed = parse_overrides(args.sets)
     out = out_folder(args.out, "montecarlo", config_name(args.config))
     _, cases, _ = make_samples(args.config, args.samples, args.seed, fixed)
-    todo, _ = pending_cases(cases, out, args.force)
+    todo, _ = pending_cases(cases, out, args.force, args.keep_runs)
     where = scheduler_address(args.scheduler) or f"{args.jobs or 'all'} local cores"
     print(f"{len(cases)} samples (seed {args.seed}) into {out}/, {len(cases) - len(todo)} "
           f"already done; running on {where}")
@@ -35,7 +37,8 @@ def run(args) -> int:
     try:
         report = run_montecarlo(args.config, out, samples=args.samples, seed=args.seed,
                                 fixed=fixed, jobs=args.jobs, force=args.force,
-                                scheduler=args.scheduler, progress=update)
+                                scheduler=args.scheduler, progress=update,
+                                keep_runs=args.keep_runs)
     finally:
         close()
     s = report["statistics"]

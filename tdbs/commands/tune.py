@@ -30,6 +30,8 @@ def arguments(p) -> None:
                    help="minimise the error after the transient (late, default) or over the "
                         "whole run (max)")
     add_study(p, "output folder (default runs/tune-<config name>/)", done="trials")
+    p.add_argument("--keep-runs", action="store_true", help="also write each trial's run "
+                   "folder (default: only the tables and cases.jsonl)")
 
 
 def ranges(args, gains) -> dict[str, tuple[float, float]]:
@@ -65,7 +67,8 @@ def run(args) -> int:
         report = tune(config, out, trials=args.trials, seed=args.seed, fixed=fixed,
                       ranges=ranges(args, GAINS), robust=args.robust,
                       objective=args.objective, jobs=args.jobs,
-                      scheduler=args.scheduler, force=args.force, progress=update)
+                      scheduler=args.scheduler, force=args.force, progress=update,
+                      keep_runs=args.keep_runs)
     except KeyboardInterrupt:
         print(f"tdbs: interrupted: the trials that finished are in {out}/ (run the same "
               "command to resume)", file=sys.stderr)
