@@ -57,6 +57,7 @@ BUILTIN = {
     "export": "export",
     "replay": "replay",
     "kernel": "kernel",
+    "report": "report",
 }
 
 _registered: dict[str, Command] = {}

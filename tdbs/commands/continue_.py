@@ -19,6 +19,8 @@ def arguments(p) -> None:
     p.add_argument("--out", help="write the whole run there instead of back into RUN_DIR")
     add_force(p, "overwrite an earlier run in --out")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--allow-model-change", action="store_true",
+                   help="continue although the robot's files changed since the run")
 
 
 def run(args) -> int:
@@ -32,7 +34,8 @@ def run(args) -> int:
     try:
         result = continue_run(args.run_dir, until=args.until, out=args.out, force=args.force,
                               progress=update, stop=stop,
-                              plots=False if args.no_plots else None, on_built=built.append)
+                              plots=False if args.no_plots else None, on_built=built.append,
+                              allow_model_change=args.allow_model_change)
     finally:
         close()
     print_summary(built[0].config, result.summary)
