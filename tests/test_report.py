@@ -172,7 +172,7 @@ def test_a_diverged_run_gets_its_page_with_the_curves_ending_where_it_did(elbow_
     for name, values in run.arrays.items():
         if name != "t":
             values[1500:] = np.nan                 # as a run that diverged at t = 1.5 s
-    run.summary["status"] = "diverged"
+    run.summary = run.summary.replace(status="diverged")   # a frozen RunSummary
     run.save(tmp_path / "diverged")
     html = write_report(tmp_path / "diverged", check=False).read_text(encoding="utf-8")
     err = next(p for p in page_data(html)["plots"] if p["id"] == "error")["traces"][0]

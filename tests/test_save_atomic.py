@@ -25,7 +25,7 @@ from tdbs.sweep import Case, pending_cases
 def _run(duration):
     result = build(load_config(CONFIGS / "elbow.yaml",
                                [("simulation.duration", duration)])).simulate()
-    result.summary["overrides"] = []           # as a sweep's case records them
+    result.summary = result.summary.replace(overrides=[])   # as a sweep's case records them
     return result
 
 

@@ -25,13 +25,13 @@ def arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ..replay import _size_text
+    from ..replay import size_text
     from ..report import write_report
 
     path = write_report(args.folder, args.html, force=args.force, fps=args.fps,
                         geometry=args.geometry, max_faces=args.max_faces, check=args.check,
                         cases=args.cases, log=lambda text: print(f"  {text}", flush=True))
-    print(f"{path}: {_size_text(path.stat().st_size)}; open it in a web browser (no network "
+    print(f"{path}: {size_text(path.stat().st_size)}; open it in a web browser (no network "
           "needed; add #t=1.38 to the address to open it at t = 1.38 s)")
     return 0
 

@@ -235,3 +235,7 @@ def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
 
 def size_text(size: int) -> str:
     return f"{size / 1e6:.1f} MB" if size >= 100_000 else f"{size / 1e3:.0f} kB"
+
+
+#: their names before they were public, for code written against them
+_require_viewer, _size_text = require_viewer, size_text

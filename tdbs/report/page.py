@@ -129,7 +129,7 @@ def run_page(run_dir_or_result, robot=None, *, fps: float = 30.0, geometry: str 
     """
     import base64
 
-    from ..replay import _caption, _require_viewer, robot_of
+    from ..replay import _caption, require_viewer, robot_of
     from ..replay.html import RecordingWindow, viewer_script
     from ..replay.scene import build_scene
     from .assets import PLOTLY_VERSION
@@ -139,7 +139,7 @@ def run_page(run_dir_or_result, robot=None, *, fps: float = 30.0, geometry: str 
     if isinstance(run_dir_or_result, (str, Path)):
         run_dir = Path(run_dir_or_result)
         result = load_complete_run(run_dir)
-    _require_viewer()
+    require_viewer()
     import meshcat
 
     robot = robot_of(result, robot)
