@@ -39,13 +39,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .atomic import atomic_write, atomic_write_bytes, atomic_write_text  # noqa: F401
 
 __all__ = ["Result", "summarize", "jsonable", "atomic_write_bytes", "atomic_write_text", "STATUSES",
            "output_file"]
@@ -54,6 +55,11 @@ __all__ = ["Result", "summarize", "jsonable", "atomic_write_bytes", "atomic_writ
 #: transient above simulation.tolerance; the others stopped early
 #: (lost: a real-time run whose plant stopped answering or tripped its watchdog, tdbs hil)
 STATUSES = ("ok", "off_track", "singular", "diverged", "interrupted", "lost")
+#: the statuses of a run that ran to the end; of one stopped early by the law or the plant;
+#: of a finished one (a case of a study that is not run again on resume: all but interrupted)
+RAN_TO_END = ("ok", "off_track")
+STOPPED_EARLY = ("singular", "diverged")
+FINISHED = RAN_TO_END + STOPPED_EARLY
 CHECKPOINT = "checkpoint.json"
 #: the resolved run configuration, which ``tdbs run RUN/config.yaml`` runs again
 CONFIG = "config.yaml"
@@ -155,7 +161,12 @@ class Result:
         return folder
 
     def _stage(self, writer, derived) -> None:
-        self.summary["run_id"] = writer.run_id
+        from .summary import RunSummary
+
+        if isinstance(self.summary, RunSummary):     # frozen: a copy with the run's id
+            self.summary = self.summary.replace(run_id=writer.run_id)
+        else:
+            self.summary["run_id"] = writer.run_id
         columns = np.array(json.dumps(column_labels(self.arrays, self.summary)))
         writer.stage("result.npz", lambda f: np.savez_compressed(f, **self.arrays,
                                                                  columns=columns))
@@ -194,7 +205,9 @@ class Result:
         missing = {"t", "x", "u", "error_norm"} - set(arrays)
         if missing:
             raise ValueError(f"result.npz lacks the arrays {sorted(missing)}: not a tdbs run")
-        summary = _read_json(folder / "summary.json", dict) or {}
+        from .summary import RunSummary
+
+        summary = RunSummary.from_json(_read_json(folder / "summary.json", dict) or {})
         checkpoint = _read_json(folder / CHECKPOINT, dict)
         if checkpoint is not None:
             _check_checkpoint(checkpoint)
@@ -328,38 +341,6 @@ def _text(text: str):
     return lambda f: f.write(text.encode("utf-8"))
 
 
-def atomic_write(path: Path, write) -> None:
-    """Call ``write(file)`` on a temporary file beside ``path``, then rename it to ``path``."""
-    os.replace(_stage(path, write), path)
-
-
-def _stage(path: Path, write) -> str:
-    """``write(file)`` into a temporary file beside ``path``, synced; its name."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    # mkstemp makes the file private (0600); give it the mode an ordinary open() would
-    umask = os.umask(0)
-    os.umask(umask)
-    os.fchmod(fd, 0o666 & ~umask)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return tmp
-
-
-def atomic_write_bytes(path, data: bytes) -> None:
-    atomic_write(path, lambda f: f.write(data))
-
-
-def atomic_write_text(path, text: str) -> None:
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
 def column_labels(arrays: dict, summary: dict) -> dict:
     """``{array: [[label, unit], ...]}``, one pair per column (one pair for a 1-D array),
     from the joint names and task recorded in the summary (``joint1``, ``x``, ``qw``...)."""
@@ -421,7 +402,7 @@ def _without_none(value):
 
 def jsonable(value):
     """``value`` as JSON can hold it: numpy values as Python ones, NaN and infinities as None."""
-    if isinstance(value, dict):
+    if isinstance(value, Mapping):   # a dict, or a RunSummary's JSON view
         return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [jsonable(v) for v in value]

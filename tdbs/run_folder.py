@@ -314,7 +314,7 @@ def _listed(folder: Path) -> set[str]:
 
 
 def _write_manifest(folder: Path, run_id: str, files: dict, complete: bool) -> dict:
-    from .results import atomic_write_text
+    from .atomic import atomic_write_text
 
     manifest = {"format": MANIFEST_FORMAT, "run_id": run_id, "complete": complete,
                 "files": files}

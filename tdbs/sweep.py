@@ -32,7 +32,8 @@ import numpy as np
 
 from .config import parse_overrides, split_values
 from .errors import ConfigError
-from .results import atomic_write_text
+from .progress import progress_bar  # noqa: F401  (its former home: kept importable from here)
+from .results import FINISHED, atomic_write_text
 
 __all__ = ["Case", "make_cases", "run_cases", "run_sweep", "pending_cases", "progress_bar",
            "interrupted",
@@ -98,9 +99,6 @@ def _override_strings(case: Case) -> list[str]:
     return [f"{k}={json.dumps(v)}" for k, v in case.overrides]
 
 
-#: statuses of a finished case; an ``interrupted`` case is run again on resume
-FINISHED = ("ok", "off_track", "singular", "diverged")
-
 
 def _run_batch_remote(cases, plots: bool | None, keep_runs: bool
                       ) -> list[tuple[dict, dict[str, bytes]]]:
@@ -150,24 +148,6 @@ def scheduler_address(scheduler: str | None = None) -> str | None:
     """The Dask scheduler to use: ``scheduler``, else ``$TDBS_SCHEDULER``, else None (local)."""
     address = scheduler if scheduler is not None else os.environ.get("TDBS_SCHEDULER", "")
     return address.strip() or None
-
-
-def progress_bar(total: int, desc: str, unit: str = "case"):
-    """A tqdm bar over cases (off when standard error is not a terminal).
-
-    Returns:
-        ``(update, close)``: ``update(name)`` after each finished case; ``close()`` at the end.
-    """
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, desc=desc, unit=unit, disable=None, file=sys.stderr,
-               dynamic_ncols=True)
-
-    def update(name):
-        bar.set_postfix_str(str(name)[-40:], refresh=False)
-        bar.update(1)
-
-    return update, bar.close
 
 
 def pending_cases(cases, out: Path, force: bool = False, keep_runs: bool = True

@@ -86,7 +86,7 @@ def main(argv=None) -> int:
     # 6. Save, plot, and describe the arm as a robot folder so that `tdbs replay` finds it.
     folder = write_robot_folder(args.out / "robot", urdf, args.actuators, frame=args.frame,
                                 kind="pose", package_dirs=package_dirs, name=robot.name)
-    s["robot_path"] = str(folder.resolve())
+    s = result.summary = s.replace(robot_path=str(folder.resolve()))   # a frozen summary
     result.save(args.out)
     plot_run(result, args.out, u_max=robot.u_max, title=robot.name)
 

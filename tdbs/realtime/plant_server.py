@@ -313,7 +313,7 @@ def plant_server(experiment, *, host="127.0.0.1", port=0, watchdog=None, session
     """A server (bound, not serving yet: call :meth:`PlantServer.serve`) of an
     :class:`~tdbs.experiment.Experiment`'s true plant: its engine, amplifier, sensors and
     start state, as ``tdbs run`` simulates it."""
-    from ..experiment import build_sensors, engine_options
+    from ..experiment import build_sensors
     from ..sim.simulate import make_plant
 
     config = experiment.config
@@ -322,8 +322,7 @@ def plant_server(experiment, *, host="127.0.0.1", port=0, watchdog=None, session
 
     def make():
         plant = make_plant(robot, period / substeps, config.amplifier_saturation,
-                           experiment.backend, config.plant.engine,
-                           engine_options(config.plant))
+                           experiment.backend, config.plant.engine, config.plant.options)
         dq0 = np.zeros(robot.n) if experiment.dq0 is None else experiment.dq0
         plant.reset(0.0, experiment.q0, dq0)
         sensors = build_sensors(config, robot)
