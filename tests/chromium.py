@@ -1,10 +1,12 @@
 """Headless Chromium driven over the DevTools protocol (``--remote-debugging-pipe``), for the
-browser tests: open a page, wait for what it says it has drawn, take a screenshot.
+browser tests (of replay and report pages alike): open a page, wait for what it says it has
+drawn, read its console errors and the requests it made, take a screenshot.
 
 Nothing waits on the clock: a replay page is opened at ``#t=T`` or moved with
 ``window.tdbs.seek(T)`` (tdbs.replay.html) and the test waits until the page reports that
-frame drawn (``window.tdbs.shown``), however long that takes on a loaded machine. The only
-time limit, :data:`PATIENCE`, is for a browser that died or hung, not a budget for the page.
+frame drawn (``window.tdbs.shown``); a report page until it says ``tdbsReport.ready``;
+however long that takes on a loaded machine. The only time limit, :data:`PATIENCE`, is for a
+browser that died or hung, not a budget for the page.
 
 No dependency but Chromium: the protocol's messages are JSON separated by NUL bytes on two
 pipes, which Chromium reads on file descriptor 3 and writes on 4.
@@ -21,13 +23,23 @@ import shutil
 import signal
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
+import pytest
+
 CHROMIUM = shutil.which("chromium")
+#: the marks of a test module that needs the browser: ``pytestmark = BROWSER``
+BROWSER = [pytest.mark.browser,
+           pytest.mark.skipif(CHROMIUM is None, reason="needs headless Chromium: 'chromium' "
+                              "is not on PATH (Debian/Ubuntu: apt-get install chromium)")]
 WINDOW = (1280, 800)
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
          "--disable-quic", "--no-first-run", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync", f"--window-size={WINDOW[0]},{WINDOW[1]}"]
+         "--disable-component-update", "--disable-sync", "--mute-audio",
+         "--disable-renderer-backgrounding", "--disable-background-timer-throttling",
+         "--disable-backgrounding-occluded-windows", f"--window-size={WINDOW[0]},{WINDOW[1]}"]
+#: keep the browser off the network: a dead proxy, no name resolution
 NO_NETWORK = ["--proxy-server=http://127.0.0.1:9", "--host-resolver-rules=MAP * ~NOTFOUND"]
 PATIENCE = 300.0  # [s] of wall time before a silent browser is taken for dead
 
@@ -75,9 +87,10 @@ class Chromium:
         target = self.call("Target.createTarget", url="about:blank")["targetId"]
         self.session = self.call("Target.attachToTarget", targetId=target,
                                  flatten=True)["sessionId"]
-        self.call("Page.enable", session=self.session)
-        self.call("Emulation.setDeviceMetricsOverride", session=self.session,
-                  width=WINDOW[0], height=WINDOW[1], deviceScaleFactor=1, mobile=False)
+        for domain in ("Page", "Runtime", "Log", "Network"):  # their events: errors(), requests()
+            self.page(f"{domain}.enable")
+        self.page("Emulation.setDeviceMetricsOverride", width=WINDOW[0], height=WINDOW[1],
+                  deviceScaleFactor=1, mobile=False)
 
     def __enter__(self):
         return self
@@ -101,6 +114,10 @@ class Chromium:
                 return reply.get("result", {})
             self.events.append(reply)
 
+    def page(self, method: str, **params) -> dict:
+        """A command to the tab's session (``Input.dispatchMouseEvent``, ...)."""
+        return self.call(method, session=self.session, **params)
+
     def _receive(self) -> dict:
         while b"\0" not in self._buffer:
             ready, _, _ = select.select([self._replies], [], [], PATIENCE)
@@ -114,6 +131,7 @@ class Chromium:
         return json.loads(message)
 
     def _wait_event(self, method: str) -> dict:
+        """The first event ``method`` (taken out of :attr:`events`; the others stay)."""
         while True:
             for i, event in enumerate(self.events):
                 if event.get("method") == method:
@@ -122,26 +140,43 @@ class Chromium:
 
     # --- pages ------------------------------------------------------------------------------
     def open(self, url: str) -> None:
-        """Load ``url`` and wait for its load event (its inline scripts have run)."""
-        self.events.clear()
-        self.call("Page.navigate", session=self.session, url=url)
-        self._wait_event("Page.loadEventFired")
+        """Load ``url`` as a new document and wait for its load event (its inline scripts
+        have run). Through about:blank, so that the same page at another ``#t=`` is loaded
+        afresh, not scrolled to. :attr:`events` is emptied first."""
+        for address in ("about:blank", url):
+            self.events.clear()
+            self.page("Page.navigate", url=address)
+            self._wait_event("Page.loadEventFired")
 
     def evaluate(self, expression: str):
         """The value of a JavaScript expression in the page (a Promise is waited for)."""
-        result = self.call("Runtime.evaluate", session=self.session, expression=expression,
-                           awaitPromise=True, returnByValue=True)
+        result = self.page("Runtime.evaluate", expression=expression, awaitPromise=True,
+                           returnByValue=True)
         if "exceptionDetails" in result:
             raise BrowserError(f"{expression}: {result['exceptionDetails']}")
         return result["result"].get("value")
 
+    def wait_for(self, expression: str, poll: float = 0.05):
+        """Evaluate ``expression`` until it is truthy (a page that navigated meanwhile is
+        asked again); its value. Only :data:`PATIENCE` without it stops the wait (a hung
+        browser): a page that works on a busy machine gets there, however slowly."""
+        deadline = time.monotonic() + PATIENCE
+        while True:
+            try:
+                value = self.evaluate(expression)
+            except BrowserError as exc:   # the document was replaced while evaluating
+                if not any(w in str(exc).lower() for w in ("context", "navigated")):
+                    raise
+                value = None
+            if value:
+                return value
+            if time.monotonic() > deadline:
+                raise BrowserError(f"'{expression}' still false after {PATIENCE:.0f} s")
+            time.sleep(poll)
+
     def wait_shown(self, t: float) -> None:
         """Wait until the replay page reports the frame of run time ``t`` drawn."""
-        shown = self.evaluate(
-            "new Promise(function (resolve) { (function poll() {"
-            f" if (window.tdbs && window.tdbs.shown === {float(t)!r}) resolve(window.tdbs.shown);"
-            " else setTimeout(poll, 20); })(); })")
-        assert shown == t
+        self.wait_for(f"window.tdbs && window.tdbs.shown === {float(t)!r}")
 
     def seek(self, t: float) -> None:
         """``window.tdbs.seek(t)`` and wait for its frame."""
@@ -155,6 +190,25 @@ class Chromium:
         png = base64.b64decode(self.call("Page.captureScreenshot", session=self.session,
                                          format="png")["data"])
         return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+
+    def errors(self) -> list[str]:
+        """The console's errors and the page's uncaught exceptions among :attr:`events`."""
+        out = []
+        for e in self.events:
+            method, params = e.get("method"), e.get("params", {})
+            if method == "Runtime.exceptionThrown":
+                out.append(json.dumps(params["exceptionDetails"])[:500])
+            elif method == "Runtime.consoleAPICalled" and params.get("type") == "error":
+                out.append(" ".join(str(a.get("value", a.get("description")))
+                                    for a in params.get("args", [])))
+            elif method == "Log.entryAdded" and params["entry"].get("level") == "error":
+                out.append(params["entry"].get("text", ""))
+        return out
+
+    def requests(self) -> list[str]:
+        """Every URL the page asked for (documents included) among :attr:`events`."""
+        return [e["params"]["request"]["url"] for e in self.events
+                if e.get("method") == "Network.requestWillBeSent"]
 
     def close(self) -> None:
         if self.process.poll() is None:

@@ -27,16 +27,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from chromium import CHROMIUM, FLAGS, WINDOW, Chromium
+from chromium import BROWSER, CHROMIUM, FLAGS, WINDOW, Chromium
 from conftest import CONFIGS
 
 from tdbs.replay.html import fragment
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(CHROMIUM is None, reason="needs headless Chromium: 'chromium' is not on "
-                       "PATH (Debian/Ubuntu: apt-get install chromium)"),
-]
+pytestmark = BROWSER
 
 EARLY, LATE = 0.25, 1.75  # run times [s] the 2 s runs are judged at
 

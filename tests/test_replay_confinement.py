@@ -440,21 +440,47 @@ def test_a_mesh_pinocchio_found_outside_the_folders_is_refused(tmp_path):
         confinement.assets(robot, model)
 
 
-def test_the_command_line_refuses_with_one_line_and_exit_7(tmp_path):
-    """`tdbs replay RUN --html` on a run whose robot's Collada file names /etc/passwd."""
+@pytest.mark.parametrize("command", ["replay", "report"])
+@pytest.mark.parametrize("route", ["collada", "absolute"])
+def test_the_command_line_refuses_with_one_line_and_exit_7(command, route, tmp_path):
+    """`tdbs replay RUN --html` and `tdbs report RUN --html` (the run page embeds the same
+    scene) on a run whose robot's Collada file names /etc/passwd, or whose mesh is a file
+    outside its folder by an absolute path: one line naming the reference, no page."""
     from tdbs.results import Result
 
     folder = tmp_path / "robot"
     (folder / "meshes").mkdir(parents=True)
-    (folder / "meshes" / "link.dae").write_text(_COLLADA.format(texture="/etc/passwd"))
-    robot = _robot(folder, "meshes/link.dae")
+    if route == "collada":
+        (folder / "meshes" / "link.dae").write_text(_COLLADA.format(texture="/etc/passwd"))
+        robot, named, secret = _robot(folder, "meshes/link.dae"), "init_from", "root:"
+    else:
+        (tmp_path / "secret.stl").write_bytes(_stl("0123456789abcdef"))
+        robot = _robot(folder, str(tmp_path / "secret.stl"))
+        named, secret = "arm_link", "0123456789abcdef"
     run = _run(robot)
     Result(run.arrays, {**run.summary, "robot_path": str(folder)}).save(tmp_path / "run")
-    done = subprocess.run([sys.executable, "-m", "tdbs", "replay", str(tmp_path / "run"),
+    reference = "/etc/passwd" if route == "collada" else str(tmp_path / "secret.stl")
+    done = subprocess.run([sys.executable, "-m", "tdbs", command, str(tmp_path / "run"),
                            "--html", str(tmp_path / "page.html")],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 7, done.stderr
     lines = [line for line in done.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and "init_from" in lines[0] and "/etc/passwd" in lines[0], lines
-    assert "root:" not in done.stderr + done.stdout
+    assert len(lines) == 1 and named in lines[0] and reference in lines[0], lines
+    assert secret not in done.stderr + done.stdout
     assert not (tmp_path / "page.html").exists()
+    assert not (tmp_path / "run" / "report.html").exists()
+
+
+def test_a_report_page_holds_the_robots_own_mesh(tmp_path):
+    """The control of the test above for the run page: the same mesh inside the robot's
+    folder is in the page, in its meshcat commands (so the refusal above is the check's)."""
+    from tdbs.report import run_page
+
+    (tmp_path / "robot" / "meshes").mkdir(parents=True)
+    (tmp_path / "robot" / "meshes" / "link.stl").write_bytes(_stl("0123456789abcdef"))
+    robot = _robot(tmp_path / "robot", "meshes/link.stl")
+    page = run_page(_run(robot), robot, check=False)
+    listed = page[page.index("var TDBS_COMMANDS = ["):]
+    commands = [base64.b64decode(c) for c in
+                re.findall(r'"([A-Za-z0-9+/]+={0,2})"', listed[:listed.index("];")])]
+    assert any(b"secret 0123456789abcdef" in c for c in commands)

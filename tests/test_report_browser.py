@@ -1,8 +1,8 @@
 """Report pages rendered by headless Chromium (WebGL through SwiftShader), judged from pixels.
 
-The browser is driven over the DevTools protocol (tests/chromium_cdp.py) with the network cut
-off: each test opens a page, waits for the flag the page sets once it has drawn its cursor's
-time (``tdbsReport.ready``), and takes a screenshot. Nothing waits on a clock: a slow machine
+The browser is driven over the DevTools protocol (tests/chromium.py, as for the replay pages)
+with the network cut off: each test opens a page, waits for the flag the page sets once it has
+drawn its cursor's time (``tdbsReport.ready``), and takes a screenshot. Nothing waits on a clock: a slow machine
 only takes longer.
 
 - Simulation 1's run page renders with no console error and asks for nothing but itself;
@@ -21,12 +21,11 @@ import json
 
 import numpy as np
 import pytest
-from chromium_cdp import BROWSER, CHROMIUM
+from chromium import BROWSER, Chromium
 from conftest import CONFIGS
 
 pytestmark = BROWSER
 
-WINDOW = (1280, 800)
 READY = "window.tdbsReport && tdbsReport.ready && tdbsReport.drawn > 0"
 CURSOR = (227, 119, 194)      # the cursor line's colour (#e377c2, run.js)
 
@@ -46,9 +45,7 @@ def elbow_page(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory):
-    from chromium_cdp import Browser
-
-    with Browser(CHROMIUM, WINDOW, profile_dir=tmp_path_factory.mktemp("profiles")) as b:
+    with Chromium(tmp_path_factory.mktemp("profiles")) as b:
         yield b
 
 
@@ -82,7 +79,6 @@ def _cursor_column(plot) -> float:
 
 
 def _open(browser, page, fragment=""):
-    browser.events.clear()
     browser.open(page.resolve().as_uri() + fragment)
     browser.wait_for(READY)
     return browser.screenshot()
@@ -146,7 +142,6 @@ def test_study_page_opens_a_case_on_a_click(browser, tmp_path):
                        ["simulation.duration=0.5", "output.plots=false"])
     run_sweep(cases, tmp_path, jobs=1)
     page = write_report(tmp_path, check=False)
-    browser.events.clear()
     browser.open(page.resolve().as_uri())
     browser.wait_for("window.tdbsReport && tdbsReport.ready")
     assert browser.errors() == []
@@ -182,7 +177,6 @@ def test_a_sample_with_no_run_kept_shows_its_figures_and_command(browser, tmp_pa
     run_montecarlo(CONFIGS / "elbow_montecarlo.yaml", tmp_path, samples=3, seed=3, jobs=1,
                    fixed=[("simulation.duration", 0.5)])
     page = write_report(tmp_path)
-    browser.events.clear()
     browser.open(page.resolve().as_uri())
     browser.wait_for("window.tdbsReport && tdbsReport.ready")
     assert browser.evaluate("document.getElementById('case-info').hidden") is True

@@ -20,8 +20,8 @@ from pathlib import Path
 from .live import DEFAULT_HOST, LiveViewer
 from .scene import Frames, ReplayError, build_scene, frames_of
 
-__all__ = ["export_html", "replay_page", "inline", "InlineReplay", "replay", "load_run",
-           "robot_of", "LiveViewer", "ReplayError", "Frames", "frames_of", "build_scene",
+__all__ = ["export_html", "replay_page", "recorded_scene", "inline", "InlineReplay", "replay",
+           "load_run", "robot_of", "LiveViewer", "ReplayError", "Frames", "frames_of", "build_scene",
            "DEFAULT_HOST"]
 
 
@@ -150,19 +150,30 @@ def replay_page(run_dir_or_result, robot=None, fps: float = 30.0, *, speed: floa
     """The self-contained HTML page of :func:`export_html`, as text. Opened with the
     fragment ``#t=T`` (:func:`tdbs.replay.html.fragment`) it shows run time T [s], paused;
     ``window.tdbs.seek(T)`` moves it from a script (:mod:`tdbs.replay.html`)."""
-    from .html import RecordingWindow
+    _require_viewer()
+    result, robot = _result_and_robot(run_dir_or_result, robot)
+    window, clock = recorded_scene(result, robot, fps=fps, speed=speed, geometry=geometry,
+                                   max_faces=max_faces)
+    title, caption = _caption(result, robot)
+    return window.page(title=title, caption=caption, clock=clock)
+
+
+def recorded_scene(result, robot, *, fps: float = 30.0, speed: float = 1.0,
+                   geometry: str = "visual", max_faces: int | None = None):
+    """The scene of a run (:func:`~tdbs.replay.scene.build_scene`: its meshes confined and
+    checked by :mod:`tdbs.replay.assets`) recorded without a server, for a page: the
+    :class:`~tdbs.replay.html.RecordingWindow` and the animation's clock
+    (:func:`~tdbs.replay.html.clock_of`: run times [s] of its first and last frames, speed).
+    The replay page and ``tdbs report``'s run page are both made from it."""
+    from .html import RecordingWindow, clock_of
 
     _require_viewer()
     import meshcat
 
-    result, robot = _result_and_robot(run_dir_or_result, robot)
     window = RecordingWindow()
     facts = build_scene(meshcat.Visualizer(window=window), result, robot, fps=fps, speed=speed,
                         geometry=geometry, max_faces=max_faces)
-    title, caption = _caption(result, robot)
-    clock = {"start": facts["start_s"], "end": facts["start_s"] + facts["duration_s"],
-             "speed": facts["speed"]}
-    return window.page(title=title, caption=caption, clock=clock)
+    return window, clock_of(facts)
 
 
 class InlineReplay:

@@ -15,7 +15,9 @@ them.
 **Time from outside** (:func:`seek_script`). A page opened at ``replay.html#t=1.38`` shows the
 run at t = 1.38 s of run time, paused, instead of playing from the start; changing the fragment
 moves it, and ``window.tdbs.seek(t)`` does the same from a script and returns a Promise
-resolved once that frame is drawn (the address's fragment then names that time).
+resolved once that frame is drawn (the address's fragment then names that time). This is the
+code base's one way of showing the arm at a run time: the run page of ``tdbs report`` embeds
+the same script and moves its plots' cursor around it.
 ``window.tdbs.shown`` is the run time of the frame drawn (null while a seek is drawing or the
 animation plays); the page's ``<html>`` element carries it as ``data-tdbs-shown``. Nothing here
 depends on the browser's clock: a test or another page (``tdbs report``) asks for a time and
@@ -30,7 +32,8 @@ import json
 import math
 from pathlib import Path
 
-__all__ = ["RecordingWindow", "page", "seek_script", "fragment"]
+__all__ = ["RecordingWindow", "page", "seek_script", "fragment", "clock_of",
+           "commands_js"]
 
 _COMMANDS = ("set_transform", "set_object", "delete", "set_property", "set_animation")
 
@@ -62,12 +65,7 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
   var commands = [
 {commands}
   ];
-  for (var i = 0; i < commands.length; i++) {{
-    var text = atob(commands[i]);
-    var bytes = new Uint8Array(text.length);
-    for (var j = 0; j < text.length; j++) {{ bytes[j] = text.charCodeAt(j); }}
-    viewer.handle_command_bytearray(bytes);
-  }}
+  tdbsLoadScene(viewer, commands);
   try {{
     viewer.gui.open();
     viewer.gui.__folders["Scene"].close();
@@ -178,10 +176,16 @@ def page(commands, *, title: str, caption: str, clock=None) -> str:
     first and last keys and its playback speed (:func:`seek_script`); None: a page whose
     animation starts at run time 0 and plays at real speed (``#t=`` is then animation time).
     """
-    encoded = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in commands)
     return _PAGE.format(title=_html.escape(title), caption=_html.escape(caption),
                         viewer_js=viewer_script(), seek_js=seek_script(),
-                        clock=_clock_json(clock), commands=encoded)
+                        clock=json.dumps(clock_of(clock)), commands=commands_js(commands))
+
+
+def commands_js(commands) -> str:
+    """meshcat ``commands`` (msgpack bytes) as the items of a JavaScript array of base64
+    strings, one a line: what ``tdbsLoadScene(viewer, commands)`` (:func:`seek_script`)
+    decodes."""
+    return ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in commands)
 
 
 def fragment(t: float) -> str:
@@ -191,23 +195,38 @@ def fragment(t: float) -> str:
     return f"#t={float(t)!r}"  # the shortest text that reads back as the same double
 
 
-def _clock_json(clock) -> str:
+def clock_of(clock) -> dict:
+    """The clock a page's script is given (:func:`page`), checked: ``start``, ``end`` (None:
+    no end) [s] of run time and ``speed``. ``clock`` is such a dict (missing keys: start 0,
+    no end, speed 1), or the facts :func:`tdbs.replay.scene.build_scene` returns
+    (``start_s``, ``duration_s``, ``speed``)."""
     clock = dict(clock or {})
+    if "start_s" in clock:
+        clock = {"start": clock["start_s"], "end": clock["start_s"] + clock["duration_s"],
+                 "speed": clock["speed"]}
     start = float(clock.get("start", 0.0))
-    out = {"start": start, "end": float(clock.get("end", math.inf)),
+    end = clock.get("end")
+    out = {"start": start, "end": math.inf if end is None else float(end),
            "speed": float(clock.get("speed", 1.0))}
     if not (math.isfinite(out["start"]) and out["speed"] > 0 and out["end"] >= start):
         raise ValueError(f"a replay's clock needs start <= end and speed > 0, got {clock}")
-    return json.dumps({k: (v if math.isfinite(v) else None) for k, v in out.items()})
+    return {k: (v if math.isfinite(v) else None) for k, v in out.items()}
 
 
 def seek_script() -> str:
-    """The page's time control, as JavaScript: ``tdbsInstallSeek(viewer, clock)`` (a meshcat
-    viewer with its animation loaded; ``clock`` as in :func:`page`) makes ``window.tdbs``
-    (``seek(t)``, ``shown``, ``start``, ``end``, ``speed``), follows the URL's ``#t=``
-    (now and on every change) and returns the time asked by the URL, or null. A page that
-    embeds a replay (``tdbs report``) includes this script and calls the function the same
-    way."""
+    """The page's scene loading and time control, as JavaScript.
+
+    - ``tdbsLoadScene(viewer, commands)`` hands a meshcat viewer the commands of
+      :func:`commands_js` (base64 strings), in order.
+    - ``tdbsInstallSeek(viewer, clock, follow)`` (a meshcat viewer with its animation loaded;
+      ``clock`` as in :func:`page`) makes ``window.tdbs`` (``seek(t, options)``, ``shown``,
+      ``start``, ``end``, ``speed``), follows the URL's ``#t=`` (now and on every change) by
+      calling ``follow(t)`` (default: ``window.tdbs.seek``) and returns the time asked by the
+      URL, or null. ``seek(t, {address: false})`` leaves the address as it is (a page that
+      plays by seeking every frame).
+
+    A page that embeds a replay (``tdbs report``) includes this script, and passes as
+    ``follow`` its own seek, which moves its plots and calls ``window.tdbs.seek``."""
     return _SEEK_JS
 
 
@@ -219,11 +238,19 @@ function tdbsTimeOfHash(hash) {
   var t = Number(decodeURIComponent(found[1]));
   return isFinite(t) ? t : null;
 }
-function tdbsInstallSeek(viewer, clock) {
+function tdbsLoadScene(viewer, commands) {
+  for (var i = 0; i < commands.length; i++) {
+    var text = atob(commands[i]);
+    var bytes = new Uint8Array(text.length);
+    for (var j = 0; j < text.length; j++) { bytes[j] = text.charCodeAt(j); }
+    viewer.handle_command_bytearray(bytes);
+  }
+}
+function tdbsInstallSeek(viewer, clock, follow) {
   var state = {start: clock.start, end: clock.end, speed: clock.speed, shown: null};
   var root = document.documentElement;
   var drawing = 0;
-  state.seek = function (t) {
+  state.seek = function (t, options) {
     t = Number(t);
     if (!isFinite(t)) return Promise.reject(new Error("tdbs.seek(t): t is a time in seconds"));
     var end = (state.end === null) ? Infinity : state.end;
@@ -241,9 +268,11 @@ function tdbsInstallSeek(viewer, clock) {
     animator.mixer.update(0);
     animator.display_progress(time);
     viewer.render();
-    try {  // the address names the time shown (no hashchange: replaceState fires none)
-      history.replaceState(null, "", "#t=" + shown);
-    } catch (e) { console.info("tdbs: the address keeps its fragment:", e); }
+    if (!options || options.address !== false) {
+      try {  // the address names the time shown (no hashchange: replaceState fires none)
+        history.replaceState(null, "", "#t=" + shown);
+      } catch (e) { console.info("tdbs: the address keeps its fragment:", e); }
+    }
     return new Promise(function (resolve) {
       // two animation frames: the frame rendered above has been presented
       requestAnimationFrame(function () { requestAnimationFrame(function () {
@@ -256,12 +285,13 @@ function tdbsInstallSeek(viewer, clock) {
     });
   };
   window.tdbs = state;
+  follow = follow || state.seek;
   window.addEventListener("hashchange", function () {
     var t = tdbsTimeOfHash(location.hash);
-    if (t !== null) state.seek(t);
+    if (t !== null) follow(t);
   });
   var asked = tdbsTimeOfHash(location.hash);
-  if (asked !== null) state.seek(asked);
+  if (asked !== null) follow(asked);
   return asked;
 }
 """

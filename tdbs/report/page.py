@@ -4,9 +4,10 @@ Left: the 3-D replay (the scene of :func:`tdbs.replay.build_scene`, recorded wit
 :class:`tdbs.replay.html.RecordingWindow`), under it the slider, play/pause and the cursor's
 time, then the summary table, the ``tdbs check`` verdict of the run's config and the run's
 provenance. Right: the plots of :func:`tdbs.report.signals.run_plots` (plotly.js). The page's
-script (``run.js``) holds meshcat's animation and sets its time itself, so the arm, the
-cursor lines on the time plots and the markers on the path always show one instant; the URL
-fragment ``#t=1.38`` opens the page at that time.
+script (``run.js``) moves the cursor lines on the time plots and the markers on the path, and
+shows the arm at the same instant through the replay's own time control
+(:func:`tdbs.replay.html.seek_script`: ``window.tdbs.seek``), which also reads the URL
+fragment: ``#t=1.38`` opens the page at that time.
 
 The page is self-contained: meshcat's viewer, plotly.js and our script inline, the scene as
 base64 meshcat commands, the signals as JSON. It loads nothing and links nothing.
@@ -127,11 +128,8 @@ def run_page(run_dir_or_result, robot=None, *, fps: float = 30.0, geometry: str 
         check: add the ``tdbs check`` verdict of the run's ``config.yaml``.
         limit: points kept per plot (:func:`tdbs.plots.envelope`).
     """
-    import base64
-
-    from ..replay import _caption, _require_viewer, robot_of
-    from ..replay.html import RecordingWindow, viewer_script
-    from ..replay.scene import build_scene
+    from ..replay import _caption, _require_viewer, recorded_scene, robot_of
+    from ..replay.html import commands_js, seek_script, viewer_script
     from .assets import PLOTLY_VERSION
 
     run_dir = None
@@ -140,21 +138,17 @@ def run_page(run_dir_or_result, robot=None, *, fps: float = 30.0, geometry: str 
         run_dir = Path(run_dir_or_result)
         result = load_complete_run(run_dir)
     _require_viewer()
-    import meshcat
-
     robot = robot_of(result, robot)
-    window = RecordingWindow()
-    build_scene(meshcat.Visualizer(window=window), result, robot, fps=fps, speed=1.0,
-                geometry=geometry, max_faces=max_faces)
+    window, clock = recorded_scene(result, robot, fps=fps, speed=1.0, geometry=geometry,
+                                   max_faces=max_faces)
     data = run_plots(result, robot.u_max, limit=limit)
-    data["speed"] = 1.0
+    data["clock"] = clock
     title, caption = _caption(result, robot)
     title = title.replace("tdbs replay", "tdbs report")
     facts = caption.split("\n", 1)[0]
-    commands = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"'
-                          for c in window.commands())
-    scripts = [viewer_script(), plotly_script(),
-               f"var TDBS_COMMANDS = [\n{commands}\n];\nvar TDBS_DATA = {json_script(data)};",
+    scripts = [viewer_script(), seek_script(), plotly_script(),
+               f"var TDBS_COMMANDS = [\n{commands_js(window.commands())}\n];\n"
+               f"var TDBS_DATA = {json_script(data)};",
                page_script("common.js"), page_script("run.js")]
     return html_page(title=title, facts=facts, scripts=scripts,
                      generator=f"tdbs report (meshcat viewer, plotly.js {PLOTLY_VERSION})",

@@ -6,7 +6,10 @@
 //   play(), pause()
 //   time     the cursor's time [s]; ready: true once the page has drawn `time`
 //            (false while a seek is drawing); drawn: how many seeks have been drawn.
-// The URL fragment #t=1.38 opens the page at that time; a change of the fragment seeks.
+// The arm is shown by the replay's time control (tdbs/replay/html.py, seek_script():
+// window.tdbs.seek, window.tdbs.shown), which also follows the URL: the fragment #t=1.38
+// opens the page at that time, a change of the fragment seeks; a seek by the user (slider,
+// plot, pause) puts its time in the address, so that the moment can be shared as a link.
 "use strict";
 (function () {
   var DATA = TDBS_DATA, viewer = null;
@@ -29,29 +32,9 @@
                   h === undefined ? pane.offsetHeight : h);
     };
     viewer.set_3d_pane_size();
-    TDBS_COMMANDS.forEach(function (s) {
-      viewer.handle_command_bytearray(Uint8Array.from(atob(s), function (c) {
-        return c.charCodeAt(0);
-      }));
-    });
+    tdbsLoadScene(viewer, TDBS_COMMANDS);
     viewer.animator.pause();
     try { viewer.gui.close(); } catch (e) { console.info("meshcat controls left open:", e); }
-  }
-
-  // meshcat's Animator plays three.js clip actions; its own seek() moves only the actions
-  // the mixer runs. Here every action is run, held (paused) and put at the clip time.
-  function seekArm(t) {
-    var anim = viewer.animator, clip = (t - t0) / DATA.speed;
-    anim.pause();
-    anim.actions.forEach(function (a) {
-      a.play();
-      a.enabled = true;
-      a.paused = true;
-      a.time = Math.max(0, Math.min(a._clip.duration, clip));
-    });
-    anim.mixer.update(0);
-    anim.display_progress(clip);
-    viewer.set_dirty();
   }
 
   // --- the plots ---------------------------------------------------------------------------
@@ -198,9 +181,9 @@
   function seek(t, fromUser) {
     t = clamp(Number(t));
     if (!isFinite(t)) { return Promise.resolve(report.time); }
-    if (fromUser && report.playing) { pause(); }
+    if (fromUser && report.playing) { stop(); }
     if (pending) {              // one drawing at a time; the latest request wins
-      queued = t;
+      queued = {t: t, fromUser: fromUser};
       return pending;
     }
     report.ready = false;
@@ -208,14 +191,13 @@
     document.getElementById("t-now").textContent = "t = " + t.toFixed(3) + " s";
     var slider = document.getElementById("slider");
     if (Number(slider.value) !== t) { slider.value = t; }
-    if (fromUser) { setHash(t); }
-    seekArm(t);
-    pending = movePlots(t).then(frame).then(frame).then(function () {
+    var arm = window.tdbs.seek(t, {address: Boolean(fromUser)});
+    pending = Promise.all([movePlots(t).then(frame).then(frame), arm]).then(function () {
       pending = null;
       if (queued !== null) {
         var next = queued;
         queued = null;
-        return seek(next, false);
+        return seek(next.t, next.fromUser);
       }
       report.drawn += 1;
       report.ready = true;
@@ -224,26 +206,13 @@
     return pending;
   }
 
-  function setHash(t) {
-    try {
-      history.replaceState(null, "", "#t=" + t.toFixed(3));
-    } catch (e) {
-      console.info("the address keeps its fragment:", e);
-    }
-  }
-
-  function hashTime() {
-    var m = /(?:^#|&)t=([-+0-9.eE]+)/.exec(window.location.hash);
-    return m ? Number(m[1]) : null;
-  }
-
   var lastFrame = null;
 
   function tick(now) {
     if (!report.playing) { return; }
     if (lastFrame !== null && !pending) {
-      var t = report.time + (now - lastFrame) / 1000 * DATA.speed;
-      if (t >= t1) { t = t1; pause(); }
+      var t = report.time + (now - lastFrame) / 1000 * DATA.clock.speed;
+      if (t >= t1) { pause(t1); return; }
       seek(t, false);
     }
     lastFrame = now;
@@ -258,10 +227,14 @@
     requestAnimationFrame(tick);
   }
 
-  function pause() {
+  function stop() {
     report.playing = false;
     document.getElementById("play").textContent = "play";
-    setHash(report.time);
+  }
+
+  function pause(t) {             // at t (default: the cursor's), named in the address
+    stop();
+    return seek(t === undefined ? report.time : t, true);
   }
 
   report.seek = function (t) { return seek(t, false); };
@@ -277,14 +250,12 @@
     document.getElementById("play").addEventListener("click", function () {
       if (report.playing) { pause(); } else { play(); }
     });
-    window.addEventListener("hashchange", function () {
-      var t = hashTime();
-      if (t !== null) { seek(t, false); }
-    });
     loadScene();
     return drawPlots().then(function () {
-      var t = hashTime();
-      return seek(t === null ? t0 : t, false);
+      // the replay's time control, told to move the whole page when the URL asks for a time
+      // (its first call, at the time in the URL, is made here and is `pending`)
+      var asked = tdbsInstallSeek(viewer, DATA.clock, function (t) { return seek(t, false); });
+      return asked === null ? seek(t0, false) : pending;
     });
   }
 
