@@ -9,6 +9,17 @@ ELBOW = REPO / "robots" / "elbow"
 CONFIGS = REPO / "configs"
 
 
+def elbow_run_folder(tmp_path_factory, name: str, duration: float) -> Path:
+    """A new run folder of Simulation 1 (configs/elbow.yaml) of ``duration`` [s], no plots."""
+    from tdbs.config import load_config
+    from tdbs.experiment import run_experiment
+
+    folder = tmp_path_factory.mktemp(name) / "elbow"
+    run_experiment(load_config(CONFIGS / "elbow.yaml", [("simulation.duration", duration)]),
+                   folder, plots=False)
+    return folder
+
+
 @pytest.fixture(scope="session")
 def elbow():
     from tdbs.model import load_robot

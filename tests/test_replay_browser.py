@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from chromium import BROWSER, CHROMIUM, FLAGS, WINDOW, Chromium
-from conftest import CONFIGS
+from conftest import elbow_run_folder
 
 from tdbs.replay.html import fragment
 
@@ -78,13 +78,7 @@ def _elbow_masks(image):
 
 @pytest.fixture(scope="module")
 def elbow_run(tmp_path_factory):
-    from tdbs.config import load_config
-    from tdbs.experiment import run_experiment
-
-    folder = tmp_path_factory.mktemp("browser") / "elbow"
-    run_experiment(load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 2.0)]),
-                   folder, plots=False)
-    return folder
+    return elbow_run_folder(tmp_path_factory, "browser", 2.0)
 
 
 def _angle(mask) -> float:

@@ -17,7 +17,7 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import CONFIGS, REPO
+from conftest import CONFIGS, REPO, elbow_run_folder
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -31,13 +31,7 @@ NAMESPACES = {"http://www.w3.org/1999/xhtml", "http://www.w3.org/2000/svg",
 
 @pytest.fixture(scope="module")
 def elbow_run(tmp_path_factory):
-    from tdbs.config import load_config
-    from tdbs.experiment import run_experiment
-
-    folder = tmp_path_factory.mktemp("report") / "elbow"
-    run_experiment(load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 2.0)]),
-                   folder, plots=False)
-    return folder
+    return elbow_run_folder(tmp_path_factory, "report", 2.0)
 
 
 @pytest.fixture(scope="module")

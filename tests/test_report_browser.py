@@ -2,8 +2,8 @@
 
 The browser is driven over the DevTools protocol (tests/chromium.py, as for the replay pages)
 with the network cut off: each test opens a page, waits for the flag the page sets once it has
-drawn its cursor's time (``tdbsReport.ready``), and takes a screenshot. Nothing waits on a clock: a slow machine
-only takes longer.
+drawn its cursor's time (``tdbsReport.ready``), and takes a screenshot. Nothing waits on a
+clock: a slow machine only takes longer.
 
 - Simulation 1's run page renders with no console error and asks for nothing but itself;
   opened at ``#t=1.0`` and ``#t=5.0`` it shows the arm in two poses and the cursor line of the
@@ -22,7 +22,7 @@ import json
 import numpy as np
 import pytest
 from chromium import BROWSER, Chromium
-from conftest import CONFIGS
+from conftest import CONFIGS, elbow_run_folder
 
 pytestmark = BROWSER
 
@@ -33,14 +33,9 @@ CURSOR = (227, 119, 194)      # the cursor line's colour (#e377c2, run.js)
 @pytest.fixture(scope="module")
 def elbow_page(tmp_path_factory):
     """Simulation 1 for 6 s (its first second is the transient; t = 5 s is on the circle)."""
-    from tdbs.config import load_config
-    from tdbs.experiment import run_experiment
     from tdbs.report import write_report
 
-    folder = tmp_path_factory.mktemp("report-browser") / "elbow"
-    run_experiment(load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 6.0)]),
-                   folder, plots=False)
-    return write_report(folder)
+    return write_report(elbow_run_folder(tmp_path_factory, "report-browser", 6.0))
 
 
 @pytest.fixture(scope="module")
@@ -163,7 +158,7 @@ def test_a_zoom_of_one_time_plot_zooms_them_all(browser, elbow_page):
     ranges = browser.wait_for(
         "(() => { const r = ['voltages', 'q', 'dq'].map(id => document.getElementById("
         "'plot-' + id)._fullLayout.xaxis.range); return r.every(x => x[0] === 1 && x[1] === 2)"
-        " ? r : null; })()", guard=120)
+        " ? r : null; })()")
     assert ranges == [[1, 2]] * 3
     assert browser.evaluate("document.getElementById('plot-path')._fullLayout.xaxis.range[0]"
                             ) != 1                      # the x–y path keeps its own axes
@@ -185,7 +180,7 @@ def test_a_sample_with_no_run_kept_shows_its_figures_and_command(browser, tmp_pa
         browser.page("Input.dispatchMouseEvent", type=kind, x=left + 20, y=top + height / 2,
                      button="left", buttons=1 if kind == "mousePressed" else 0, clickCount=1)
     shown = browser.wait_for("!document.getElementById('case-info').hidden && "
-                             "document.getElementById('case-command').textContent", guard=120)
+                             "document.getElementById('case-command').textContent")
     assert "--out runs/sample_00002 && tdbs report runs/sample_00002" in shown
     assert browser.evaluate("location.href") == page.resolve().as_uri()   # stayed
     assert browser.errors() == []

@@ -21,8 +21,8 @@ from .live import DEFAULT_HOST, LiveViewer
 from .scene import Frames, ReplayError, build_scene, frames_of
 
 __all__ = ["export_html", "replay_page", "recorded_scene", "inline", "InlineReplay", "replay",
-           "load_run", "robot_of", "LiveViewer", "ReplayError", "Frames", "frames_of", "build_scene",
-           "DEFAULT_HOST"]
+           "load_run", "robot_of", "LiveViewer", "ReplayError", "Frames", "frames_of",
+           "build_scene", "DEFAULT_HOST"]
 
 
 def load_run(run_dir):
