@@ -78,6 +78,25 @@ def test_run_page_is_self_contained_and_within_budget(elbow_page):
     assert 2.0e6 < elbow_page.stat().st_size < 5e6
 
 
+def test_the_arm_is_shown_by_the_replays_time_control(elbow_page, elbow_run):
+    """One way in the code base to show the arm at a run time: the run page carries the
+    replay page's script (tdbs.replay.html.seek_script) and a clock spanning the run, and
+    run.js sets no animation itself."""
+    from tdbs.replay import load_run
+    from tdbs.replay.html import seek_script
+    from tdbs.report.assets import page_script
+
+    html = elbow_page.read_text(encoding="utf-8")
+    assert seek_script() in html
+    t = load_run(elbow_run).arrays["t"]
+    assert page_data(html)["clock"] == {"start": pytest.approx(t[0], abs=1e-9),
+                                        "end": pytest.approx(t[-1], abs=1e-9), "speed": 1.0}
+    ours = page_script("run.js")
+    assert "tdbsInstallSeek(" in ours and "window.tdbs.seek(" in ours
+    for own in ("animator.actions", "mixer.update", "replaceState", "location.hash"):
+        assert own not in ours, own
+
+
 def test_run_page_has_every_plot_with_names_and_units(elbow_page, elbow_run):
     from tdbs.results import Result
 
