@@ -182,6 +182,12 @@ class Chromium:
         """``window.tdbs.seek(t)`` and wait for its frame."""
         assert self.evaluate(f"window.tdbs.seek({float(t)!r})") == t
 
+    def click(self, x: float, y: float) -> None:
+        """A left mouse button pressed and released at (x, y) [CSS pixels] of the tab."""
+        for kind, buttons in (("mousePressed", 1), ("mouseReleased", 0)):
+            self.page("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left",
+                      buttons=buttons, clickCount=1)
+
     def screenshot(self):
         """The tab as an (H, W, 3) array of ints."""
         import numpy as np

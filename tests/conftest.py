@@ -9,6 +9,15 @@ ELBOW = REPO / "robots" / "elbow"
 CONFIGS = REPO / "configs"
 
 
+def elbow_masks(image):
+    """Pixels of the elbow's blue link 1 and orange link 2 (robots/elbow's URDF colours, lit)
+    in an (H, W, 3) screenshot."""
+    r, g, b = (image[..., i] for i in range(3))
+    blue = (b > 150) & (b - r > 90) & (g < 150)
+    orange = (r > 190) & (g > 90) & (g < 190) & (b < 90)
+    return blue, orange
+
+
 def elbow_run_folder(tmp_path_factory, name: str, duration: float) -> Path:
     """A new run folder of Simulation 1 (configs/elbow.yaml) of ``duration`` [s], no plots."""
     from tdbs.config import load_config

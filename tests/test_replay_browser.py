@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from chromium import BROWSER, CHROMIUM, FLAGS, WINDOW, Chromium
-from conftest import elbow_run_folder
+from conftest import elbow_masks, elbow_run_folder
 
 from tdbs.replay.html import fragment
 
@@ -69,11 +69,8 @@ def _page_requests(netlog: Path) -> list[str]:
 
 
 def _elbow_masks(image):
-    """Pixels of the elbow's blue link 1 and orange link 2 (elbow.urdf colours, lit)."""
-    r, g, b = (_scene(image)[..., i] for i in range(3))
-    blue = (b > 150) & (b - r > 90) & (g < 150)
-    orange = (r > 190) & (g > 90) & (g < 190) & (b < 90)
-    return blue, orange
+    """Pixels of the elbow's two links, meshcat's panel and the caption left out."""
+    return elbow_masks(_scene(image))
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,7 @@ import json
 import numpy as np
 import pytest
 from chromium import BROWSER, Chromium
-from conftest import CONFIGS, elbow_run_folder
+from conftest import CONFIGS, elbow_masks, elbow_run_folder
 
 pytestmark = BROWSER
 
@@ -58,14 +58,6 @@ def _crop(image, box):
     return image[max(top, 0):top + height, max(left, 0):left + width]
 
 
-def _arm(scene):
-    """Pixels of the elbow's blue link 1 and orange link 2 (elbow.urdf colours, lit)."""
-    r, g, b = (scene[..., i] for i in range(3))
-    blue = (b > 150) & (b - r > 90) & (g < 150)
-    orange = (r > 190) & (g > 90) & (g < 190) & (b < 90)
-    return blue, orange
-
-
 def _cursor_column(plot) -> float:
     """The mean column of the cursor line's pixels in a plot's image."""
     mask = np.all(np.abs(plot - np.array(CURSOR)) <= 12, axis=2)
@@ -94,7 +86,7 @@ def test_run_page_at_two_times_shows_two_poses_and_two_cursors(browser, elbow_pa
         shots[t] = (_crop(image, _box(browser, "#meshcat-pane")),
                     _crop(image, _box(browser, "#plot-error")))
     (scene_1, plot_1), (scene_5, plot_5) = shots[1.0], shots[5.0]
-    (blue_1, orange_1), (blue_5, orange_5) = _arm(scene_1), _arm(scene_5)
+    (blue_1, orange_1), (blue_5, orange_5) = elbow_masks(scene_1), elbow_masks(scene_5)
     for mask in (blue_1, orange_1, blue_5, orange_5):
         assert mask.sum() > 2000                         # both links drawn
     moved = (blue_1 ^ blue_5) | (orange_1 ^ orange_5)
@@ -115,9 +107,7 @@ def test_pressing_on_a_plot_and_seeking_move_the_cursor(browser, elbow_page):
         "return [a._offset, a._length]; })()")
     x = left + offset + length * 2.5 / 6.0
     y = top + height / 2
-    for kind in ("mousePressed", "mouseReleased"):
-        browser.page("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left",
-                     buttons=1 if kind == "mousePressed" else 0, clickCount=1)
+    browser.click(x, y)
     browser.wait_for(READY)
     assert browser.evaluate("tdbsReport.time") == pytest.approx(2.5, abs=6.0 / length * 2)
     assert browser.evaluate("location.hash").startswith("#t=2.")   # the moment, shareable
@@ -142,9 +132,7 @@ def test_study_page_opens_a_case_on_a_click(browser, tmp_path):
     assert browser.errors() == []
     assert browser.evaluate("document.querySelectorAll('#plots .plot').length") == 2
     left, top, width, height = _box(browser, "tr[data-case='1']")
-    for kind in ("mousePressed", "mouseReleased"):
-        browser.page("Input.dispatchMouseEvent", type=kind, x=left + 20, y=top + height / 2,
-                     button="left", buttons=1 if kind == "mousePressed" else 0, clickCount=1)
+    browser.click(left + 20, top + height / 2)
     browser.wait_for("location.href.endsWith('/rho%3D10/report.html') && "
                      "window.tdbsReport && tdbsReport.ready")
     assert browser.evaluate("document.title") == "tdbs report: elbow"
@@ -176,9 +164,7 @@ def test_a_sample_with_no_run_kept_shows_its_figures_and_command(browser, tmp_pa
     browser.wait_for("window.tdbsReport && tdbsReport.ready")
     assert browser.evaluate("document.getElementById('case-info').hidden") is True
     left, top, width, height = _box(browser, "tr[data-case='2']")
-    for kind in ("mousePressed", "mouseReleased"):
-        browser.page("Input.dispatchMouseEvent", type=kind, x=left + 20, y=top + height / 2,
-                     button="left", buttons=1 if kind == "mousePressed" else 0, clickCount=1)
+    browser.click(left + 20, top + height / 2)
     shown = browser.wait_for("!document.getElementById('case-info').hidden && "
                              "document.getElementById('case-command').textContent")
     assert "--out runs/sample_00002 && tdbs report runs/sample_00002" in shown
