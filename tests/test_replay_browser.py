@@ -27,16 +27,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from chromium import CHROMIUM, FLAGS, WINDOW, Chromium
-from conftest import CONFIGS
+from chromium import BROWSER, CHROMIUM, FLAGS, WINDOW, Chromium
+from conftest import elbow_masks, elbow_run_folder
 
 from tdbs.replay.html import fragment
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(CHROMIUM is None, reason="needs headless Chromium: 'chromium' is not on "
-                       "PATH (Debian/Ubuntu: apt-get install chromium)"),
-]
+pytestmark = BROWSER
 
 EARLY, LATE = 0.25, 1.75  # run times [s] the 2 s runs are judged at
 
@@ -73,22 +69,13 @@ def _page_requests(netlog: Path) -> list[str]:
 
 
 def _elbow_masks(image):
-    """Pixels of the elbow's blue link 1 and orange link 2 (elbow.urdf colours, lit)."""
-    r, g, b = (_scene(image)[..., i] for i in range(3))
-    blue = (b > 150) & (b - r > 90) & (g < 150)
-    orange = (r > 190) & (g > 90) & (g < 190) & (b < 90)
-    return blue, orange
+    """Pixels of the elbow's two links, meshcat's panel and the caption left out."""
+    return elbow_masks(_scene(image))
 
 
 @pytest.fixture(scope="module")
 def elbow_run(tmp_path_factory):
-    from tdbs.config import load_config
-    from tdbs.experiment import run_experiment
-
-    folder = tmp_path_factory.mktemp("browser") / "elbow"
-    run_experiment(load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 2.0)]),
-                   folder, plots=False)
-    return folder
+    return elbow_run_folder(tmp_path_factory, "browser", 2.0)
 
 
 def _angle(mask) -> float:

@@ -17,7 +17,7 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import CONFIGS, REPO
+from conftest import CONFIGS, REPO, elbow_run_folder
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -31,13 +31,7 @@ NAMESPACES = {"http://www.w3.org/1999/xhtml", "http://www.w3.org/2000/svg",
 
 @pytest.fixture(scope="module")
 def elbow_run(tmp_path_factory):
-    from tdbs.config import load_config
-    from tdbs.experiment import run_experiment
-
-    folder = tmp_path_factory.mktemp("report") / "elbow"
-    run_experiment(load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 2.0)]),
-                   folder, plots=False)
-    return folder
+    return elbow_run_folder(tmp_path_factory, "report", 2.0)
 
 
 @pytest.fixture(scope="module")
@@ -82,6 +76,25 @@ def test_run_page_is_self_contained_and_within_budget(elbow_page):
     assert elbow_page.name == "report.html"
     # meshcat's viewer 0.85 MB + plotly.js 1.2 MB + a 2 s scene; Simulation 1's budget: 5 MB
     assert 2.0e6 < elbow_page.stat().st_size < 5e6
+
+
+def test_the_arm_is_shown_by_the_replays_time_control(elbow_page, elbow_run):
+    """One way in the code base to show the arm at a run time: the run page carries the
+    replay page's script (tdbs.replay.html.seek_script) and a clock spanning the run, and
+    run.js sets no animation itself."""
+    from tdbs.replay import load_run
+    from tdbs.replay.html import seek_script
+    from tdbs.report.assets import page_script
+
+    html = elbow_page.read_text(encoding="utf-8")
+    assert seek_script() in html
+    t = load_run(elbow_run).arrays["t"]
+    assert page_data(html)["clock"] == {"start": pytest.approx(t[0], abs=1e-9),
+                                        "end": pytest.approx(t[-1], abs=1e-9), "speed": 1.0}
+    ours = page_script("run.js")
+    assert "tdbsInstallSeek(" in ours and "window.tdbs.seek(" in ours
+    for own in ("animator.actions", "mixer.update", "replaceState", "location.hash"):
+        assert own not in ours, own
 
 
 def test_run_page_has_every_plot_with_names_and_units(elbow_page, elbow_run):

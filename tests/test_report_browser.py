@@ -1,9 +1,9 @@
 """Report pages rendered by headless Chromium (WebGL through SwiftShader), judged from pixels.
 
-The browser is driven over the DevTools protocol (tests/chromium_cdp.py) with the network cut
-off: each test opens a page, waits for the flag the page sets once it has drawn its cursor's
-time (``tdbsReport.ready``), and takes a screenshot. Nothing waits on a clock: a slow machine
-only takes longer.
+The browser is driven over the DevTools protocol (tests/chromium.py, as for the replay pages)
+with the network cut off: each test opens a page, waits for the flag the page sets once it has
+drawn its cursor's time (``tdbsReport.ready``), and takes a screenshot. Nothing waits on a
+clock: a slow machine only takes longer.
 
 - Simulation 1's run page renders with no console error and asks for nothing but itself;
   opened at ``#t=1.0`` and ``#t=5.0`` it shows the arm in two poses and the cursor line of the
@@ -21,12 +21,11 @@ import json
 
 import numpy as np
 import pytest
-from chromium_cdp import BROWSER, CHROMIUM
-from conftest import CONFIGS
+from chromium import BROWSER, Chromium
+from conftest import CONFIGS, elbow_masks, elbow_run_folder
 
 pytestmark = BROWSER
 
-WINDOW = (1280, 800)
 READY = "window.tdbsReport && tdbsReport.ready && tdbsReport.drawn > 0"
 CURSOR = (227, 119, 194)      # the cursor line's colour (#e377c2, run.js)
 
@@ -34,21 +33,14 @@ CURSOR = (227, 119, 194)      # the cursor line's colour (#e377c2, run.js)
 @pytest.fixture(scope="module")
 def elbow_page(tmp_path_factory):
     """Simulation 1 for 6 s (its first second is the transient; t = 5 s is on the circle)."""
-    from tdbs.config import load_config
-    from tdbs.experiment import run_experiment
     from tdbs.report import write_report
 
-    folder = tmp_path_factory.mktemp("report-browser") / "elbow"
-    run_experiment(load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 6.0)]),
-                   folder, plots=False)
-    return write_report(folder)
+    return write_report(elbow_run_folder(tmp_path_factory, "report-browser", 6.0))
 
 
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory):
-    from chromium_cdp import Browser
-
-    with Browser(CHROMIUM, WINDOW, profile_dir=tmp_path_factory.mktemp("profiles")) as b:
+    with Chromium(tmp_path_factory.mktemp("profiles")) as b:
         yield b
 
 
@@ -66,14 +58,6 @@ def _crop(image, box):
     return image[max(top, 0):top + height, max(left, 0):left + width]
 
 
-def _arm(scene):
-    """Pixels of the elbow's blue link 1 and orange link 2 (elbow.urdf colours, lit)."""
-    r, g, b = (scene[..., i] for i in range(3))
-    blue = (b > 150) & (b - r > 90) & (g < 150)
-    orange = (r > 190) & (g > 90) & (g < 190) & (b < 90)
-    return blue, orange
-
-
 def _cursor_column(plot) -> float:
     """The mean column of the cursor line's pixels in a plot's image."""
     mask = np.all(np.abs(plot - np.array(CURSOR)) <= 12, axis=2)
@@ -82,7 +66,6 @@ def _cursor_column(plot) -> float:
 
 
 def _open(browser, page, fragment=""):
-    browser.events.clear()
     browser.open(page.resolve().as_uri() + fragment)
     browser.wait_for(READY)
     return browser.screenshot()
@@ -103,7 +86,7 @@ def test_run_page_at_two_times_shows_two_poses_and_two_cursors(browser, elbow_pa
         shots[t] = (_crop(image, _box(browser, "#meshcat-pane")),
                     _crop(image, _box(browser, "#plot-error")))
     (scene_1, plot_1), (scene_5, plot_5) = shots[1.0], shots[5.0]
-    (blue_1, orange_1), (blue_5, orange_5) = _arm(scene_1), _arm(scene_5)
+    (blue_1, orange_1), (blue_5, orange_5) = elbow_masks(scene_1), elbow_masks(scene_5)
     for mask in (blue_1, orange_1, blue_5, orange_5):
         assert mask.sum() > 2000                         # both links drawn
     moved = (blue_1 ^ blue_5) | (orange_1 ^ orange_5)
@@ -124,9 +107,7 @@ def test_pressing_on_a_plot_and_seeking_move_the_cursor(browser, elbow_page):
         "return [a._offset, a._length]; })()")
     x = left + offset + length * 2.5 / 6.0
     y = top + height / 2
-    for kind in ("mousePressed", "mouseReleased"):
-        browser.page("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left",
-                     buttons=1 if kind == "mousePressed" else 0, clickCount=1)
+    browser.click(x, y)
     browser.wait_for(READY)
     assert browser.evaluate("tdbsReport.time") == pytest.approx(2.5, abs=6.0 / length * 2)
     assert browser.evaluate("location.hash").startswith("#t=2.")   # the moment, shareable
@@ -146,15 +127,12 @@ def test_study_page_opens_a_case_on_a_click(browser, tmp_path):
                        ["simulation.duration=0.5", "output.plots=false"])
     run_sweep(cases, tmp_path, jobs=1)
     page = write_report(tmp_path, check=False)
-    browser.events.clear()
     browser.open(page.resolve().as_uri())
     browser.wait_for("window.tdbsReport && tdbsReport.ready")
     assert browser.errors() == []
     assert browser.evaluate("document.querySelectorAll('#plots .plot').length") == 2
     left, top, width, height = _box(browser, "tr[data-case='1']")
-    for kind in ("mousePressed", "mouseReleased"):
-        browser.page("Input.dispatchMouseEvent", type=kind, x=left + 20, y=top + height / 2,
-                     button="left", buttons=1 if kind == "mousePressed" else 0, clickCount=1)
+    browser.click(left + 20, top + height / 2)
     browser.wait_for("location.href.endsWith('/rho%3D10/report.html') && "
                      "window.tdbsReport && tdbsReport.ready")
     assert browser.evaluate("document.title") == "tdbs report: elbow"
@@ -168,7 +146,7 @@ def test_a_zoom_of_one_time_plot_zooms_them_all(browser, elbow_page):
     ranges = browser.wait_for(
         "(() => { const r = ['voltages', 'q', 'dq'].map(id => document.getElementById("
         "'plot-' + id)._fullLayout.xaxis.range); return r.every(x => x[0] === 1 && x[1] === 2)"
-        " ? r : null; })()", guard=120)
+        " ? r : null; })()")
     assert ranges == [[1, 2]] * 3
     assert browser.evaluate("document.getElementById('plot-path')._fullLayout.xaxis.range[0]"
                             ) != 1                      # the x–y path keeps its own axes
@@ -182,16 +160,13 @@ def test_a_sample_with_no_run_kept_shows_its_figures_and_command(browser, tmp_pa
     run_montecarlo(CONFIGS / "elbow_montecarlo.yaml", tmp_path, samples=3, seed=3, jobs=1,
                    fixed=[("simulation.duration", 0.5)])
     page = write_report(tmp_path)
-    browser.events.clear()
     browser.open(page.resolve().as_uri())
     browser.wait_for("window.tdbsReport && tdbsReport.ready")
     assert browser.evaluate("document.getElementById('case-info').hidden") is True
     left, top, width, height = _box(browser, "tr[data-case='2']")
-    for kind in ("mousePressed", "mouseReleased"):
-        browser.page("Input.dispatchMouseEvent", type=kind, x=left + 20, y=top + height / 2,
-                     button="left", buttons=1 if kind == "mousePressed" else 0, clickCount=1)
+    browser.click(left + 20, top + height / 2)
     shown = browser.wait_for("!document.getElementById('case-info').hidden && "
-                             "document.getElementById('case-command').textContent", guard=120)
+                             "document.getElementById('case-command').textContent")
     assert "--out runs/sample_00002 && tdbs report runs/sample_00002" in shown
     assert browser.evaluate("location.href") == page.resolve().as_uri()   # stayed
     assert browser.errors() == []
