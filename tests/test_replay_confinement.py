@@ -484,3 +484,23 @@ def test_a_report_page_holds_the_robots_own_mesh(tmp_path):
     commands = [base64.b64decode(c) for c in
                 re.findall(r'"([A-Za-z0-9+/]+={0,2})"', listed[:listed.index("];")])]
     assert any(b"secret 0123456789abcdef" in c for c in commands)
+
+
+@pytest.mark.parametrize("flag", ["--html", "--report"])
+def test_run_with_a_page_refuses_an_outside_mesh_before_it_runs(flag, tmp_path, capsys):
+    """`tdbs run --html` / `--report` checks the robot's files once the run is built and
+    before it simulates: one line, exit 7, no result written."""
+    from tdbs.cli import main
+
+    folder = tmp_path / "robot"
+    (tmp_path / "secret.stl").write_bytes(_stl("0123456789abcdef"))
+    _robot(folder, str(tmp_path / "secret.stl"))
+    config = tmp_path / "run.yaml"
+    config.write_text("robot: robot\ncontroller: {jacobian: transpose, velocity: estimated}\n"
+                      "trajectory: {type: line, start: [0.0, 0.0], velocity: [0.0, 0.0]}\n"
+                      "simulation: {duration: 0.2, initial: {q_guess: [0.0]}}\n")
+    code = main(["run", str(config), "--out", str(tmp_path / "out"), flag])
+    err = capsys.readouterr().err
+    assert code == 7, err
+    assert str(tmp_path / "secret.stl") in err and "Traceback" not in err
+    assert not (tmp_path / "out" / "result.npz").exists()

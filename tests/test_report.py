@@ -436,3 +436,16 @@ def test_the_z1_page_with_simplified_meshes_is_within_its_budget(tmp_path):
     page = write_report(run, max_faces=5000, check=False)
     assert_self_contained(page.read_text(encoding="utf-8"))
     assert page.stat().st_size < 10e6
+
+
+def test_run_writes_its_report_with_the_run(tmp_path, capsys):
+    from conftest import CONFIGS
+
+    from tdbs.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", str(CONFIGS / "elbow.yaml"), "--out", str(out), "--no-plots",
+                 "--set", "simulation.duration=0.3", "--report"]) == 0
+    assert f"report: {out / 'report.html'}" in capsys.readouterr().out
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert "tdbsReport" in page and page.count("<html") == 1

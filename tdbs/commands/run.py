@@ -40,6 +40,9 @@ def arguments(p) -> None:
     p.add_argument("--html", nargs="?", const="replay.html", metavar="FILE",
                    help="also write a self-contained HTML replay (default FILE: "
                         "replay.html in the run folder)")
+    p.add_argument("--report", action="store_true",
+                   help="also write the run's page, RUN/report.html: the replay and the "
+                        "signals on one time cursor (docs/report.md)")
 
 
 def verdict(experiment) -> None:
@@ -67,10 +70,18 @@ def run(args) -> int:
     stop = StopFlag()
     stop.install()
     update, close = progress_bar(None, config.name, unit="step")
+
+    def built(experiment) -> None:
+        verdict(experiment)
+        if args.html or args.report:   # a mesh a page may not carry: said before the run
+            from ..replay.assets import check_robot_files
+
+            check_robot_files(experiment.plant)
+
     try:
         result = run_experiment(config, out, force=args.force, overrides=overrides,
                                 progress=update, stop=stop,
-                                plots=False if args.no_plots else None, on_built=verdict)
+                                plots=False if args.no_plots else None, on_built=built)
     finally:
         close()
     print_summary(config, result.summary)
@@ -81,6 +92,10 @@ def run(args) -> int:
         html = html if html.is_absolute() or args.html != "replay.html" else out / html
         export_html(out, html)
         print(f"  replay: {html}")
+    if args.report:
+        from ..report import write_report
+
+        print(f"  report: {write_report(out)}")
     print(f"  written to {out}/")
     return status_exit(result.summary.status)
 
