@@ -80,6 +80,9 @@ def scenario(name: str, args, folder: Path) -> dict:
     for b in burners:
         b.terminate()
     plant.wait(60)
+    if not (out / "summary.json").exists():     # the loop stopped before its first period
+        raise SystemExit(f"[{name}] tdbs hil wrote no run (exit {hil.returncode}): "
+                         f"{err.strip().splitlines()[-1] if err.strip() else ''}")
     summary = json.loads((out / "summary.json").read_text())
     events = [json.loads(line) for line in (log / "events.jsonl").read_text().splitlines()]
     end = next((e for e in events if e["event"] == "session_end"), {})

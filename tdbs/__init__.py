@@ -5,6 +5,7 @@ Time-delay control with a backstepping sliding surface (laws 34 and 36 of the pa
 """
 
 from .config import RunConfig, load_config
+from .continuation import continue_run
 from .control import (
     ComputedTorque,
     Controller,
@@ -33,7 +34,7 @@ from .errors import (
     TaskError,
     TdbsError,
 )
-from .experiment import Experiment, build, continue_run, run_experiment
+from .experiment import Experiment, build, run_experiment
 from .model import (
     DCMotor,
     Disturbance,

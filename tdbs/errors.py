@@ -260,7 +260,8 @@ EXIT_INTERRUPTED = 130
 
 #: a run's status → the exit code of ``tdbs run`` / ``tdbs continue`` (:data:`EXIT_CODES`)
 STATUS_EXIT = {"ok": EXIT_OK, "singular": SingularJacobian.exit_code, "diverged": 11,
-               "off_track": 15, "interrupted": EXIT_INTERRUPTED}
+               "off_track": 15, "interrupted": EXIT_INTERRUPTED,
+               "lost": RealtimeError.exit_code}
 
 
 def status_exit(status: str) -> int:

@@ -58,7 +58,7 @@ STATUSES = ("ok", "off_track", "singular", "diverged", "interrupted", "lost")
 #: the statuses of a run that ran to the end; of one stopped early by the law or the plant;
 #: of a finished one (a case of a study that is not run again on resume: all but interrupted)
 RAN_TO_END = ("ok", "off_track")
-STOPPED_EARLY = ("singular", "diverged")
+STOPPED_EARLY = ("singular", "diverged", "lost")
 FINISHED = RAN_TO_END + STOPPED_EARLY
 CHECKPOINT = "checkpoint.json"
 #: the resolved run configuration, which ``tdbs run RUN/config.yaml`` runs again

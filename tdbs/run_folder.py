@@ -97,7 +97,7 @@ class FolderLock:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                holder = _read_holder(fd)
+                holder = _holder_of_held(fd)
                 os.close(fd)
                 raise _locked_error(self.folder, holder) from None
             try:   # its holder may have removed the file between our open and our flock
@@ -182,6 +182,20 @@ def _hold_for_test() -> None:
     deadline = time.monotonic() + 60.0
     while release and not os.path.exists(release) and time.monotonic() < deadline:
         time.sleep(0.01)
+
+
+def _holder_of_held(fd, wait: float = 5.0) -> dict | None:
+    """The record of a lock another process holds: it writes it just after taking the lock,
+    so an empty file is waited for (a condition, not a duration: ``wait`` [s] only bounds a
+    holder that died in between)."""
+    import time
+
+    deadline = time.monotonic() + wait
+    holder = _read_holder(fd)
+    while holder is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+        holder = _read_holder(fd)
+    return holder
 
 
 def _read_holder(fd) -> dict | None:

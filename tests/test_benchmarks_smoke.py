@@ -21,7 +21,9 @@ BENCHMARKS = {
 }
 
 
-@pytest.mark.parametrize("script", sorted(BENCHMARKS))
+@pytest.mark.parametrize("script", [pytest.param(s, marks=pytest.mark.realtime)
+                                    if s == "bench_realtime.py" else s
+                                    for s in sorted(BENCHMARKS)])
 def test_benchmark_runs_quick_and_writes_its_results(script, tmp_path):
     name, extra = BENCHMARKS[script]
     proc = subprocess.run([sys.executable, str(REPO / "benchmarks" / script), "--quick",

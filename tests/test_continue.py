@@ -8,7 +8,7 @@ from conftest import CONFIGS
 
 from tdbs import Result, build, load_config
 from tdbs.cli import main
-from tdbs.experiment import continue_run
+from tdbs.continuation import continue_run
 
 
 def _pieces(config_path, ends, overrides=(), stop_after=None):

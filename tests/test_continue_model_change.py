@@ -7,8 +7,8 @@ import pytest
 from conftest import CONFIGS, ELBOW
 
 from tdbs.cli import main
+from tdbs.continuation import continue_run
 from tdbs.errors import ContinueError
-from tdbs.experiment import continue_run
 
 
 @pytest.fixture

@@ -191,7 +191,7 @@ def test_continue_until_far_away_is_bounded_like_a_run(tmp_path, capsys):
     assert main(["continue", str(run), "--until", "1e12"]) == 8
     err = capsys.readouterr().err
     assert "1e+15 samples, more than the 5e+07" in err and "Traceback" not in err
-    from tdbs.experiment import continue_run
+    from tdbs.continuation import continue_run
 
     with pytest.raises(ContinueError, match="at most 50000 s"):
         continue_run(run, until=1e12)

@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 
 from tdbs import Result, build, load_config
 from tdbs.cli import main
+from tdbs.continuation import continue_run
 from tdbs.errors import EXIT_CODES, IncompleteRun
-from tdbs.experiment import continue_run
 from tdbs.replay import load_run
 from tdbs.run_folder import LOCK, MANIFEST, RunFolderNotice, verify
 from tdbs.sweep import Case, pending_cases

@@ -24,7 +24,7 @@ def arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ..experiment import continue_run
+    from ..continuation import continue_run
     from ..progress import progress_bar
 
     stop = StopFlag()

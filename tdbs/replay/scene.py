@@ -1,5 +1,8 @@
 """The replay scene: a run drawn into any meshcat visualizer, live or recorded.
 
+One module over 500 lines: drawing, framing and the camera work on the same frames and
+view axes, and read best together (the meshes' confinement is :mod:`tdbs.replay.assets`).
+
 What is drawn, under ``/meshcat/tdbs``:
 
 - ``robot/visuals/...``: the arm's visual geometry from its URDF (boxes, cylinders and spheres
