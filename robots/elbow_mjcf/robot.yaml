@@ -1,6 +1,6 @@
 # The paper's two-link elbow arm (Section 7) described in MJCF, MuJoCo's format, instead of
 # URDF: the same bodies, joints and inertias as robots/elbow/elbow.urdf, read by Pinocchio's
-# MJCF parser (tests/test_mjcf.py checks D(q), h and J equal the URDF's). Paths are relative
+# MJCF parser (tests/model/test_loading_mjcf.py checks D(q), h and J equal the URDF's). Paths are relative
 # to this folder.
 name: elbow_mjcf
 mjcf: elbow.xml

@@ -4,7 +4,7 @@ A command is a :class:`Command`: its name, one line of help, an example and the 
 end its ``--help``, a function that declares its arguments on its parser and one that runs it
 and returns the exit code (:mod:`tdbs.errors` holds every exit code). Adding a command is one
 module in this package plus one line in :data:`BUILTIN`; from outside the package,
-:func:`register` adds one (``tests/test_commands.py`` adds a toy one and runs it).
+:func:`register` adds one (``tests/commands/test_registry.py`` adds a toy one and runs it).
 
 A command module imports its heavy dependencies inside its ``run`` function, so that building
 the parser (every ``tdbs`` call) stays fast.

@@ -4,7 +4,7 @@ r"""The TDC-backstepping law in Python: the reference backend (laws 34 and 36 of
 :mod:`tdbs.control.tdc_backstepping`'s docstring): the time-delay estimate (8) by
 :class:`TimeDelayEstimator`, the sliding variable (22)/(35), the switching term (33), ν of
 (34)/(36) and the command (9), with Constraint 2.1. Every other backend is tested equal to it
-to 1e-12 (tests/test_backends.py).
+to 1e-12 (tests/cross/test_backends.py).
 
 The step is written for a 1 kHz loop (docs/performance.md): the model terms come from one
 forward-kinematics pass (:meth:`~tdbs.model.Robot.jacobian_and_drift`) and intermediate

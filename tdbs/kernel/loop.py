@@ -7,7 +7,7 @@ the shipped path types (``loop references`` and ``loop task kinds`` of
 (``run_loop`` of ``src/loop.cpp``): the reference, the true plant's measurement, the law,
 the amplifier (clip to ±u_max), the log into the simulator's preallocated arrays and the RK4,
 in the Python loop's order, so the log equals the Python loop's to 1e-12
-(tests/test_backends.py). The loop returns to Python every 1 % of the run (progress, the
+(tests/cross/test_backends.py). The loop returns to Python every 1 % of the run (progress, the
 ``stop`` callable, Ctrl-C) and at any period out of the ordinary (a state that is not finite,
 an error beyond ``max_error``, a singular Jacobian): the Python loop then does that period
 and says why, as without the compiled loop.

@@ -5,7 +5,7 @@ config's ``plant`` section beside ``engine``, ``disturbance`` and ``saturation``
 function that builds its plant. A plant is anything that keeps the :class:`Plant` protocol
 (tdbs's RK4 :class:`~tdbs.sim.plant.Plant` and :class:`~tdbs.sim.mujoco_plant.MujocoPlant`
 do). :data:`ENGINES` is a plain dict filled here by guarded imports; :func:`register_engine`
-adds one from outside the package (``tests/test_engines.py`` adds a toy Euler plant), and the
+adds one from outside the package (``tests/sim/test_engines.py`` adds a toy Euler plant), and the
 config schema reads the names it accepts from it. Adding an engine: one module with its plant,
 its config model and a function that builds the plant, plus one line in :func:`_builtin`.
 """

@@ -23,8 +23,8 @@ with the drives' passive torque :math:`h_p = B\dot q + F_d\dot q + F_s(\dot q) +
   the run is);
 - the final combination y + h/6 (k₁ + 2k₂ + 2k₃ + k₄) is one product with the weights.
 
-The results equal the plain RK4 of tests/test_plant.py to rounding (the sums run in another
-order); the compiled RK4 equals this one to 1e-12 (tests/test_backends.py).
+The results equal the plain RK4 of tests/sim/test_plant.py to rounding (the sums run in another
+order); the compiled RK4 equals this one to 1e-12 (tests/cross/test_backends.py).
 """
 
 from __future__ import annotations

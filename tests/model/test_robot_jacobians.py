@@ -22,7 +22,7 @@ import pytest
 
 from tdbs.model import DCMotor, Drive, Drives, Robot, TaskSpace, load_robot
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 H = 1e-5  # finite-difference step [rad] (position) or [s] along q + t·q̇
 N_STATES = 25

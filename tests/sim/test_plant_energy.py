@@ -17,7 +17,7 @@ import pytest
 from tdbs.model import DCMotor, Drive, Robot, load_robot
 from tdbs.sim import Plant
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 DT = 1e-3  # [s]
 DURATION = 3.0  # [s]
 

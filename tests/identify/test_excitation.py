@@ -81,7 +81,7 @@ def test_the_chosen_excitation_is_better_conditioned_than_random_ones():
 def test_estimate_errors_name_the_key(tmp_path, estimate, expected):
     from pathlib import Path
 
-    repo = Path(__file__).resolve().parents[1]
+    repo = Path(__file__).resolve().parents[2]
     config = tmp_path / "c.yaml"
     text = (repo / "configs" / "elbow.yaml").read_text().replace(
         "robot: ../robots/elbow", f"robot: {repo / 'robots' / 'elbow'}\nestimate: "

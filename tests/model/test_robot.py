@@ -19,7 +19,7 @@ import pytest
 from tdbs.errors import RobotModelError
 from tdbs.model import Uncertainty, estimate, load_robot
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 ELBOW = REPO / "robots" / "elbow"
 
 N_STATES = 200

@@ -21,7 +21,7 @@ from tdbs.cli import main
 from tdbs.errors import EXIT_CODES, FrameNotFound, RobotModelError
 from tdbs.model import load_robot
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 ELBOW = REPO / "robots" / "elbow"
 
 

@@ -18,7 +18,7 @@ from tdbs.experiment import build
 from tdbs.identify import identify
 from tdbs.identify.regressor import layout, nominal_parameters
 
-ELBOW_CONFIG = Path(__file__).resolve().parents[1] / "configs" / "elbow.yaml"
+ELBOW_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "elbow.yaml"
 
 
 @pytest.fixture(scope="module")

@@ -52,7 +52,7 @@ def test_signal_stops_the_run_and_saves_results(tmp_path, sig):
     assert result.t.size == summary["steps"] > 100
     assert np.all(np.isfinite(result.q))
     assert "Traceback" not in stderr
-    # the interrupted run goes on from where it stopped (tests/test_continue.py: bit for bit)
+    # the interrupted run goes on from where it stopped (tests/test_continuation.py: bit for bit)
     until = result.t[-1] + 0.2
     assert main(["continue", str(out), "--until", str(until), "--no-plots"]) == 0
     continued = Result.load(out)

@@ -2,11 +2,11 @@
 
 The LAPACK-direct Jacobian strategies against numpy.linalg's inverses, the fused model calls
 against Pinocchio's single ones, the quaternion pose error against rotation matrices, the
-fused RK4 layout against the textbook RK4 scheme on Robot.forward_dynamics (tests/test_plant.py
+fused RK4 layout against the textbook RK4 scheme on Robot.forward_dynamics (tests/sim/test_plant.py
 checks the physics against scipy's solve_ivp), the trajectories against their formulas, and a
 one-period hand calculation of the law. The law itself exists once (tdbs/control/
-tdc_backstepping.py); tests/test_controller.py checks it against the closed forms of its own
-error dynamics.
+tdc_backstepping.py); tests/control/test_tdc_backstepping.py checks it against the closed
+forms of its own error dynamics.
 """
 
 from __future__ import annotations

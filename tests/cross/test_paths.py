@@ -1,6 +1,6 @@
 """Every way to run the same thing gives the same answer: the CLI and the Python API, a run
 from the source folder and one from another folder, the Python and the compiled backend
-(tests/test_backends.py holds the last pair)."""
+(tests/cross/test_backends.py holds the last pair)."""
 
 import os
 import subprocess

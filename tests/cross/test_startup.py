@@ -28,7 +28,7 @@ from tdbs.plots import (
 )
 from tdbs.results import Result
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 ELBOW = REPO / "robots" / "elbow"
 SPHERE = '<geometry><sphere radius="0.03"/></geometry>'
 

@@ -2,7 +2,7 @@
 true plant's measurement, the law, the amplifier and the log run in C++ where the run
 allows, and give the Python loop's log to 1e-12, stop where it stops and say what it says.
 
-Every shipped config is compared in tests/test_backends.py; here the path types no shipped
+Every shipped config is compared in tests/cross/test_backends.py; here the path types no shipped
 config uses (line, minimum jerk), the amplifier's saturation, the stops (divergence, a
 singular Jacobian, ``stop``) and the continuation of a stopped run. The Python loop is the
 reference.
