@@ -20,6 +20,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .config import CONTROLLER_TYPES, load_config, parse_overrides
+from .control.base import PAPER_LAWS
 from .errors import ConfigError
 from .results import Result
 from .sweep import Case, locks_study, run_cases, write_table
@@ -27,10 +28,7 @@ from .sweep import Case, locks_study, run_cases, write_table
 __all__ = ["PRESETS", "make_cases", "run_compare", "COLUMNS"]
 
 #: names for the paper's two laws, as settings of ``tdc_backstepping``
-PRESETS = {
-    "law34": {"type": "tdc_backstepping", "jacobian": "inverse", "velocity": "measured"},
-    "law36": {"type": "tdc_backstepping", "jacobian": "transpose", "velocity": "estimated"},
-}
+PRESETS = {name: {"type": "tdc_backstepping", **law} for name, law in PAPER_LAWS.items()}
 
 COLUMNS = ("controller", "type", "status", "max_error_m", "max_error_after_transient_m",
            "rms_error_m", "final_error_m", "max_abs_u_V", "saturation_fraction",
@@ -148,7 +146,3 @@ def _plot(cases, table, out: Path, title: str) -> None:
     axes[-1, 0].set_xlabel("time [s]")
     axes[0, 0].set_title(f"{title}: voltages")
     save_png(fig, out / "voltages.png")
-
-
-def _mm(value) -> str:
-    return "—" if value is None else f"{1e3 * value:.3f}"

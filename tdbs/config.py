@@ -7,56 +7,53 @@ relative to the folder of the config file. Errors name the file, the key path an
 from __future__ import annotations
 
 import copy
+from dataclasses import fields
 from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import (
+    ConfigDict,
     Field,
     PositiveFloat,
     PositiveInt,
-    StrictBool,
+    ValidationError,
+    create_model,
     field_validator,
     model_validator,
 )
 
 from ._yaml import KeyedValueError, Strict, parse_yaml, read_yaml, validate
-from .control.jacobian import STRATEGIES
+from .controller_config import (
+    CONTROLLER_CONFIGS,
+    CONTROLLER_TYPES,
+    ComputedTorqueConfig,
+    ControllerConfig,
+    Flag,
+    JacobianTransposePDConfig,
+    JointPIDConfig,
+    NonNegative,
+    TDCBacksteppingConfig,
+    TDEFilterConfig,
+)
 from .errors import ConfigError
+from .model.uncertainty import MAY_BE_ZERO, Uncertainty
+from .sim.engines import ENGINES
 
 __all__ = ["RunConfig", "ControllerConfig", "TDCBacksteppingConfig", "SensorsConfig",
            "ComputedTorqueConfig", "JacobianTransposePDConfig", "JointPIDConfig",
            "MonteCarloConfig", "SampledParameter",
            "CONTROLLER_TYPES", "load_config", "parse_overrides", "apply_overrides",
-           "split_values"]
+           "split_values", "CONTROLLER_CONFIGS", "TDEFilterConfig"]
 
-NonNegative = Annotated[float, Field(ge=0)]
-#: a switch: true or false only (a number is refused, so `voltage_limit: 0` cannot lift the
-#: limit by accident)
-Flag = StrictBool
-#: the Jacobian strategies a config accepts: the names of the one registry
-StrategyName = Literal[tuple(STRATEGIES)]  # type: ignore[valid-type]
-#: computed torque needs a right inverse: every strategy but the transpose
-InverseStrategyName = Literal[tuple(n for n in STRATEGIES if n != "transpose")]  # type: ignore
 Factor = Annotated[float, Field(gt=0)]
 
-
-class UncertaintyConfig(Strict):
-    """Estimate/true factors [-]; see tdbs.model.uncertainty."""
-
-    kinematics: Factor = 1.0
-    tool: Factor = 1.0
-    mass: Factor = 1.0
-    com: Factor = 1.0
-    inertia: Factor = 1.0
-    r: Factor = 1.0
-    Jm: Factor = 1.0
-    R: Factor = 1.0
-    Km: Factor = 1.0
-    Kb: Factor = 1.0
-    Bm: NonNegative = 1.0
-    Fd: NonNegative = 1.0
-    Fs: NonNegative = 1.0
-    disturbance: NonNegative = 0.0
+#: Estimate/true factors [-], one key per field of tdbs.model.Uncertainty (its defaults; 0
+#: allowed where the model allows it)
+UncertaintyConfig = create_model(
+    "UncertaintyConfig", __base__=Strict, __doc__="Estimate/true factors [-]; see "
+    "tdbs.model.uncertainty.",
+    **{f.name: (NonNegative if f.name in MAY_BE_ZERO else Factor, f.default)
+       for f in fields(Uncertainty)})
 
 
 class PayloadConfig(Strict):
@@ -64,139 +61,58 @@ class PayloadConfig(Strict):
     offset: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3)  # [m]
 
 
-class TDEFilterConfig(Strict):
-    """Butterworth low-pass on the time-delay estimate (not in the paper; docs/sensors.md)."""
-
-    cutoff: PositiveFloat               # [Hz], below the Nyquist frequency 1/(2λ)
-    order: Literal[1, 2] = 1
-    input: Literal["estimate", "acceleration"] = "estimate"   # ĥ of Eq. (8), or q̈ in it
-
-
-class TDCBacksteppingConfig(Strict):
-    """Laws (34)/(36) of the paper: time-delay control with a backstepping sliding surface."""
-
-    type: Literal["tdc_backstepping"] = "tdc_backstepping"
-    jacobian: StrategyName = "inverse"
-    velocity: Literal["measured", "estimated"] = "measured"
-    mu: PositiveFloat = 10.0            # [1/s]
-    sigma: PositiveFloat = 0.1          # [m/s]
-    rho: NonNegative = 5.0              # [m/s²]
-    period: PositiveFloat = 0.001       # λ [s]
-    inertia: Literal["estimated", "diagonal"] = "estimated"
-    inertia_diagonal: list[PositiveFloat] | None = None   # [kg·m²]
-    singular_rcond: PositiveFloat = 1e-3                  # inverse: refuse below this
-    pinv_rcond: PositiveFloat = 1e-6                      # pinv: singular-value cut-off
-    damping: PositiveFloat = 0.05                         # dls: λ or λ_max [m]
-    manipulability_threshold: PositiveFloat | None = None  # dls: w₀ [m²]
-    posture_gain: NonNegative = 0.0                       # null-space k_p [1/s²]; 0 = off
-    posture_damping: NonNegative | None = None            # k_d [1/s]; default 2√k_p
-    q_rest: list[float] | None = None                     # [rad]; default mid-limits
-    tde_filter: TDEFilterConfig | None = None   # low-pass on the estimate of Eq. (8); None: off
-    voltage_limit: Flag | None = None   # the law clips to ±û_max (Constraint 2.1); None:
-    #                                     simulation.voltage_limit
-
-    def jacobian_options(self) -> dict:
-        return _jacobian_options(self)
-
-
-def _jacobian_options(c) -> dict:
-    """The chosen strategy's options from its config keys (the registry says which)."""
-    return {option: getattr(c, key)
-            for key, option in STRATEGIES[c.jacobian].config_options.items()}
-
-
-class ComputedTorqueConfig(Strict):
-    """Task-space computed torque on the estimated model, no time-delay estimation.
-
-    The defaults are the TDC's own linear gains inside its boundary layer with the paper's
-    μ = 10, σ = 0.1, ρ = 5: k_d = μ + ρ/σ = 60 1/s, k_p = μ ρ/σ = 500 1/s².
-    """
-
-    type: Literal["computed_torque"]
-    kp: PositiveFloat = 500.0           # [1/s²]
-    kd: PositiveFloat = 60.0            # [1/s]
-    period: PositiveFloat = 0.001       # control period [s]
-    velocity: Literal["measured", "estimated"] = "measured"
-    jacobian: InverseStrategyName = "inverse"
-    singular_rcond: PositiveFloat = 1e-3
-    pinv_rcond: PositiveFloat = 1e-6
-    damping: PositiveFloat = 0.05
-    manipulability_threshold: PositiveFloat | None = None
-    voltage_limit: Flag | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
-
-    def jacobian_options(self) -> dict:
-        return _jacobian_options(self)
-
-
-class JacobianTransposePDConfig(Strict):
-    """Jacobian-transpose PD in task space with gravity compensation (Takegaki–Arimoto).
-
-    The defaults give the TDC's stiffness 500 1/s² to the elbow's largest task inertia on the
-    paper's circle (16.8 kg): k_p = 8000 N/m, k_d = 1000 N·s/m.
-    """
-
-    type: Literal["jacobian_transpose_pd"]
-    kp: PositiveFloat = 8000.0          # [N/m]
-    kd: NonNegative = 1000.0            # [N·s/m]
-    period: PositiveFloat = 0.001       # control period [s]
-    velocity: Literal["measured", "estimated"] = "estimated"
-    gravity: Flag = True                # add Ĝ(q) of the estimated model
-    voltage_limit: Flag | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
-
-
-class JointPIDConfig(Strict):
-    """Joint-space PID on the inverse kinematics of the path, solved on the estimated model."""
-
-    type: Literal["joint_pid"]
-    kp: PositiveFloat = 30000.0         # [V/rad]
-    ki: NonNegative = 300000.0          # [V/(rad·s)]
-    kd: NonNegative = 300.0             # [V·s/rad]
-    period: PositiveFloat = 0.001       # control period [s]
-    gravity: Flag = False               # add Ĝ(q)/K̂ of the estimated model [V]
-    voltage_limit: Flag | None = None   # the law clips to ±û_max; None: simulation.voltage_limit
-
-
 #: the most samples one run holds in memory (a 7-joint pose task's log at 1e8 samples: 46 GB)
 MAX_SAMPLES = 50_000_000
 
-CONTROLLER_TYPES = ("tdc_backstepping", "computed_torque", "jacobian_transpose_pd", "joint_pid")
-
-ControllerConfig = Annotated[
-    TDCBacksteppingConfig | ComputedTorqueConfig | JacobianTransposePDConfig | JointPIDConfig,
-    Field(discriminator="type")]
-
-
-class ObstacleConfig(Strict):
-    """A box in the world that a sphere at the task frame touches (MuJoCo plant only)."""
-
-    center: Annotated[list[float], Field(min_length=3, max_length=3)]      # [m]
-    half_size: Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]  # [m]
-    tip_radius: PositiveFloat = 0.01    # [m], the sphere at the task frame
-
-
 class PlantConfig(Strict):
-    """The true plant itself (not the estimate): its engine and factors."""
+    """The true plant itself (not the estimate): its engine and factors.
+
+    The other keys of the section are the engine's own settings, validated by the engine's
+    config model (``tdbs.sim.engines.ENGINES[engine].options``; :attr:`options`)."""
+
+    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
 
     disturbance: NonNegative = 1.0      # scales T_d of the actuator file (constant, amplitude)
     # the amplifier clips what it applies to ±u_max of the true drives; None:
     # simulation.voltage_limit
     saturation: Flag | None = None
-    # pinocchio: tdbs's RK4 on Pinocchio's dynamics; mujoco: MuJoCo's (docs/engines.md)
-    engine: Literal["pinocchio", "mujoco"] = "pinocchio"
-    # MuJoCo plant: tdbs's reading of F_s per RK4 stage, or MuJoCo's frictionloss
-    static_friction: Literal["tdbs", "frictionloss"] = "tdbs"
-    joint_limits: Flag = True           # MuJoCo plant: the URDF's limits as constraints
-    obstacle: ObstacleConfig | None = None   # MuJoCo plant: contact with a box
+    # pinocchio: tdbs's RK4 on Pinocchio's dynamics; mujoco: MuJoCo's (docs/engines.md); the
+    # names of the engine registry
+    engine: str = "pinocchio"
+
+    @field_validator("engine")
+    @classmethod
+    def _registered_engine(cls, v):
+        if v not in ENGINES:
+            raise ValueError(f"the plant engines are {', '.join(ENGINES)}, not '{v}'")
+        return v
 
     @model_validator(mode="after")
-    def _mujoco_only(self):
-        if self.engine == "pinocchio":
-            for key, default in (("static_friction", "tdbs"), ("obstacle", None),
-                                 ("joint_limits", True)):
-                if getattr(self, key) != default:
-                    raise KeyedValueError(key, f"plant.{key} is a setting of the MuJoCo "
-                                          "plant: set plant.engine: mujoco")
+    def _engine_settings(self):
+        self.options      # noqa: B018  (validated now, so a wrong key names its line)
         return self
+
+    @property
+    def options(self):
+        """The engine's settings, an instance of its config model."""
+        engine = ENGINES[self.engine]
+        given = dict(self.model_extra or {})
+        declared = [k for e in ENGINES.values() for k in e.options.model_fields]
+        for key in sorted(given, key=lambda k: declared.index(k) if k in declared else 1e9):
+            if key not in engine.options.model_fields:
+                other = next((e for e in ENGINES.values() if key in e.options.model_fields),
+                             None)
+                raise KeyedValueError(key, f"plant.{key} is a setting of {other.label}: set "
+                                      f"plant.engine: {other.name}" if other else
+                                      f"plant.{key} is not a key of {engine.label} (its "
+                                      "keys: " + (", ".join(engine.options.model_fields)
+                                                  or "none") + ")")
+        try:
+            return engine.options.model_validate(given)
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            raise KeyedValueError(".".join(str(p) for p in first["loc"]),
+                                  first["msg"]) from None
 
 
 class SampledParameter(Strict):

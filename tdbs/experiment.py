@@ -1,14 +1,9 @@
-"""From a :class:`~tdbs.config.RunConfig` to objects, a simulation and a run folder.
-
-Over 500 lines: the builders, and the two entry points that run them into a folder
-(:func:`run_experiment`, :func:`continue_run`) with the helpers they share; continuing a run
-could move to a module of its own.
-"""
+"""From a :class:`~tdbs.config.RunConfig` to objects, a simulation and a run folder
+(continuing a run folder: :mod:`tdbs.continuation`)."""
 
 from __future__ import annotations
 
 import json
-import math
 from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -16,28 +11,26 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .config import MAX_SAMPLES, RunConfig
-from .control import Controller, TDCBackstepping
-from .control.computed_torque import ComputedTorque
-from .control.joint_pid import JointPID
-from .control.transpose_pd import JacobianTransposePD
+from .config import RunConfig
+from .control import Controller
+from .controller_config import CONTROLLER_CONFIGS
 from .errors import (
     ConfigError,
-    ContinueError,
     RobotModelError,
     TaskError,
 )
 from .model import Disturbance, Robot, Uncertainty, estimate, load_robot
 from .model.ik import check_reachable, check_within_limits, distance, inverse_kinematics, miss
-from .results import Result, summarize
-from .run_folder import changed_model_files, lock, model_files, prepare_output, writing
+from .results import Result
+from .run_folder import model_files, prepare_output, writing
 from .sim import simulate
 from .sim.sensors import Sensors
-from .sim.simulate import judged_error, track_status
+from .sim.simulate import make_plant
+from .summary import RunSummary
 from .trajectories import Circle, JointFourier, Line, MinimumJerk, Pose, Trajectory
 
 __all__ = ["Experiment", "BuildCache", "build", "build_controller", "build_sensors",
-           "run_experiment", "continue_run", "prepare_output", "CONTROLLER_BUILDERS"]
+           "run_experiment", "save_run", "prepare_output", "CONTROLLER_BUILDERS"]
 
 
 @dataclass
@@ -72,8 +65,8 @@ class Experiment:
             checkpoint = None
         result = simulate(self.plant, self.controller, self.trajectory,
                           duration=sim.duration, substeps=self.config.substeps, q0=self.q0,
-                          engine=self.config.plant.engine, engine_options=engine_options(
-                              self.config.plant),
+                          engine=self.config.plant.engine,
+                          engine_options=self.config.plant.options,
                           dq0=self.dq0, saturation=self.config.amplifier_saturation,
                           max_error=sim.max_error, backend=self.backend,
                           tolerance=sim.tolerance,
@@ -84,10 +77,10 @@ class Experiment:
 
     def _described(self, result: Result) -> Result:
         """``result`` with the start and the config that made it in its summary."""
-        result.summary["q0_rad"] = self.q0.tolist()
-        result.summary["config"] = self.config.model_dump(exclude={"base_dir"})
-        # where the config's relative paths start, for 'tdbs continue'
-        result.summary["config_dir"] = self.config.base_dir
+        result.summary = RunSummary.from_json(result.summary).replace(
+            q0_rad=self.q0.tolist(), config=self.config.model_dump(exclude={"base_dir"}),
+            # where the config's relative paths start, for 'tdbs continue'
+            config_dir=self.config.base_dir)
         return result
 
 
@@ -215,49 +208,9 @@ def build(config: RunConfig, backend: str = "auto", *, cache: BuildCache | None 
         raise
 
 
-def _tdc_backstepping(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
-    return TDCBackstepping(
-        estimated, mu=c.mu, sigma=c.sigma, rho=c.rho, period=c.period, jacobian=c.jacobian,
-        velocity=c.velocity, inertia=c.inertia, inertia_diagonal=c.inertia_diagonal,
-        voltage_limit=voltage_limit, jacobian_options=c.jacobian_options(),
-        posture_gain=c.posture_gain, posture_damping=c.posture_damping, q_rest=c.q_rest,
-        backend=backend, **_filter_options(c.tde_filter))
-
-
-def _filter_options(f) -> dict:
-    if f is None:
-        return {}
-    return {"tde_filter_cutoff": f.cutoff, "tde_filter_order": f.order,
-            "tde_filter_input": f.input}
-
-
-def _computed_torque(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
-    return ComputedTorque(estimated, kp=c.kp, kd=c.kd, period=c.period, velocity=c.velocity,
-                          jacobian=c.jacobian, jacobian_options=c.jacobian_options(),
-                          voltage_limit=voltage_limit)
-
-
-def _jacobian_transpose_pd(c, estimated: Robot, voltage_limit: bool, backend: str) -> Controller:
-    return JacobianTransposePD(estimated, kp=c.kp, kd=c.kd, period=c.period,
-                               velocity=c.velocity, gravity=c.gravity,
-                               voltage_limit=voltage_limit)
-
-
-def _joint_pid(c, estimated: Robot, voltage_limit: bool, backend: str,
-               trajectory=None) -> Controller:
-    reference = trajectory.joint if isinstance(trajectory, JointFourier) else None
-    return JointPID(estimated, kp=c.kp, ki=c.ki, kd=c.kd, period=c.period, gravity=c.gravity,
-                    voltage_limit=voltage_limit, reference=reference)
-
-
-#: controller.type → builder(controller config, estimated model, voltage_limit, backend);
-#: joint_pid's also takes the trajectory (a joint-space path is followed as it is)
-CONTROLLER_BUILDERS = {
-    "tdc_backstepping": _tdc_backstepping,
-    "computed_torque": _computed_torque,
-    "jacobian_transpose_pd": _jacobian_transpose_pd,
-    "joint_pid": _joint_pid,
-}
+#: controller.type → builder(controller config, estimated model, voltage_limit, backend): each
+#: section builds its own controller (tdbs/controller_config.py)
+CONTROLLER_BUILDERS = {name: section.build for name, section in CONTROLLER_CONFIGS.items()}
 
 
 def build_controller(config: RunConfig, estimated: Robot, backend: str = "auto",
@@ -267,10 +220,8 @@ def build_controller(config: RunConfig, estimated: Robot, backend: str = "auto",
     if config.trajectory.type == "fourier" and c.type != "joint_pid":
         raise ConfigError("a joint-space path (trajectory.type: fourier) is followed by "
                           "controller.type: joint_pid", key="controller.type")
-    extra = {"trajectory": trajectory} if c.type == "joint_pid" else {}
     try:
-        return CONTROLLER_BUILDERS[c.type](c, estimated, config.law_voltage_limit, backend,
-                                           **extra)
+        return c.build(estimated, config.law_voltage_limit, backend, trajectory)
     except ValueError as exc:
         raise ConfigError(str(exc), key="controller") from None
 
@@ -290,17 +241,6 @@ def build_sensors(config: RunConfig, plant: Robot) -> Sensors | None:
     except ValueError as exc:
         raise ConfigError(str(exc), key="sensors") from None
     return None if sensors.ideal else sensors
-
-
-def engine_options(plant) -> dict:
-    """The MuJoCo plant's settings of a config's ``plant`` section (docs/engines.md)."""
-    if plant.engine != "mujoco":
-        return {}
-    obstacle = None if plant.obstacle is None else {
-        "center": plant.obstacle.center, "half_size": plant.obstacle.half_size}
-    return {"static_friction": plant.static_friction, "joint_limits": plant.joint_limits,
-            "obstacle": obstacle,
-            "tip_radius": 0.01 if plant.obstacle is None else plant.obstacle.tip_radius}
 
 
 def true_plant(config: RunConfig, robot: Robot) -> Robot:
@@ -348,11 +288,10 @@ def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> 
             check_reachable(plant, trajectory, config.simulation.duration, q0)
         else:
             cache.check_reachable(config, plant, trajectory, q0)
-    if config.plant.obstacle is not None:    # the tip inside it at t = 0: refused now
-        from .sim.mujoco_plant import MujocoPlant
-
-        MujocoPlant(plant, config.controller.period, **engine_options(config.plant)).reset(
-            0.0, q0, np.zeros(plant.n))
+    if getattr(config.plant.options, "obstacle", None) is not None:
+        # the tip inside the obstacle at t = 0: refused now, before the run
+        make_plant(plant, config.controller.period, engine=config.plant.engine,
+                   engine_options=config.plant.options).reset(0.0, q0, np.zeros(plant.n))
     dq0 = config.simulation.initial.dq0
     return Experiment(config, plant, estimated, controller, trajectory, q0,
                       None if dq0 is None else np.array(dq0, dtype=float),
@@ -405,8 +344,7 @@ def start_guess(config: RunConfig, plant: Robot) -> np.ndarray:
             if len(value) != plant.n:
                 break  # initial_configuration reports the wrong length with its key
             return np.array(value, dtype=float)
-    return 0.5 * (np.clip(plant.lower_limits, -np.pi, np.pi) +
-                  np.clip(plant.upper_limits, -np.pi, np.pi))
+    return plant.rest_posture
 
 
 def initial_configuration(config: RunConfig, plant: Robot, trajectory: Trajectory):
@@ -461,14 +399,14 @@ def run_experiment(config: RunConfig, out, *, force=False, overrides=(), progres
             recorded["model_files"] = model_files(config.robot_path, config.source)
 
         def save_so_far(partial: Result) -> None:
-            partial.summary.update(recorded)
+            partial.summary = partial.summary.replace(**recorded)
             partial.save(out)
 
         result = experiment.simulate(progress=progress, stop=stop,
                                      checkpoint=None if out is None else save_so_far)
-        result.summary.update(recorded)
+        result.summary = result.summary.replace(**recorded)
         if out is not None:
-            _save(result, experiment, out, plots)
+            save_run(result, experiment, out, plots)
     return result
 
 
@@ -477,7 +415,7 @@ def run_label(name, overrides) -> str:
     return f"{name} ({', '.join(overrides)})" if overrides else str(name)
 
 
-def _save(result: Result, experiment: Experiment, out, plots) -> None:
+def save_run(result: Result, experiment: Experiment, out, plots) -> None:
     """The run and its plots into ``out``, as one whole (:meth:`Result.save`)."""
     config = experiment.config
     derived = None
@@ -489,145 +427,3 @@ def _save(result: Result, experiment: Experiment, out, plots) -> None:
                      title=result.summary.get("label") or config.name,
                      format=config.output.plot_format)
     result.save(out, derived)
-
-
-def continue_run(run_dir, *, until=None, out=None, force=False, progress=None, stop=None,
-                 plots=None, allow_model_change=False) -> Result:
-    """Continue the run in ``run_dir`` from its last sample to ``until`` [s] (default: the
-    duration it was configured with) and save the whole run, earlier samples and new ones,
-    into ``out`` (default: ``run_dir`` itself, replaced as one whole).
-
-    The result equals one run of the same config to ``until``, sample for sample (the
-    plant's state, the held voltages and the controller's and sensors' memory come from the
-    run's ``checkpoint.json``); the figures of the summary cover the whole run. ``run_dir``
-    (and ``out``) stay locked until it is saved; the run so far is saved every
-    ``output.checkpoint_every`` [s] of wall time, as by :func:`run_experiment`.
-
-    Raises:
-        ContinueError: no result or checkpoint in ``run_dir``, nothing left to run, or the
-            robot's files (or the config file) changed since the run, unless
-            ``allow_model_change``.
-    """
-    run_dir = Path(run_dir)
-    if not (run_dir / "result.npz").exists():
-        raise ContinueError("no result.npz here: not a run folder", file=run_dir,
-                            hint="give the folder a 'tdbs run' wrote")
-    with lock(run_dir):
-        if out is not None and Path(out).resolve() != run_dir.resolve():
-            with writing(out, force) as out:
-                return _continue(run_dir, until, out, progress, stop, plots,
-                                 allow_model_change)
-        return _continue(run_dir, until, run_dir, progress, stop, plots, allow_model_change)
-
-
-def _continue(run_dir: Path, until, out: Path, progress, stop, plots,
-              allow_model_change: bool) -> Result:
-    try:
-        earlier = Result.load(run_dir)
-    except (OSError, ValueError) as exc:
-        raise ContinueError(f"cannot read the run: {exc}", file=run_dir) from None
-    status = earlier.summary.get("status", "?")
-    if "realtime" in earlier.summary:
-        raise ContinueError("a real-time run (tdbs hil) cannot be continued: its plant was "
-                            "another process (or an arm), whose state this folder does not "
-                            "hold", file=run_dir,
-                            hint="run 'tdbs hil' again, or 'tdbs run' the config offline")
-    if earlier.checkpoint is None:
-        raise ContinueError(f"no checkpoint.json: a run that stopped '{status}' cannot be "
-                            "continued (only runs that ended 'ok' or were interrupted)",
-                            file=run_dir, hint="start a new run with 'tdbs run'")
-    config = _config_of(earlier.summary, run_dir)
-    period = config.controller.period
-    t_last = float(earlier.checkpoint["t"])
-    until = config.simulation.duration if until is None else float(until)
-    if not math.isfinite(until):
-        raise ContinueError(f"--until {until} is not a finite time", file=run_dir,
-                            hint="give the end time in seconds, e.g. --until 20")
-    if until / period + 1 > MAX_SAMPLES:       # as a run's duration (RunConfig's check)
-        raise ContinueError(f"--until {until:g} s at controller.period = {period:g} s is "
-                            f"{until / period + 1:.3g} samples, more than the "
-                            f"{MAX_SAMPLES:.0e} a run holds in memory", file=run_dir,
-                            hint=f"continue to at most {(MAX_SAMPLES - 1) * period:g} s")
-    if until < t_last + 0.5 * period:
-        raise ContinueError(f"the run already reached t = {t_last:g} s; nothing to run to "
-                            f"t = {until:g} s", file=run_dir,
-                            hint=f"pass --until a time after {t_last:g} s to extend it")
-    recorded = earlier.summary.get("model_files")
-    changed = changed_model_files(recorded) if isinstance(recorded, dict) else []
-    if changed and not allow_model_change:
-        more = f" (and {len(changed) - 1} more)" if len(changed) > 1 else ""
-        raise ContinueError(f"the model changed since this run: {changed[0]}{more}",
-                            file=run_dir, hint="start a new run with 'tdbs run', or pass "
-                            "--allow-model-change to go on with the robot's files as they "
-                            "are now (the run's own config is used either way)")
-    config = config.model_copy(update={"simulation": config.simulation.model_copy(
-        update={"duration": until})})
-    experiment = build(config)
-    files = model_files(config.robot_path, config.source)
-
-    def joined(piece: Result) -> Result:
-        result = _joined(earlier, piece, experiment)
-        result.summary["model_files"] = files
-        return result
-
-    try:
-        piece = experiment.simulate(progress=progress, stop=stop, start=earlier.checkpoint,
-                                    checkpoint=lambda partial: joined(partial).save(out))
-    except ValueError as exc:          # the checkpoint does not fit this config
-        raise ContinueError(f"the checkpoint does not fit the run's config: {exc}",
-                            file=run_dir) from None
-    result = joined(piece)
-    _save(result, experiment, out, plots)
-    return result
-
-
-def _joined(earlier: Result, piece: Result, experiment: Experiment) -> Result:
-    """The run ``earlier`` with its continuation ``piece`` appended, summarised as one."""
-    config = experiment.config
-    result = Result.concatenate(earlier, piece)
-    pieces = earlier.summary.get("pieces") or [_piece(earlier.summary, earlier.arrays)]
-    pieces = [*pieces, _piece(piece.summary, piece.arrays)]
-    summary = {key: earlier.summary[key] for key in ("overrides", "label", "robot",
-                                                     "robot_path", "q0_rad")
-               if key in earlier.summary}
-    figures = summarize(result.arrays, experiment.plant.u_max,
-                        transient=config.simulation.transient_s)
-    status = piece.summary["status"]
-    message = piece.summary["message"] if status != "off_track" else ""
-    if status == "off_track":                   # judged again on the whole run below
-        status = "ok"
-    tolerance = piece.summary.get("tolerance_m")
-    status, message = track_status(status, message, figures, tolerance)
-    summary.update(status=status, message=message, tolerance_m=tolerance,
-                   judged_over=judged_error(figures)[1])
-    summary.update(figures)
-    wall = sum(p["wall_time_s"] for p in pieces)
-    summary["wall_time_s"] = wall
-    summary["real_time_factor"] = summary["duration_s"] / wall if wall > 0 else None
-    for key in ("backend", "robot", "joints", "joint_units", "task", "robot_path",
-                "robot_arm", "config", "config_dir", "provenance"):  # the last piece's
-        if key in piece.summary:
-            summary[key] = piece.summary[key]
-    summary["pieces"] = pieces
-    result.summary = summary
-    return result
-
-
-def _piece(summary: dict, arrays) -> dict:
-    t = arrays["t"]
-    return {"t_start_s": float(t[0]) if t.size else None,
-            "t_end_s": float(t[-1]) if t.size else None,
-            "status": summary.get("status"), "wall_time_s": summary.get("wall_time_s", 0.0)}
-
-
-def _config_of(summary: dict, run_dir: Path) -> RunConfig:
-    """The RunConfig a run folder was made with, from its summary."""
-    data = summary.get("config")
-    if not isinstance(data, dict) or "config_dir" not in summary:
-        raise ContinueError("summary.json does not record the run's config", file=run_dir,
-                            hint="runs written by an older tdbs cannot be continued")
-    try:
-        return RunConfig.model_validate({**data, "base_dir": summary["config_dir"]})
-    except ValueError as exc:
-        raise ContinueError(f"the recorded config is not valid any more: {exc}",
-                            file=run_dir) from None

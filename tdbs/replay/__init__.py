@@ -20,9 +20,9 @@ from pathlib import Path
 from .live import DEFAULT_HOST, LiveViewer
 from .scene import Frames, ReplayError, build_scene, frames_of
 
-__all__ = ["export_html", "replay_page", "inline", "InlineReplay", "replay", "load_run",
-           "robot_of", "LiveViewer", "ReplayError", "Frames", "frames_of", "build_scene",
-           "DEFAULT_HOST"]
+__all__ = ["export_html", "replay_page", "recorded_scene", "inline", "InlineReplay", "replay",
+           "load_run", "robot_of", "LiveViewer", "ReplayError", "Frames", "frames_of",
+           "build_scene", "DEFAULT_HOST", "require_viewer", "size_text", "page_caption"]
 
 
 def load_run(run_dir):
@@ -87,7 +87,7 @@ def _result_and_robot(run_dir_or_result, robot):
     return result, robot_of(result, robot)
 
 
-def _require_viewer() -> None:
+def require_viewer() -> None:
     try:
         import meshcat  # noqa: F401
         import pinocchio.visualize  # noqa: F401
@@ -96,7 +96,7 @@ def _require_viewer() -> None:
                           "missing)", hint="pip install meshcat") from None
 
 
-def _caption(result, robot) -> tuple[str, str]:
+def page_caption(result, robot) -> tuple[str, str]:
     s = result.summary
     name = (s.get("config") or {}).get("name") or robot.name
     facts = [name if name == robot.name else f"{name} ({robot.name})",
@@ -150,19 +150,30 @@ def replay_page(run_dir_or_result, robot=None, fps: float = 30.0, *, speed: floa
     """The self-contained HTML page of :func:`export_html`, as text. Opened with the
     fragment ``#t=T`` (:func:`tdbs.replay.html.fragment`) it shows run time T [s], paused;
     ``window.tdbs.seek(T)`` moves it from a script (:mod:`tdbs.replay.html`)."""
-    from .html import RecordingWindow
+    require_viewer()
+    result, robot = _result_and_robot(run_dir_or_result, robot)
+    window, clock = recorded_scene(result, robot, fps=fps, speed=speed, geometry=geometry,
+                                   max_faces=max_faces)
+    title, caption = page_caption(result, robot)
+    return window.page(title=title, caption=caption, clock=clock)
 
-    _require_viewer()
+
+def recorded_scene(result, robot, *, fps: float = 30.0, speed: float = 1.0,
+                   geometry: str = "visual", max_faces: int | None = None):
+    """The scene of a run (:func:`~tdbs.replay.scene.build_scene`: its meshes confined and
+    checked by :mod:`tdbs.replay.assets`) recorded without a server, for a page: the
+    :class:`~tdbs.replay.html.RecordingWindow` and the animation's clock
+    (:func:`~tdbs.replay.html.clock_of`: run times [s] of its first and last frames, speed).
+    The replay page and ``tdbs report``'s run page are both made from it."""
+    from .html import RecordingWindow, clock_of
+
+    require_viewer()
     import meshcat
 
-    result, robot = _result_and_robot(run_dir_or_result, robot)
     window = RecordingWindow()
     facts = build_scene(meshcat.Visualizer(window=window), result, robot, fps=fps, speed=speed,
                         geometry=geometry, max_faces=max_faces)
-    title, caption = _caption(result, robot)
-    clock = {"start": facts["start_s"], "end": facts["start_s"] + facts["duration_s"],
-             "speed": facts["speed"]}
-    return window.page(title=title, caption=caption, clock=clock)
+    return window, clock_of(facts)
 
 
 class InlineReplay:
@@ -219,7 +230,7 @@ def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
         if open_browser:
             webbrowser.open(path.resolve().as_uri(), new=2)
         return path
-    _require_viewer()
+    require_viewer()
     result, robot = _result_and_robot(result, robot)
     viewer = LiveViewer(port=port)
     try:
@@ -233,5 +244,6 @@ def replay(result, robot=None, html=None, speed: float = 1.0, fps: float = 30.0,
     return viewer
 
 
-def _size_text(size: int) -> str:
+def size_text(size: int) -> str:
     return f"{size / 1e6:.1f} MB" if size >= 100_000 else f"{size / 1e3:.0f} kB"
+

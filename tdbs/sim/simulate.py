@@ -4,19 +4,22 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
+from pydantic import BaseModel
 
 from ..control.base import Controller
 from ..errors import SingularJacobian
 from ..model.robot import Robot
 from ..results import Result, summarize
+from ..summary import RunSummary
 from ..trajectories import Trajectory
-from .plant import Plant
+from .engines import ENGINES, Plant
 from .sensors import Sensors
 
 __all__ = ["simulate", "make_plant", "tracking_summary", "default_tolerance",
-           "CHECKPOINT_FORMAT"]
+           "CHECKPOINT_FORMAT", "RunSettings"]
 
 #: version of the checkpoint a result carries (see :func:`simulate`'s ``start``)
 CHECKPOINT_FORMAT = 1
@@ -24,14 +27,31 @@ CHECKPOINT_FORMAT = 1
 CHECK_PERIODS = 256
 
 
-def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, duration: float,
-             period: float | None = None, substeps: int = 1, q0=None, dq0=None,
-             saturation: bool = True, max_error: float = 1.0, transient: float | None = None,
-             progress=None, stop=None, sensors: Sensors | None = None,
-             start: dict | None = None, backend: str = "auto",
-             tolerance: float | None = None, engine: str = "pinocchio",
-             engine_options: dict | None = None, checkpoint=None,
-             checkpoint_every: float = 10.0) -> Result:
+@dataclass(frozen=True)
+class RunSettings:
+    """How :func:`simulate` runs a closed loop (its keyword arguments of the same names are
+    these fields, one by one)."""
+
+    duration: float                     # [s], from t = 0
+    period: float | None = None         # [s]; None: the controller's own
+    substeps: int = 1                   # RK4 steps per control period
+    saturation: bool = True             # the amplifier clips to ±u_max of the true drives
+    max_error: float = 1.0              # [m] beyond which the run is 'diverged'
+    transient: float | None = None      # [s] after which the error is judged; None: 1 s, or
+    #                                     half the run when it is shorter
+    tolerance: float | None = None      # [m]; None: default_tolerance of the path
+    backend: str = "auto"               # the plant's integrator: auto, python, compiled
+    engine: str = "pinocchio"           # a name of tdbs.sim.engines.ENGINES
+    engine_options: BaseModel | dict | None = None   # the engine's settings
+
+
+_SETTINGS = {f.name for f in fields(RunSettings)}
+
+
+def simulate(robot: Robot, controller: Controller, trajectory: Trajectory,
+             settings: RunSettings | None = None, *, q0=None, dq0=None, progress=None,
+             stop=None, sensors: Sensors | None = None, start: dict | None = None,
+             checkpoint=None, checkpoint_every: float = 10.0, **keywords) -> Result:
     """Run the controller on the true plant ``robot`` along ``trajectory``.
 
     Each period λ (the controller's ``period`` [s]) the controller reads q, q̇ (encoders), X
@@ -50,6 +70,8 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
 
     Args:
         robot: the true plant (the controller must hold the estimated model, not this one).
+        settings: a :class:`RunSettings`; or its fields as keywords (``duration=...``), which
+            also change those of ``settings`` when both are given.
         duration: the simulated time at which the run ends [s] (from t = 0, also when it
             continues an earlier run).
         period: the control period [s]; None: the controller's own (the only one allowed:
@@ -63,10 +85,13 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         tolerance: the tracking error after the transient [m] a run may keep and still be
             ``ok``; beyond it the status is ``off_track``. None: :func:`default_tolerance`
             of the path (10 % of its extent, at least 5 mm).
-        engine: ``pinocchio`` (tdbs's RK4, :class:`~tdbs.sim.plant.Plant`) or ``mujoco``
-            (:class:`~tdbs.sim.mujoco_plant.MujocoPlant`, whose ``engine_options`` are
-            ``static_friction``, ``joint_limits``, ``obstacle``, ``tip_radius``; its contact
-            force [N] is logged as ``contact_force`` when there is an obstacle).
+        engine: a name of the engine registry (:data:`tdbs.sim.engines.ENGINES`):
+            ``pinocchio`` (tdbs's RK4, :class:`~tdbs.sim.plant.Plant`) or ``mujoco``
+            (:class:`~tdbs.sim.mujoco_plant.MujocoPlant`, whose ``engine_options`` are a
+            :class:`~tdbs.sim.mujoco_plant.MujocoOptions`; its contact force [N] is logged
+            as ``contact_force`` when there is an obstacle).
+        engine_options: the engine's settings, an instance of its config model or a dict
+            of it (validated by it).
         max_error: ‖X − X_d‖ [m] beyond which the run stops with status ``diverged``.
         transient: the start-up [s] the verdict (and ``max_error_after_transient_m``) leaves
             out; None: 1 s, or half the run when it is shorter. A run no longer than it is
@@ -90,12 +115,26 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         before a stop are kept. Its ``checkpoint`` (for runs that end ok or are stopped by
         ``stop``) lets :func:`simulate` continue the run.
     """
+    unknown = set(keywords) - _SETTINGS
+    if unknown:
+        raise TypeError(f"simulate() got an unexpected keyword argument '{sorted(unknown)[0]}'")
+    if settings is None:
+        if "duration" not in keywords:
+            raise TypeError("simulate() needs settings or duration=...")
+        settings = RunSettings(**keywords)
+    elif keywords:
+        settings = replace(settings, **keywords)
+    s = settings
+    period, substeps, saturation, backend = s.period, s.substeps, s.saturation, s.backend
+    duration, max_error, transient, tolerance = s.duration, s.max_error, s.transient, s.tolerance
+    engine = s.engine
     n, m, size = robot.n, robot.m, robot.task.size
     period, q0, dq0 = _checked_arguments(robot, controller, trajectory, duration, period,
                                          substeps, q0, dq0, start, max_error, transient,
                                          tolerance, engine)
     N = int(round(duration / period)) + 1       # samples of the whole run, from t = 0
-    plant = make_plant(robot, period / substeps, saturation, backend, engine, engine_options)
+    plant: Plant = make_plant(robot, period / substeps, saturation, backend, engine,
+                              s.engine_options)
     if sensors is not None and sensors.ideal:
         sensors = None
     if start is None:
@@ -117,7 +156,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
     widths = [("x", size), ("dx", m), ("x_des", size), ("dx_des", m), ("u", n), ("h_hat", n)]
     if sensors is not None:
         widths += [("q_meas", n), ("dq_meas", n), ("x_meas", size), ("dx_meas", m)]
-    extra = getattr(plant, "log_widths", {})          # name → width, read as plant.<name>
+    extra = plant.log_widths                          # name → width, read as plant.<name>
     widths += list(extra.items())
     log = {name: np.empty((count, width)) for name, width in widths}
     extra_logs = [(log[name], name) for name in extra]
@@ -159,14 +198,13 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory, *, du
         summary = tracking_summary(arrays, robot, trajectory, duration, status=status,
                                    message=message, transient=transient, tolerance=tolerance)
         summary["wall_time_s"] = wall
-        summary["backend"] = {"controller": getattr(controller, "backend", "python"),
-                              "plant": plant.backend,
+        summary["backend"] = {"controller": controller.backend, "plant": plant.backend,
                               "loop": "python" if compiled is None else "compiled"}
         summary["real_time_factor"] = (
             float(arrays["t"][-1] - arrays["t"][0] + (period if k0 else 0.0)) / wall
             if count > 1 and wall > 0 else None)
         summary.update(_what_ran(robot))
-        return Result(arrays, summary, resume)
+        return Result(arrays, RunSummary.from_json(summary), resume)
 
     wall = time.perf_counter()
     due = wall + checkpoint_every
@@ -285,17 +323,18 @@ def tracking_summary(arrays: dict, robot: Robot, trajectory: Trajectory, duratio
 
 
 def make_plant(robot: Robot, dt: float, saturation: bool = True, backend: str = "auto",
-               engine: str = "pinocchio", engine_options: dict | None = None):
-    """The true plant integrated with the step ``dt`` [s]: tdbs's RK4
-    (:class:`~tdbs.sim.plant.Plant`, engine ``pinocchio``) or MuJoCo (engine ``mujoco``,
-    docs/engines.md)."""
-    if engine == "mujoco":   # the second engine (docs/engines.md)
-        from .mujoco_plant import MujocoPlant
-
-        return MujocoPlant(robot, dt, saturation, **(engine_options or {}))
-    if engine == "pinocchio":
-        return Plant(robot, dt, saturation, backend)
-    raise ValueError(f"engine must be pinocchio or mujoco, got {engine!r}")
+               engine: str = "pinocchio", engine_options=None) -> Plant:
+    """The true plant integrated with the step ``dt`` [s] by the engine of that name in the
+    registry :data:`~tdbs.sim.engines.ENGINES` (``pinocchio``: tdbs's RK4,
+    :class:`~tdbs.sim.plant.Plant`; ``mujoco``: docs/engines.md), its settings
+    ``engine_options`` validated by the engine's own config model."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    chosen = ENGINES[engine]
+    options = engine_options
+    if not isinstance(options, chosen.options):
+        options = chosen.options.model_validate(dict(options or {}))
+    return chosen.build(robot, dt, saturation, backend, options)
 
 
 def _checked_arguments(robot, controller, trajectory, duration, period, substeps, q0, dq0,
@@ -331,8 +370,9 @@ def _checked_arguments(robot, controller, trajectory, duration, period, substeps
         a.number(transient, "transient", "s", strict=False)
     if tolerance is not None:
         a.number(tolerance, "tolerance", "m")
-    if engine not in ("pinocchio", "mujoco"):
-        raise ArgumentError(f"engine must be pinocchio or mujoco, got {engine!r}", key="engine")
+    if engine not in ENGINES:         # the registry's names, a toy engine's included
+        raise ArgumentError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}",
+                            key="engine")
     a.trajectory_shapes(trajectory, robot.task.size, robot.m)
     if start is None:
         if q0 is None:
