@@ -108,7 +108,7 @@ def compare_offline(experiment, result: Result) -> dict:
     keep = (t >= span[0] - half) & (t <= span[-1] + half)
     figures = summarize({k: v[keep] for k, v in offline.arrays.items()},
                         experiment.plant.u_max,
-                        transient=experiment.config.simulation.transient)
+                        transient=experiment.config.simulation.transient_s)
     figures = {key: figures.get(key) for key in ERROR_FIGURES}
     figures["t_end_s"] = float(np.max(t[keep]))
     ratios = {key: (summary[key] / figures[key] if figures[key] and summary.get(key)

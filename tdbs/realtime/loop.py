@@ -30,7 +30,8 @@ __all__ = ["run_loop", "set_priority"]
 
 def run_loop(controller, io: RobotIO, trajectory, *, duration: float, robot=None,
              deadline: float = 0.5, timeout: int = 3, open_timeout: float = 5.0,
-             max_error: float = 1.0, transient: float = 1.0, tolerance: float | None = None,
+             max_error: float = 1.0, transient: float | None = None,
+             tolerance: float | None = None,
              stop=None, clock=time.monotonic) -> Result:
     """Run ``controller`` against the arm behind ``io`` along ``trajectory`` to ``duration``.
 

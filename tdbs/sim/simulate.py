@@ -181,7 +181,7 @@ def simulate(robot: Robot, controller: Controller, trajectory: Trajectory,
     if transient is None:
         from ..config import default_transient
 
-        transient = default_transient(duration)
+        transient = default_transient(duration)   # also the compiled loop's, below
 
     def result(k, status, message, wall, clean) -> Result:
         """The run's samples before sample k."""
@@ -300,12 +300,17 @@ def _compiled_loop(plant, controller, trajectory, sensors):
 
 
 def tracking_summary(arrays: dict, robot: Robot, trajectory: Trajectory, duration: float, *,
-                     status: str, message: str, transient: float,
+                     status: str, message: str, transient: float | None,
                      tolerance: float | None) -> dict:
     """Add ``error_norm`` (and ``orientation_error`` for pose tasks) to a run's ``arrays``
     and judge it: the summary's ``status`` (``off_track`` for an ``ok`` run beyond
     ``tolerance`` [m], None: :func:`default_tolerance`), ``message``, ``tolerance_m`` and
-    the figures of :func:`~tdbs.results.summarize`."""
+    the figures of :func:`~tdbs.results.summarize` (``transient`` [s], None: the default of
+    a run of that ``duration``, :func:`tdbs.config.default_transient`)."""
+    if transient is None:           # every loop (simulate, the real-time one) judges alike
+        from ..config import default_transient
+
+        transient = default_transient(duration)
     # ‖p − p_d‖ row by row, with one (k, 3) temporary
     error = np.subtract(arrays["x"][:, :3], arrays["x_des"][:, :3])
     error *= error
