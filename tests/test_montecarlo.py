@@ -130,6 +130,7 @@ def test_command_line(tmp_path, capsys):
     assert main([*args[:5], "-1", *args[6:]]) == 3
 
 
+@pytest.mark.slow  # about 13 s (resuming alone runs by default)
 def test_ctrl_c_keeps_the_samples_done_and_resume_finishes(tmp_path):
     import os
     import signal

@@ -94,6 +94,7 @@ def test_no_import_cycle_through_any_import_even_inside_a_function():
     assert cycle is None, " -> ".join(cycle)
 
 
+@pytest.mark.slow  # about 17 s, an interpreter per module (the static graph runs by default)
 def test_every_module_imports_first_in_a_fresh_interpreter():
     # the leaves of the import graph first would hide a cycle; each module alone cannot
     names = [n for n in _modules() if n != "tdbs.__main__"]   # that one runs the command
