@@ -174,3 +174,20 @@ def test_ctrl_c_keeps_the_samples_done_and_resume_finishes(tmp_path):
     meta = json.loads((out / "montecarlo.json").read_text())
     assert meta["timing"]["resumed"] == first8_done > 0
     assert meta["statistics"]["samples"] == 8 and meta["statistics"]["statuses"] == {"ok": 8}
+
+
+def test_the_table_is_the_same_on_the_python_and_the_compiled_backend(tmp_path, monkeypatch):
+    """The same Monte Carlo with the compiled backend (whole loop compiled) and with the
+    Python code (TDBS_KERNEL=0): the same statuses and each figure equal to 1e-12 of it."""
+    from tdbs import kernel
+
+    if not kernel.available():
+        pytest.skip("the compiled backend is not built ('tdbs kernel build')")
+    compiled = run_montecarlo(CONFIG, tmp_path / "c", samples=4, seed=3, fixed=SHORT, jobs=1)
+    monkeypatch.setenv("TDBS_KERNEL", "0")
+    python = run_montecarlo(CONFIG, tmp_path / "p", samples=4, seed=3, fixed=SHORT, jobs=1)
+    for a, b in zip(compiled["table"], python["table"], strict=True):
+        assert a["status"] == b["status"]
+        for key, value in a.items():
+            if isinstance(value, float):
+                assert b[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
