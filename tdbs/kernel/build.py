@@ -140,11 +140,11 @@ def build(*, jobs: int | None = None, memory_mb: float = MEMORY_BUDGET_MB, force
             log(f"already built: {target}")
             return target
         log(f"the module in {target.parent} is damaged ({damage}): rebuilding it")
-    cxx, includes = _compiler(), _includes()
-    flags = [*FLAGS, f'-DTDBS_KERNEL_SOURCE="{key}"', *(f"-I{d}" for d in includes)]
     jobs = jobs or os.cpu_count() or 1
     start = time.perf_counter()
-    with _build_folder(target.parent) as tmp:
+    with _build_folder(target.parent) as tmp:    # an unusable cache folder is said first
+        cxx, includes = _compiler(), _includes()
+        flags = [*FLAGS, f'-DTDBS_KERNEL_SOURCE="{key}"', *(f"-I{d}" for d in includes)]
         log(f"compiling {len(SOURCES)} translation units, up to {jobs} at a time within "
             f"{memory_mb or 'no'} MiB ({' '.join(cxx)} {' '.join(FLAGS[:3])})")
         _compile_all(cxx, flags, Path(tmp), jobs, memory_mb, log)
