@@ -156,14 +156,16 @@ def _position_trajectory(cfg, m: int, offset) -> Trajectory:
 
 class BuildCache:
     """What :func:`build` can reuse between runs of one process (the cases of a study): the
-    loaded robots, by folder and the text of their files, and the paths already found
-    reachable, by what decides it (the robot, its task, the path, the duration and q₀: the
-    estimate, the gains, the payload or the disturbance do not change the true plant's
-    kinematics). A run built with it is the run built without it."""
+    loaded robots, by folder and the text of their files, the start configurations solved
+    and the paths already found reachable, by what decides them (the robot, its task, the
+    path, the duration and the start: the estimate, the gains, the payload or the
+    disturbance do not change the true plant's kinematics). A run built with it is the run
+    built without it."""
 
     def __init__(self):
         self._robots: dict = {}
         self._reachable: set = set()
+        self._starts: dict = {}
 
     def robot(self, path: Path) -> Robot:
         key = (str(path), _folder_stamp(path))
@@ -174,10 +176,24 @@ class BuildCache:
             robot = self._robots[key] = load_robot(path)
         return robot
 
+    def _kinematics(self, config: RunConfig) -> tuple:
+        """What the true plant's kinematics and the path depend on (not the estimate)."""
+        return (str(config.robot_path), _folder_stamp(config.robot_path),
+                json.dumps(config.task.model_dump() if config.task else None),
+                json.dumps(config.trajectory.model_dump()))
+
+    def initial_configuration(self, config: RunConfig, plant: Robot, trajectory):
+        """:func:`initial_configuration` (q₀ by inverse kinematics), solved once per start."""
+        key = (self._kinematics(config), json.dumps(config.simulation.initial.model_dump()))
+        q0 = self._starts.get(key)
+        if q0 is None:
+            if len(self._starts) >= 64:
+                self._starts.clear()
+            q0 = self._starts[key] = initial_configuration(config, plant, trajectory)
+        return q0.copy()
+
     def check_reachable(self, config: RunConfig, plant: Robot, trajectory, q0) -> None:
-        key = (str(config.robot_path), _folder_stamp(config.robot_path),
-               json.dumps(config.task.model_dump() if config.task else None),
-               json.dumps(config.trajectory.model_dump()), config.simulation.duration,
+        key = (self._kinematics(config), config.simulation.duration,
                tuple(float(v) for v in q0))
         if key not in self._reachable:
             check_reachable(plant, trajectory, config.simulation.duration, q0)
@@ -282,7 +298,8 @@ def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> 
     controller = build_controller(config, estimated, backend)
     reference = plant.task_position(start_guess(config, plant))
     trajectory = build_trajectory(config.trajectory, plant.task, reference)
-    q0 = initial_configuration(config, plant, trajectory)
+    q0 = (initial_configuration(config, plant, trajectory) if cache is None
+          else cache.initial_configuration(config, plant, trajectory))
     if config.simulation.check_workspace:
         if cache is None:
             check_reachable(plant, trajectory, config.simulation.duration, q0)
