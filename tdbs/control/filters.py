@@ -20,8 +20,7 @@ FILTER_ORDERS = (1, 2)
 def check_filter(cutoff: float, period: float, order: int) -> None:
     """A ValueError unless ``cutoff`` [Hz] is below the Nyquist frequency 1/(2·period) of the
     control period [s] and ``order`` is one of :data:`FILTER_ORDERS`: the one check of a
-    filter's settings. (``TDCParameters`` in tdc_backstepping.py still repeats it; that
-    module's owner is asked to call this one instead.)"""
+    filter's settings (``LowPass`` and ``TDCParameters`` call it)."""
     nyquist = 0.5 / period
     if not 0 < cutoff < nyquist:
         raise ValueError(f"the filter cut-off must be in (0, {nyquist:g}) Hz (below the "

@@ -50,6 +50,7 @@ from ..errors import ArgumentError, ArgumentTypeError, BackendNotice
 from ..model.robot import Robot
 from .backends import LAW_BACKENDS
 from .base import VELOCITY_SOURCES, Controller
+from .filters import FILTER_ORDERS, check_filter
 from .jacobian import InverseJacobian, JacobianStrategy, TransposeJacobian, make_strategy
 from .law import resolve_law
 from .tdc_python import TimeDelayEstimator
@@ -151,15 +152,14 @@ class TDCParameters:
                                 f"{self.inertia_diagonal}")
         put("q_rest", _floats(self.q_rest, "q_rest"))
         put("voltage_limit", bool(self.voltage_limit))
-        if self.tde_filter_order not in (1, 2):
+        if self.tde_filter_order not in FILTER_ORDERS:
             raise ArgumentError(f"the filter order must be 1 or 2, got {self.tde_filter_order}")
         if self.tde_filter_cutoff is not None:
             put("tde_filter_cutoff", float(self.tde_filter_cutoff))
-            nyquist = 0.5 / self.period
-            if not 0 < self.tde_filter_cutoff < nyquist:
-                raise ArgumentError(f"the filter cut-off must be in (0, {nyquist:g}) Hz (below the "
-                                 f"Nyquist frequency of the control period), got "
-                                 f"{self.tde_filter_cutoff} Hz")
+            try:                                  # the one check of a filter's settings
+                check_filter(self.tde_filter_cutoff, self.period, self.tde_filter_order)
+            except ValueError as exc:
+                raise ArgumentError(str(exc)) from None
 
     def __reduce__(self):              # the read-only options mapping does not pickle
         return (_parameters_from, (self.as_dict(),))
