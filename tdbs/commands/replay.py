@@ -44,23 +44,29 @@ def run(args) -> int:
     with LiveViewer(port=args.port) as viewer:
         info = viewer.load(result, robot, fps=args.fps, speed=args.speed,
                            geometry=args.geometry, max_faces=args.max_faces)
-        print(f"replay of {args.run_dir} ({info['frames']} frames, {info['duration_s']:g} s at "
-              f"speed {info['speed']:g}): open {viewer.url}")
-        print("  meshcat's Open Controls > Animations: play, pause, time; Ctrl-C stops",
-              flush=True)
-        wait(viewer)
+        def announce():
+            print(f"replay of {args.run_dir} ({info['frames']} frames, {info['duration_s']:g} "
+                  f"s at speed {info['speed']:g}): open {viewer.url}")
+            print("  meshcat's Open Controls > Animations: play, pause, time; Ctrl-C stops",
+                  flush=True)
+
+        wait(viewer, announce)
     print("viewer stopped")
     return 0
 
 
-def wait(viewer) -> None:
-    """Sleep until Ctrl-C or SIGTERM (a normal stop), or until the server dies (an error)."""
+def wait(viewer, announce=None) -> None:
+    """Call ``announce`` (the lines that tell the user the URL), then sleep until Ctrl-C or
+    SIGTERM (a normal stop, from the moment the URL is shown), or until the server dies (an
+    error)."""
 
     def stop(signum, frame):
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, stop)
     try:
+        if announce is not None:
+            announce()
         while viewer.running:
             time.sleep(0.2)
         from ..errors import ReplayError
