@@ -37,6 +37,17 @@ def arguments(p) -> None:
                         "unseen, rather than stop")
     p.add_argument("--joint-map", type=_pair, action="append", default=[],
                    metavar="LOG_NAME=ROBOT_NAME", help="a log's joint name (repeatable)")
+    p.add_argument("--payload", action="append", default=[], metavar="LOG",
+                   help="a run with a known payload on the last link, to fix the scale K1 "
+                        "(repeatable; needs --payload-mass)")
+    p.add_argument("--payload-mass", type=float, metavar="KG",
+                   help="the payload's mass [kg]")
+    p.add_argument("--payload-com", type=float, nargs=3, default=[0.0, 0.0, 0.0],
+                   metavar=("X", "Y", "Z"),
+                   help="its centre of mass in the last link's frame [m] (default 0 0 0)")
+    p.add_argument("--payload-inertia", type=float, nargs="+", metavar="I",
+                   help="its inertia about its centre of mass [kg·m²]: IXX IYY IZZ "
+                        "[IXY IXZ IYZ] (default 0: a point mass)")
     p.add_argument("--name", help="the identified robot's name (default NOMINAL_identified)")
     add_force(p, "replace DIR if it exists")
 
@@ -44,16 +55,23 @@ def arguments(p) -> None:
 def run(args) -> int:
     from ..identify import identify
 
+    from ..identify.payload import Payload
+
+    payload = None
+    if args.payload_mass is not None or args.payload:
+        payload = Payload(float("nan") if args.payload_mass is None else args.payload_mass,
+                          args.payload_com,
+                          args.payload_inertia if args.payload_inertia else (0.0, 0.0, 0.0))
     result = identify(args.logs, args.robot, cutoff=args.cutoff, held_out=args.held_out,
                       ratios=args.ratios, min_speed=args.min_speed,
                       allow_unseen=args.allow_unseen,
-                      joint_map=dict(args.joint_map), name=args.name)
+                      joint_map=dict(args.joint_map), name=args.name, payload=payload,
+                      payload_logs=args.payload)
     out = result.write(args.out, force=args.force)
     fit = result.fit
-    print(f"identified {result.robot.name} from {len(args.logs)} log(s): "
-          f"{fit.rank} of {fit.layout.size} parameter directions seen, condition number "
-          f"{fit.condition:.3g}; scale K1 = {result.K1:.4g} N·m/V from the nominal "
-          f"({result.scale})")
+    print(f"identified {result.robot.name} from {len(args.logs) + len(args.payload)} "
+          f"log(s): {fit.rank} of {fit.layout.size + (payload is not None)} parameter "
+          f"directions seen, condition number {fit.condition:.3g}; {result.scale_text()}")
     for line in result.summary_lines():
         print("  " + line)
     if fit.unseen:

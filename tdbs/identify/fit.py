@@ -30,6 +30,15 @@ r"""The fit: from filtered samples to physically consistent parameters with thei
    s² the weighted residual variance: the linear model's Jacobian is A, so this is the usual
    (JᵀJ)⁻¹ s² at the solution. Unseen parameters have no standard deviation (they are the
    nominal's).
+
+**A known payload** (:mod:`tdbs.identify.payload`): the runs that carry it add one column,
+its torque τ_p in their rows (0 in the others), whose coefficient λ = 1/K₁ [V/(N·m)] is one
+more unknown of steps 1–4 (λ > 0 in step 3; its prior size and nominal 1/K₁ of the
+nominal). The payload must be seen: λ's column adds a seen direction to the others' (the
+regressor's rank grows by one: the runs without the payload see the last body's parameters
+it excites, or λ is confounded with them) and K₁ = 1/λ known to
+:data:`PAYLOAD_STD` (one standard deviation, σ_K₁ = σ_λ/λ², relative) or better; else
+:class:`~tdbs.errors.IdentificationError` names the payload runs.
 """
 
 from __future__ import annotations
@@ -48,6 +57,11 @@ __all__ = ["Fit", "fit", "structural_rank", "prior_scale", "predict_voltages"]
 RCOND = 1e-4
 #: a parameter whose scaled column keeps less than this of its norm in the seen directions
 UNSEEN = 0.05
+#: the largest relative standard deviation of K₁ a payload run may leave: beyond it the
+#: payload's torque is too small against the residual to fix the scale
+PAYLOAD_STD = 0.05
+#: the name of the payload column's coefficient λ = 1/K₁ (in the base parameters)
+PAYLOAD_NAME = "payload.inv_K1"
 
 
 @dataclass
@@ -66,6 +80,8 @@ class Fit:
         sigma: each joint's residual standard deviation of the fit [V].
         rank: the number of seen directions; condition: σ_max/σ_min of the seen part.
         rows: samples × joints used in the fit.
+        inv_K1, inv_K1_std: λ = 1/K₁ [V/(N·m)] from a known payload and its standard
+            deviation (None without a payload run).
     """
 
     layout: Layout
@@ -80,6 +96,8 @@ class Fit:
     rank: int
     condition: float
     rows: int
+    inv_K1: float | None = None
+    inv_K1_std: float | None = None
 
     @property
     def std(self) -> np.ndarray:
@@ -89,9 +107,15 @@ class Fit:
         return out
 
 
-def _stack(model, lay, samples, kappa):
+def _stack(model, lay, samples, kappa, payload_torques=None):
+    """A, b of every sample; with ``payload_torques`` (per sample τ_p [N·m], shape (N, n), or
+    None for a run without the payload) one more column, λ's."""
     A = np.concatenate([regressor(model, lay, s.q, s.dq, s.ddq, s.u) for s in samples])
     b = np.concatenate([right_hand_side(lay, s.u, kappa) for s in samples])
+    if payload_torques is not None:
+        column = np.concatenate([np.zeros(s.u.size) if tau is None else tau.reshape(-1)
+                                 for s, tau in zip(samples, payload_torques, strict=True)])
+        A = np.column_stack([A, column])
     return A, b
 
 
@@ -180,21 +204,23 @@ def _consistent(lay: Layout, phi_ls, phi_nominal, M_seen, M_unseen):
     ‖M_unseen (φ − φ_nom)‖² over the physical set."""
     from scipy.optimize import least_squares
 
-    n, L = lay.n, lay.links_size
-    rest = slice(L, lay.size)
+    n, L, size = lay.n, lay.links_size, len(phi_ls)
+    rest = slice(L, size)
     theta0 = np.concatenate([_initial_link(phi_ls[10 * j:10 * j + 10],
                                            phi_nominal[10 * j:10 * j + 10])
                              for j in range(n)])
-    lower = np.full(lay.size, -np.inf)
+    lower = np.full(size, -np.inf)
     for what in ("Ia", "Bv", "Fs"):
         for i in range(n):
             lower[lay.drive_index(what, i)] = 0.0
     for i in range(1, n):
         if lay.ratio_index(i) is not None:
             lower[lay.ratio_index(i)] = 1e-6
+    if size > lay.size:                       # λ = 1/K₁ of a payload run: > 0
+        lower[lay.size] = 1e-6 * phi_nominal[lay.size]
     x0_rest = np.maximum(phi_ls[rest], lower[rest] + 1e-12)
     x0 = np.concatenate([theta0, x0_rest])
-    bounds = (np.concatenate([np.full(L, -np.inf), lower[rest]]), np.full(lay.size, np.inf))
+    bounds = (np.concatenate([np.full(L, -np.inf), lower[rest]]), np.full(size, np.inf))
 
     def phi_of(x):
         links = np.concatenate([consistency.from_log_cholesky(x[10 * j:10 * j + 10])
@@ -240,29 +266,37 @@ def fit(robot, lay: Layout, samples, **options) -> Fit:
 
 
 def _fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: bool = False,
-         sources=(), min_speed: float = 0.0) -> Fit:
+         sources=(), min_speed: float = 0.0, payload_torques=None, payload_sources=()) -> Fit:
     """Steps 1–4 of the module docstring for the nominal ``robot`` on the filtered
     ``samples`` (a list of :class:`~tdbs.identify.logs.Samples`, fit parts only);
-    ``min_speed`` [rad/s] as in step 1.
+    ``min_speed`` [rad/s] as in step 1; ``payload_torques``: per sample, τ_p [N·m] of a run
+    with the known payload (:mod:`tdbs.identify.payload`) or None, and ``payload_sources``
+    those runs' files (or no payload at all: None).
 
     Raises:
         IdentificationError: the excitation leaves parameters unseen that a rich one would
-            see (named), unless ``allow_unseen``; or there are fewer rows than parameters.
+            see (named), unless ``allow_unseen``; there are fewer rows than parameters; or the
+            payload runs do not fix K₁ (named).
     """
     model, n = robot.model, lay.n
     kappa_nominal = robot.drives.K / robot.drives.K[0]
-    A, b = _stack(model, lay, samples, kappa_nominal)
+    A, b = _stack(model, lay, samples, kappa_nominal, payload_torques)
+    payload = payload_torques is not None
     moving = np.abs(np.concatenate([s.dq for s in samples]).reshape(-1)) >= min_speed
     A, b = A[moving], b[moving]
     rows = np.tile(np.arange(n), len(moving) // n)[moving]
     where = ", ".join(sources) or None
-    if A.shape[0] < 2 * lay.size:
+    if A.shape[0] < 2 * A.shape[1]:
         raise IdentificationError(f"{A.shape[0] // n} samples after filtering for "
-                                  f"{lay.size} parameters: too short", file=where,
+                                  f"{A.shape[1]} parameters: too short", file=where,
                                   hint="log a longer excitation")
     phi_nominal = nominal_parameters(robot, lay)
     names = lay.names
     p = prior_scale(robot, lay, phi_nominal)
+    if payload:                      # λ = 1/K₁, its nominal and size the nominal's 1/K₁
+        phi_nominal = np.append(phi_nominal, 1.0 / robot.drives.K[0])
+        p = np.append(p, 1.0 / robot.drives.K[0])
+        names = (*names, PAYLOAD_NAME)
 
     def solve(weights):
         """(weighted A, b, column scale, seen fraction, rank, SVD of A diag(p) truncated at
@@ -279,9 +313,9 @@ def _fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: boo
     resid = A @ phi - b
     sigma = np.maximum(_spread(resid, rows, n), 1e-12 * max(1.0, np.abs(b).max()))
     Aw, bw, scale, seen, rank, sv, Vt, phi_ls = solve(1.0 / sigma[rows])
-    unseen = [names[i] for i in np.flatnonzero(seen < UNSEEN)]
+    unseen = [names[i] for i in np.flatnonzero(seen[:lay.size] < UNSEEN)]
     structural, _ = structural_rank(robot, lay, rcond=rcond)
-    poor = [names[i] for i in np.flatnonzero((seen < UNSEEN) & (structural >= 0.5))]
+    poor = [names[i] for i in np.flatnonzero((seen[:lay.size] < UNSEEN) & (structural >= 0.5))]
     if poor and not allow_unseen:
         raise IdentificationError(
             "the excitation leaves parameters unseen that a richer one would identify: "
@@ -295,12 +329,47 @@ def _fit(robot, lay: Layout, samples, *, rcond: float = RCOND, allow_unseen: boo
     cov = s2 * (Vr.T / svr**2) @ Vr * np.outer(p, p)
     M_seen = (svr[:, None] * Vr) / p
     M_unseen = 1e-2 * svr[-1] * Vt[rank:] / p
+    if payload:
+        inv_K1_std = _check_payload(Aw, np.sqrt(s2), phi_ls[-1],
+                                    np.linalg.norm(Vt[:rank, -1]), rcond, payload_sources)
     phi_hat = _consistent(lay, phi_ls, phi_nominal, M_seen, M_unseen)
     resid = A @ phi_hat - b
-    return Fit(lay, phi_hat, phi_ls, phi_nominal, cov, seen, unseen,
+    k = lay.size
+    return Fit(lay, phi_hat[:k], phi_ls[:k], phi_nominal[:k], cov[:k, :k], seen[:k], unseen,
                _base(names, Aw / scale, rank, scale),
                _spread(resid, rows, n), rank,
-               float(svr[0] / svr[-1]) if rank else float("inf"), len(moving) // n)
+               float(svr[0] / svr[-1]) if rank else float("inf"), len(moving) // n,
+               float(phi_hat[k]) if payload else None,
+               inv_K1_std if payload else None)
+
+
+def _check_payload(Aw, s, inv_K1, solved, rcond, sources) -> float:
+    """The payload runs fix K₁: λ's column (the last of the weighted regressor ``Aw``) adds a
+    direction to the others' span, λ > 0 and σ_K₁/K₁ = σ_λ/λ ≤ PAYLOAD_STD, where σ_λ =
+    s / ‖(I − P) a_λ‖ (P the projection on the other columns' seen span, s the weighted
+    residual's standard deviation): λ's own variance, whatever the fit's truncation; and the
+    fit solved for λ (``solved``: the norm of its row in the directions solved for).
+    Returns σ_λ [V/(N·m)]."""
+    where = ", ".join(sources) or None
+    _, U, _, _, rank = _decompose(Aw[:, :-1], rcond)
+    a = Aw[:, -1]
+    alone = a - U[:, :rank] @ (U[:, :rank].T @ a)
+    if _decompose(Aw, rcond)[-1] <= rank:
+        raise IdentificationError(
+            "the payload's torque is not told apart from the last body's parameters: K1 "
+            "cannot be fixed from it", file=where,
+            hint="log the same excitation without the payload as well, and give both")
+    std = s / max(float(np.linalg.norm(alone)), 1e-300)
+    if inv_K1 > 0 and std / inv_K1 <= PAYLOAD_STD and solved > 0.5:
+        return std
+    shown = (f"it fixes K1 only to ± {100 * std / inv_K1:.3g} % (at most "
+             f"± {100 * PAYLOAD_STD:g} % is used)" if inv_K1 > 0 else
+             f"its torque's fitted coefficient 1/K1 = {inv_K1:.3g} ± {std:.2g} V/(N·m) is "
+             "not positive")
+    raise IdentificationError(
+        f"the known payload's torque is lost in the noise: {shown}", file=where,
+        hint="attach a heavier payload, farther from the last joint's axis, or log a longer "
+             "run with it; check --payload-mass and --payload-com")
 
 
 def prior_scale(robot, lay: Layout, phi_nominal) -> np.ndarray:
@@ -324,12 +393,17 @@ def prior_scale(robot, lay: Layout, phi_nominal) -> np.ndarray:
     return out
 
 
-def predict_voltages(model, fit_: Fit, samples, kappa_nominal) -> np.ndarray:
+def predict_voltages(model, fit_: Fit, samples, kappa_nominal, payload_torque=None,
+                     inv_K1=None) -> np.ndarray:
     """u [V] the fitted model predicts at the filtered states of ``samples``, shape (N, n):
-    u_i = (row i of A φ, κ columns out) / κ_i."""
+    u_i = (row i of A φ, κ columns out, + λ τ_p,i with the payload's torque
+    ``payload_torque`` [N·m] and λ = ``inv_K1``) / κ_i."""
     lay = fit_.layout
     no_ratio = Layout(lay.joints, lay.links, False, lay.static_friction,
                       lay.static_friction_velocity)
     A = regressor(model, no_ratio, samples.q, samples.dq, samples.ddq)
     kappa = kappa_of(lay, fit_.phi, kappa_nominal)
-    return (A @ fit_.phi[:no_ratio.size]).reshape(len(samples.t), lay.n) / kappa
+    torque = (A @ fit_.phi[:no_ratio.size]).reshape(len(samples.t), lay.n)
+    if payload_torque is not None:
+        torque = torque + inv_K1 * payload_torque
+    return torque / kappa

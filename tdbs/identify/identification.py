@@ -28,7 +28,9 @@ from .writer import robot_texts, write_folder
 __all__ = ["Identification", "identify", "SCALES"]
 
 #: how the common factor K₁ is fixed
-SCALES = {"datasheet": "K₁ of the nominal's actuator file (Km/(r R), a datasheet)"}
+SCALES = {"datasheet": "K₁ of the nominal's actuator file (Km/(r R), a datasheet)",
+          "payload": "K₁ = 1/λ fitted with the runs that carry a known payload on the last "
+                     "link (its torque's coefficient, tdbs/identify/payload.py)"}
 
 
 @dataclass
@@ -39,7 +41,10 @@ class Identification:
         robot: the identified arm (loaded from the files it writes).
         nominal: the robot the fit started from.
         fit: the fit (φ scaled by 1/K₁, its covariance, what was seen).
-        K1: the scale [N·m/V]; scale: how it was fixed (a key of :data:`SCALES`).
+        K1: the scale [N·m/V]; scale: how it was fixed (a key of :data:`SCALES`);
+            K1_std: its standard deviation [N·m/V] (None from the datasheet: taken as
+            exact); payload: the known payload (:class:`~tdbs.identify.payload.Payload`)
+            or None.
         K: the identified K_i [N·m/V].
         nrmse_voltage, nrmse_acceleration: per joint, on the held-out data [-].
         nrmse_acceleration_moving: the same on the held-out samples where the joint moves
@@ -64,6 +69,15 @@ class Identification:
     files: dict
     settings: dict = field(default_factory=dict)
     nrmse_acceleration_moving: np.ndarray | None = None
+    K1_std: float | None = None
+    payload: object = None
+
+    def scale_text(self) -> str:
+        """How K₁ was fixed, for the command's first line."""
+        if self.scale == "payload":
+            return (f"scale from the payload run: K1 = {self.K1:.4g} ± {self.K1_std:.2g} "
+                    f"N·m/V (the nominal's {self.nominal.drives.K[0]:.4g})")
+        return f"scale K1 = {self.K1:.4g} N·m/V from the datasheet (the nominal's actuator file)"
 
     @property
     def phi_physical(self) -> np.ndarray:
@@ -109,8 +123,7 @@ class Identification:
         return {
             "format": 1,
             "nominal": (self.nominal.origin or {}).get("robot_path", self.nominal.name),
-            "scale": {"how": self.scale, "meaning": SCALES[self.scale], "K1_N_m_per_V":
-                      self.K1},
+            "scale": self._scale_report(),
             "K_N_m_per_V": dict(zip(lay.joints, map(float, self.K), strict=True)),
             "parameters": self.parameters(),
             "links": links,
@@ -133,6 +146,21 @@ class Identification:
             "units": "SI: kg, kg·m (m·c), kg·m² (inertia about the joint frame's origin), "
                      "N·m·s/rad (Bv), N·m (Fs, c), N·m/V (K); kappa = K_i/K_1 [-]",
         }
+
+    def _scale_report(self) -> dict:
+        out = {"how": self.scale, "meaning": SCALES[self.scale], "K1_N_m_per_V": self.K1,
+               "K1_std_N_m_per_V": self.K1_std,
+               "K1_nominal_N_m_per_V": float(self.nominal.drives.K[0]),
+               "note": "the parameters' std and covariance are given K1: its own spread "
+                       "scales every K, inertia and friction by one common factor and does "
+                       "not enter K^-1 D"}
+        if self.payload is not None:
+            out["payload"] = {"mass_kg": self.payload.mass,
+                              "com_m": self.payload.com.tolist(),
+                              "inertia_kg_m2": self.payload.inertia.tolist(),
+                              "frame": self.fit.layout.links[-1],
+                              "logs": self.settings.get("payload_logs", [])}
+        return out
 
     def write(self, out, force: bool = False) -> Path:
         """The robot folder with ``identification.json`` and ``fit.png``, whole or not at
@@ -193,8 +221,8 @@ def nrmse(measured, predicted) -> np.ndarray:
 
 def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: float = 0.2,
              ratios: bool = False, allow_unseen: bool = False, joint_map=None,
-             scale: str = "datasheet", name: str | None = None,
-             min_speed: float = 0.05) -> Identification:
+             scale: str | None = None, name: str | None = None,
+             min_speed: float = 0.05, payload=None, payload_logs=()) -> Identification:
     """Identify the arm of ``logs`` (paths) from the ``nominal`` robot (a Robot, or what
     :func:`tdbs.load_robot` takes).
 
@@ -208,51 +236,85 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
         allow_unseen: keep the nominal's values where the excitation sees nothing, rather
             than stop.
         joint_map: log joint name → nominal joint name.
-        scale: how K₁ is fixed (:data:`SCALES`).
+        scale: how K₁ is fixed (:data:`SCALES`); default ``payload`` when ``payload_logs``
+            are given, else ``datasheet``.
         name: the identified robot's name (default ``<nominal>_identified``).
         min_speed: joint i's samples at |q̇_i| below it [rad/s] are left out of the fit
             (where dry friction may stick: :mod:`tdbs.identify.fit`, step 1).
+        payload: the known payload the ``payload_logs`` were recorded with
+            (:class:`~tdbs.identify.payload.Payload`, or a mapping of its fields ``mass``
+            [kg], ``com`` [m], ``inertia`` [kg·m²]); it fixes K₁.
+        payload_logs: the runs with that payload on the last link (as ``logs``).
 
     Raises:
-        IdentificationError: a bad log or a poor excitation (see :mod:`tdbs.identify.logs`
-            and :mod:`tdbs.identify.fit`).
+        IdentificationError: a bad log, a poor excitation or a payload that does not fix K₁
+            (see :mod:`tdbs.identify.logs` and :mod:`tdbs.identify.fit`).
     """
     from ..model import load_robot
+    from .payload import Payload
 
+    payload_logs = [str(p) for p in payload_logs]
+    scale = scale or ("payload" if payload_logs else "datasheet")
     if scale not in SCALES:
         raise IdentificationError(f"scale '{scale}' is not one of {', '.join(SCALES)}")
+    if (scale == "payload") != bool(payload_logs) or bool(payload_logs) != (payload is not None):
+        raise IdentificationError(
+            "a payload run needs the payload (mass, centre of mass), and the scale "
+            "'payload' needs a payload run", hint="give --payload LOG with --payload-mass "
+            "and --payload-com, or neither")
+    if isinstance(payload, dict):
+        payload = Payload(**payload)
     if not min_speed >= 0.0:
         raise IdentificationError(f"min_speed must be >= 0 rad/s, got {min_speed}")
     if not 0.0 < held_out < 0.9:
         raise IdentificationError(f"held_out must be in (0, 0.9), got {held_out}")
     robot = nominal if hasattr(nominal, "drives") else load_robot(nominal)
     logs = [str(p) for p in logs]
-    if not logs:
+    if not logs and not payload_logs:
         raise IdentificationError("no log given")
     lay = layout(robot, ratios)
     parts = [filtered(read_log(p, robot.joint_names, robot.u_max, joint_map), cutoff, order)
-             .split(held_out) for p in logs]
-    result = fit(robot, lay, [a for a, _ in parts], allow_unseen=allow_unseen, sources=logs,
-                 min_speed=min_speed)
-    K1 = float(robot.drives.K[0])
-    kappa = kappa_of(lay, result.phi, robot.drives.K / K1)
+             .split(held_out) for p in [*logs, *payload_logs]]
+    loaded = [None] * len(logs) + [payload] * len(payload_logs)
+
+    def torques(which):        # τ_p of each run's samples (None where it has no payload)
+        return [None if load is None else load.torque(robot.model, lay.links[-1], s.q, s.dq,
+                                                      s.ddq)
+                for load, s in zip(loaded, which, strict=True)]
+
+    fits = [a for a, _ in parts]
+    result = fit(robot, lay, fits, allow_unseen=allow_unseen, sources=logs + payload_logs,
+                 min_speed=min_speed, payload_torques=torques(fits) if payload else None,
+                 payload_sources=payload_logs)
+    if payload is None:
+        K1, K1_std = float(robot.drives.K[0]), None
+    else:
+        K1 = 1.0 / result.inv_K1
+        K1_std = result.inv_K1_std / result.inv_K1**2
+    kappa = kappa_of(lay, result.phi, robot.drives.K / robot.drives.K[0])
     K = K1 * kappa
     name = name or f"{robot.name}_identified"
     phi = _physical(lay, result.phi, K1)
     files = robot_texts(robot, lay, phi, K, name=name,
-                        note=f" from {len(logs)} log(s), nominal {robot.name}")
+                        note=f" from {len(logs) + len(payload_logs)} log(s), nominal "
+                             f"{robot.name}")
+    held = [b for _, b in parts]
     with tempfile.TemporaryDirectory(prefix="tdbs-identified-") as folder:
         for file, text in files.items():
             (Path(folder) / file).write_text(text, encoding="utf-8")
         identified = load_robot(folder, check_meshes=False)
-        held = [b for _, b in parts]
-        u_pred = [predict_voltages(robot.model, result, b, robot.drives.K / K1) for b in held]
-        a_pred = [np.array([identified.forward_dynamics(q, dq, u)
-                            for q, dq, u in zip(b.q, b.dq, b.u, strict=True)]) for b in held]
+        u_pred = [predict_voltages(robot.model, result, b, robot.drives.K / robot.drives.K[0],
+                                   tau, result.inv_K1)
+                  for b, tau in zip(held, torques(held), strict=True)]
+        arms = [identified if load is None else load.on(identified, lay.links[-1])
+                for load in loaded]
+        a_pred = [np.array([arm.forward_dynamics(q, dq, u)
+                            for q, dq, u in zip(b.q, b.dq, b.u, strict=True)])
+                  for arm, b in zip(arms, held, strict=True)]
     u_all = np.concatenate([b.u for b in held])
     a_all = np.concatenate([b.ddq for b in held])
-    settings = {"logs": logs, "cutoff_Hz": cutoff, "filter_order": order,
-                "held_out": held_out, "ratios_identified": ratios,
+    settings = {"logs": logs, "payload_logs": payload_logs, "cutoff_Hz": cutoff,
+                "filter_order": order, "held_out": held_out, "ratios_identified": ratios,
                 "static_friction": lay.static_friction,
                 "static_friction_velocity_rad_s": lay.static_friction_velocity,
                 "min_speed_rad_s": min_speed,
@@ -264,4 +326,5 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
         / np.maximum(a_all.std(axis=0), 1e-300)
     return Identification(identified, robot, result, K1, scale, K,
                           nrmse(u_all, np.concatenate(u_pred)), nrmse(a_all, a_pred_all),
-                          held, u_pred, a_pred, files, settings, moving_nrmse)
+                          held, u_pred, a_pred, files, settings, moving_nrmse, K1_std,
+                          payload)
