@@ -201,8 +201,8 @@ class RealtimeError(TdbsError):
 class IdentificationError(TdbsError):
     """A log cannot be identified from (``tdbs identify``, docs/identification.md): too short,
     NaN, time not increasing, a missing column, joint names that do not match the nominal
-    robot's, a voltage column in another unit, or an excitation that leaves a parameter
-    unseen. Nothing is written."""
+    robot's, a voltage column in another unit, an excitation that leaves a parameter
+    unseen, or a known payload that does not fix the scale K₁. Nothing is written."""
 
     exit_code = 21
 
@@ -245,7 +245,8 @@ EXIT_CODES = {
         "session, or its watchdog tripped; zero voltage sent first, periods so far saved",
     21: "tdbs identify: a log cannot be identified from (IdentificationError): too short, "
         "NaN, time not increasing, missing or mis-named columns, voltages in another unit, "
-        "or an excitation that leaves parameters unseen (named); nothing is written; or "
+        "an excitation that leaves parameters unseen (named), or a known payload that does "
+        "not fix the scale (its runs named); nothing is written; or "
         "tdbs check: an identified folder's identification.json cannot be read",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",
 }

@@ -152,3 +152,19 @@ def test_a_payload_run_needs_its_payload_and_the_runs_without_it(elbow_runs):
     with pytest.raises(IdentificationError, match="not told apart") as caught:
         identify([], nominal, payload_logs=[loaded], payload=Payload(MASS, (1, 0, 0)))
     assert str(loaded) in str(caught.value)
+
+
+@pytest.mark.slow
+def test_the_panda_in_physical_units_from_a_payload_run(tmp_path):
+    # 1.5 kg at the tool centre point, 20 s with and without it; the nominal's K 20 % high
+    true = tdbs.load_robot("panda")
+    nominal = nominal_folder("panda", tmp_path / "nominal", K_factor=1.2)
+    free = excitation_run("panda", tmp_path, 20.0)
+    loaded = excitation_run("panda", tmp_path, 20.0, name="payload",
+                            extra=["payload.mass=1.5"])
+    result = identify([free], nominal, payload=Payload(1.5, _tip_in_link(true)),
+                      payload_logs=[loaded])
+    assert result.K1 == pytest.approx(true.K[0], rel=0.02)
+    assert 0 < result.K1_std < 0.05 * result.K1
+    _check_physical(result.robot, true)
+    assert np.all(result.nrmse_voltage < 0.05) and np.all(result.nrmse_acceleration < 0.05)
