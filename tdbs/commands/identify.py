@@ -54,13 +54,11 @@ def arguments(p) -> None:
 
 def run(args) -> int:
     from ..identify import identify
-
     from ..identify.payload import Payload
 
     payload = None
     if args.payload_mass is not None or args.payload:
-        payload = Payload(float("nan") if args.payload_mass is None else args.payload_mass,
-                          args.payload_com,
+        payload = Payload(args.payload_mass, args.payload_com,
                           args.payload_inertia if args.payload_inertia else (0.0, 0.0, 0.0))
     result = identify(args.logs, args.robot, cutoff=args.cutoff, held_out=args.held_out,
                       ratios=args.ratios, min_speed=args.min_speed,

@@ -6,7 +6,7 @@ Per joint a finite Fourier series of L harmonics of the base period T
 period). It is chosen among ``candidates`` seeded random ones to minimise the condition number
 σ_max/σ_r of the column-scaled identification regressor (:mod:`tdbs.identify.regressor`) over
 the directions a rich excitation sees (r of them, :func:`~tdbs.identify.fit.structural_rank`),
-each candidate first scaled to the largest amplitude that keeps, along one period:
+each candidate scaled to the largest amplitude that keeps, along one period:
 
 - every joint inside its limits less ``limit_margin`` of its range (joints with no limit, or
   a range beyond 2π: within ±``free_range`` rad of the start);
@@ -15,6 +15,13 @@ each candidate first scaled to the largest amplitude that keeps, along one perio
 - the voltage the nominal arm needs, u = (D q̈ + h)/K (Eq. 9 without T_d; ``tdbs check``'s
   voltage budget), within ``voltage_margin`` of u_max, leaving the rest to the tracking
   controller.
+
+The scaling goes in three steps: each joint's series alone (the others at rest), so that
+every joint gets its share of the budget (through the coupling one joint's motion needs
+voltage on the others: on the elbow, a joint 2 scaled only after joint 1 had none left and
+moved at 0.11 rad/s, 0.83 rad/s with this step); then all joints by one common factor; then
+each joint's by its own as far as it still fits (a distal joint whose drive has room left
+moves faster).
 
 The path starts (and each period passes) at ``start``: by default the configuration in the
 limits where gravity needs the smallest share of the voltage budget.
@@ -141,8 +148,21 @@ def design(robot, duration: float, *, period: float | None = None, harmonics: in
     best = None
     for _ in range(candidates):
         a, b = _candidate(rng, n, harmonics)
-        # one common scale first, then each joint's own as far as it still fits: a joint
-        # whose drive has room left (a distal one, a light one) moves faster
+        # each joint's series first scaled to the largest that fits with the others at rest
+        # (every joint gets its share of the budget: through the coupling one joint's motion
+        # needs voltage on the others); then one common scale, then each joint's own as far
+        # as it still fits: a joint whose drive has room left (a distal one, a light one)
+        # moves faster
+        alone = np.ones(n)
+        for j in range(n):
+            def fits(s, j=j, a=a, b=b):
+                c = np.zeros((n, 1))
+                c[j] = s
+                return _fits(robot, JointFourier(start, c * a, c * b, period), times, lo, hi,
+                             speed, start, free_range, limit_margin, speed_margin,
+                             voltage_margin)
+            alone[j] = _largest(fits, 0.0)
+        a, b = alone[:, None] * a, alone[:, None] * b
         scales = np.zeros(n)
         for joints in [np.arange(n), *([j] for j in range(n))]:
             def fits(s, joints=joints, scales=scales, a=a, b=b):

@@ -48,7 +48,8 @@ class Identification:
         K: the identified K_i [N·m/V].
         nrmse_voltage, nrmse_acceleration: per joint, on the held-out data [-].
         nrmse_acceleration_moving: the same on the held-out samples where the joint moves
-            at least ``min_speed`` (a sticking joint's q̈ follows no model of q̇) [-].
+            at least ``min_speed`` (a slow joint's q̈ is where a friction model of q̇ misses
+            most: docs/identification.md) [-].
         held_out: the held-out samples (:class:`~tdbs.identify.logs.Samples`), with
             ``predicted_u`` and ``predicted_ddq``.
         files: the robot folder's files, name → text.

@@ -56,6 +56,9 @@ class Payload:
         elif inertia.shape == (6,):                          # Ixx, Iyy, Izz, Ixy, Ixz, Iyz
             xx, yy, zz, xy, xz, yz = inertia
             inertia = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        if self.mass is None:
+            raise IdentificationError("the payload's mass is not given", key="payload.mass",
+                                      hint="--payload-mass KG")
         if not (np.isfinite(self.mass) and self.mass > 0):
             raise IdentificationError(f"the payload's mass must be > 0 kg, got {self.mass}",
                                       key="payload.mass", hint="--payload-mass KG")

@@ -159,19 +159,17 @@ def elbow_dry_friction(tmp_path_factory):
 
 @pytest.mark.slow
 def test_elbow_from_mujoco_dry_friction(elbow_dry_friction):
-    result = elbow_dry_friction
-    _check_against_truth(result, "elbow", accelerations=False)
-    assert result.nrmse_acceleration[0] < 0.05
-    # the elbow's sticking samples are where its q̈ is missed
-    assert result.nrmse_acceleration_moving[1] < 0.5 * result.nrmse_acceleration[1]
+    # every threshold of the issue, the held-out accelerations of both joints included
+    _check_against_truth(elbow_dry_friction, "elbow")
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 29 % on joint 2 (6.6 % on its samples faster "
-                   "than 0.05 rad/s): it moves at most 0.11 rad/s and sticks 37 % of the held-"
-                   "out time, where no friction model of q̇ predicts its acceleration")
 def test_elbow_from_mujoco_dry_friction_predicts_the_elbow_accelerations(elbow_dry_friction):
-    assert elbow_dry_friction.nrmse_acceleration[1] < 0.05
+    # the elbow's q̈ where it moves slowly is where a friction model of q̇ misses: still
+    # within the 5 % over all its held-out samples, and better where it moves
+    result = elbow_dry_friction
+    assert result.nrmse_acceleration[1] < 0.05
+    assert result.nrmse_acceleration_moving[1] < result.nrmse_acceleration[1]
 
 
 @pytest.mark.slow

@@ -52,6 +52,7 @@ def test_the_payload_torque_is_what_the_arm_carrying_it_needs_more(name):
 
 @pytest.mark.parametrize("fields, what", [
     ({"mass": 0.0}, "mass must be > 0"), ({"mass": float("nan")}, "mass must be > 0"),
+    ({"mass": None}, "mass is not given"),
     ({"mass": 1.0, "com": (0.0, 1.0)}, "centre of mass"),
     ({"mass": 1.0, "inertia": (1.0, 1.0, 3.0)}, "not a body's"),
     ({"mass": 1.0, "inertia": (-0.1, 1.0, 1.0)}, "not a body's"),
