@@ -8,6 +8,8 @@ import re
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from identify_helpers import excitation_run, kinv_d_error, nominal_folder
 
 import tdbs
@@ -29,25 +31,30 @@ def _tip_in_link(robot, offset=(0.0, 0.0, 0.0)):
     return (link.inverse() * task).act(np.asarray(offset, dtype=float))
 
 
-@pytest.mark.parametrize("name", ["elbow", "panda"])
-def test_the_payload_torque_is_what_the_arm_carrying_it_needs_more(name):
-    # Robot.with_payload puts a point mass in the task frame; RNEA of both arms differs by τ_p
+@settings(max_examples=25, deadline=None)
+@given(name=st.sampled_from(["elbow", "panda"]), mass=st.floats(0.01, 5.0),
+       offset=st.lists(st.floats(-0.2, 0.2), min_size=3, max_size=3),
+       moments=st.lists(st.floats(0.0, 0.05), min_size=2, max_size=2),
+       seed=st.integers(0, 2**31))
+def test_the_payload_torque_is_what_the_arm_carrying_it_needs_more(name, mass, offset,
+                                                                   moments, seed):
+    # Robot.with_payload puts a point mass in the task frame; RNEA of both arms (the
+    # rotational inertia added by hand) differs by τ_p
     robot = tdbs.load_robot(name)
-    offset = np.array([0.03, -0.02, 0.05])
-    load = Payload(1.5, _tip_in_link(robot, offset), (0.01, 0.02, 0.025))
-    point = robot.with_payload(1.5, offset)
-    rng = np.random.default_rng(0)
-    for _ in range(4):
-        q = pin.randomConfiguration(robot.model)
-        dq, ddq = rng.normal(size=robot.n), rng.normal(size=robot.n)
-        tau = load.torque(robot.model, layout(robot).links[-1], q, dq, ddq)[0]
-        rotation = point.model.copy()    # the inertia about the centre of mass, by hand
-        frame = robot.model.frames[robot.model.getFrameId(layout(robot).links[-1])]
-        rotation.inertias[robot.n] += frame.placement.act(pin.Inertia(
-            0.0, load.com, np.diag([0.01, 0.02, 0.025])))
-        expected = pin.rnea(rotation, rotation.createData(), q, dq, ddq) - pin.rnea(
-            robot.model, robot.data, q, dq, ddq)
-        assert np.allclose(tau, expected, atol=1e-9 * max(1.0, np.abs(expected).max()))
+    inertia = (moments[0], moments[1], moments[0] + moments[1])   # a flat disc: a body
+    load = Payload(mass, _tip_in_link(robot, offset), inertia)
+    arm = robot.with_payload(mass, offset).model.copy()
+    frame = robot.model.frames[robot.model.getFrameId(layout(robot).links[-1])]
+    arm.inertias[robot.n] += frame.placement.act(pin.Inertia(0.0, load.com,
+                                                             np.diag(inertia)))
+    rng = np.random.default_rng(seed)
+    np.random.seed(seed % 2**32)
+    q = pin.randomConfiguration(robot.model)
+    dq, ddq = rng.normal(size=robot.n), rng.normal(size=robot.n)
+    tau = load.torque(robot.model, layout(robot).links[-1], q, dq, ddq)[0]
+    expected = pin.rnea(arm, arm.createData(), q, dq, ddq) - pin.rnea(
+        robot.model, robot.data, q, dq, ddq)
+    assert np.allclose(tau, expected, atol=1e-9 * max(1.0, np.abs(expected).max()))
 
 
 @pytest.mark.parametrize("fields, what", [
@@ -115,7 +122,9 @@ def test_the_elbow_in_physical_units_from_a_payload_run(elbow_runs, tmp_path, ca
     with_ratios = identify([free], nominal_k1, ratios=True, payload_logs=[loaded],
                            payload={"mass": MASS, "com": com})
     _check_physical(with_ratios.robot, true)
+    # the held-out data of both runs, the payload run's predicted with the payload on
     assert np.all(with_ratios.nrmse_voltage < 0.05)
+    assert np.all(with_ratios.nrmse_acceleration < 0.05)
 
 
 def test_without_a_payload_the_datasheet_fixes_the_scale(elbow_runs):
