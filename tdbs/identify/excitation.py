@@ -162,6 +162,8 @@ def design(robot, duration: float, *, period: float | None = None, harmonics: in
                              speed, start, free_range, limit_margin, speed_margin,
                              voltage_margin)
             alone[j] = _largest(fits, 0.0)
+        if not np.all(alone > 0):
+            continue                   # a joint that cannot move even alone: not excited
         a, b = alone[:, None] * a, alone[:, None] * b
         scales = np.zeros(n)
         for joints in [np.arange(n), *([j] for j in range(n))]:
