@@ -49,7 +49,7 @@ from .._backends import RebuiltOnCopy, choose
 from ..errors import ArgumentError, ArgumentTypeError, BackendNotice
 from ..model.robot import Robot
 from .backends import LAW_BACKENDS
-from .base import VELOCITY_SOURCES, Controller
+from .base import DEFAULT_PERIOD, VELOCITY_SOURCES, Controller
 from .filters import FILTER_ORDERS, check_filter
 from .jacobian import InverseJacobian, JacobianStrategy, TransposeJacobian, make_strategy
 from .law import resolve_law
@@ -105,7 +105,7 @@ class TDCParameters:
     mu: float = 10.0
     sigma: float = 0.1
     rho: float = 5.0
-    period: float = 1e-3
+    period: float = DEFAULT_PERIOD
     jacobian: str = "inverse"
     jacobian_options: MappingProxyType = field(default_factory=dict)
     velocity: str = "measured"
