@@ -7,8 +7,8 @@ from .options import add_force, count
 
 
 def arguments(p) -> None:
-    p.add_argument("folder", help="a run folder (tdbs run) or a sweep, Monte Carlo or tune "
-                                  "folder")
+    p.add_argument("folder", help="a run folder (tdbs run) or a sweep, compare, Monte "
+                                  "Carlo or tune folder")
     p.add_argument("--html", metavar="FILE", help="the page to write (default: "
                                                   "FOLDER/report.html)")
     p.add_argument("--fps", type=float, default=30.0,

@@ -5,7 +5,7 @@
   voltages against ±u_max with the saturated periods shaded, ĥ, the joint positions and
   speeds; the summary, the ``tdbs check`` verdict and the provenance. ``#t=1.38`` in the
   address opens it at that time.
-- A **study page** (:func:`study_page`, :mod:`tdbs.report.study`) of a sweep, Monte Carlo or
+- A **study page** (:func:`study_page`, :mod:`tdbs.report.study`) of a sweep, compare, Monte Carlo or
   tune folder: the error envelopes or overlays, the influence plot or the Pareto front, and
   the table; a click on a case, sample or trial opens its run page.
 
@@ -37,7 +37,7 @@ def study_kind(folder) -> str | None:
 
 
 def study_page(folder, **options) -> str:
-    """The study page of a sweep, Monte Carlo or tune folder (see :mod:`tdbs.report.study`)."""
+    """The study page of a sweep, compare, Monte Carlo or tune folder (see :mod:`tdbs.report.study`)."""
     from .study import study_page as page
 
     return page(folder, **options)
@@ -49,8 +49,8 @@ def write_report(folder, html=None, *, force: bool = False, fps: float = 30.0,
     """Write the page of a run folder or of a study folder; returns its path.
 
     Args:
-        folder: a run folder (``result.npz`` + ``summary.json``) or a sweep, Monte Carlo or
-            tune folder.
+        folder: a run folder (``result.npz`` + ``summary.json``) or a sweep, compare, Monte
+            Carlo or tune folder.
         html: the file to write; default ``FOLDER/report.html``. An earlier HTML file there
             is replaced (:func:`tdbs.results.output_file`).
         force: replace another file of a run folder.

@@ -2,7 +2,8 @@
 
 What each shows (plotly.js, as the run page):
 
-- **sweep** (``sweep.json``): every case's error norm overlaid, on a linear and a log axis;
+- **sweep** (``sweep.json``) and **compare** (``compare.json``, one case per controller):
+  every case's error norm overlaid, on a linear and a log axis;
 - **Monte Carlo** (``montecarlo.json``, ``montecarlo.csv``): the error envelope over the
   samples, median and 5–95 % band (and the worst), each sample's error first reduced to its
   maximum per time bucket so that no peak is lost; the distribution of the maximum error;
@@ -38,7 +39,8 @@ from .signals import rounded
 __all__ = ["study_kind", "study_page", "error_envelope", "pareto_front", "KINDS"]
 
 #: the table file that makes a folder a study of each kind, in the order they are recognised
-KINDS = {"tune": "tune.json", "montecarlo": "montecarlo.json", "sweep": "sweep.json"}
+KINDS = {"tune": "tune.json", "montecarlo": "montecarlo.json", "sweep": "sweep.json",
+         "compare": "compare.json"}
 #: run pages written with a study page by default (the rest link to their figures)
 CASE_PAGES = 12
 #: time buckets of the Monte Carlo error envelope
@@ -56,7 +58,8 @@ _BODY = """<div id="study">
 
 
 def study_kind(folder) -> str | None:
-    """``tune``, ``montecarlo`` or ``sweep`` by the table file ``folder`` holds; else None."""
+    """``tune``, ``montecarlo``, ``sweep`` or ``compare`` by the table file ``folder`` holds;
+    else None."""
     folder = Path(folder)
     for kind, marker in KINDS.items():
         if (folder / marker).is_file():
@@ -195,9 +198,9 @@ def _mm(v):
     return None if v is None or not math.isfinite(float(v)) else float(f"{1e3 * v:.6g}")
 
 
-def _sweep(folder: Path):
-    rows = _read_json(folder / "sweep.json")
-    names = [r["case"] for r in rows]
+def _sweep(folder: Path, kind: str = "sweep", key: str = "case"):
+    rows = _read_json(folder / KINDS[kind])
+    names = [r[key] for r in rows]
     curves = {n: _error_curve(folder / n) for n in names}
     limit = max(200, 20000 // max(1, len(names)))
     traces = []
@@ -214,7 +217,7 @@ def _sweep(folder: Path):
               "layout": {"yaxis": {"title": {"text": "‖X − X_d‖ [mm]"}}}},
              {"id": "overlay_log", "title": "tracking error, log scale", "traces": traces,
               "layout": {"yaxis": {"title": {"text": "‖X − X_d‖ [mm]"}, "type": "log"}}}]
-    columns = [("case", "case", None), ("status", "status", None),
+    columns = [(key, key, None), ("status", "status", None),
                ("max_error_m", "max error [mm]", _mm),
                ("max_error_after_transient_m", "after the transient [mm]", _mm),
                ("rms_error_m", "rms [mm]", _mm),
@@ -223,7 +226,12 @@ def _sweep(folder: Path):
                ("message", "message", None)]
     worst = sorted(range(len(rows)), key=lambda i: -(rows[i].get("max_error_m") or math.inf))
     facts = f"{len(rows)} cases; " + _statuses(rows)
-    return "sweep", names, rows, columns, plots, worst, facts, None
+    return kind, names, rows, columns, plots, worst, facts, None
+
+
+def _compare(folder: Path):
+    # a compare folder is a sweep over controllers: one case folder per entry, by its name
+    return _sweep(folder, "compare", "controller")
 
 
 def _statuses(rows) -> str:
@@ -428,7 +436,8 @@ def study_page(folder, *, page=None, cases: bool | int = True, log=None, **run_o
     if kind is None:
         raise ReplayError("not a study folder: no " + ", ".join(KINDS.values()), file=folder)
     what, names, rows, columns, plots, chosen, facts, config = {
-        "sweep": _sweep, "montecarlo": _montecarlo, "tune": _tune}[kind](folder)
+        "sweep": _sweep, "montecarlo": _montecarlo, "tune": _tune,
+        "compare": _compare}[kind](folder)
     count = CASE_PAGES if cases is True else int(cases or 0)
     if count:
         _write_case_pages(folder, [names[i] for i in chosen[:count]], run_options, log)

@@ -291,6 +291,25 @@ def test_sweep_page_overlays_the_cases_and_opens_their_run_pages(sweep_folder):
     assert page.stat().st_size < 2e6                 # plotly.js and the curves, no scene
 
 
+def test_compare_page_overlays_each_controller_and_names_it(tmp_path):
+    from tdbs.compare import run_compare
+    from tdbs.report import write_report
+
+    out = tmp_path / "compare"
+    table = run_compare(CONFIGS / "elbow.yaml", ["law34", "law36"], out, jobs=1,
+                        sets=["simulation.duration=0.3"])
+    page = write_report(out, cases=0, check=False)
+    html = page.read_text(encoding="utf-8")
+    assert_self_contained(html)
+    data = page_data(html)
+    assert data["names"] == ["law34", "law36"]
+    assert [tr["name"] for tr in data["plots"][0]["traces"]] == ["law34", "law36"]
+    # each curve is that controller's own run: its peak is the table's max error [mm]
+    for trace, row in zip(data["plots"][0]["traces"], table, strict=True):
+        assert max(trace["y"]) == pytest.approx(1e3 * row["max_error_m"], rel=1e-3)
+    assert ">law36<" in html                   # the table's first column is the controller
+
+
 def test_montecarlo_page_has_the_envelope_influence_and_links(tmp_path):
     from tdbs.montecarlo import run_montecarlo
     from tdbs.report import write_report
