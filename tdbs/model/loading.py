@@ -239,15 +239,21 @@ def load_robot(source, *, check_meshes: bool = True) -> Robot:
         The true-plant :class:`Robot`, with drives from the actuator YAML.
     """
     from .._arguments import of_type
-    from .._shipped import robot_path
+    from .._shipped import robot_path, robots
 
     of_type(source, "source", (str, os.PathLike), "a robot folder, its robot.yaml or a "
             "shipped robot's name")
+    name = source
     source = robot_path(source)
     path = source / ROBOT_FILE if source.is_dir() else source
     if not path.exists():
         hint = ("a robot folder holds robot.yaml, a URDF and an actuator YAML; "
                 "'tdbs robots' lists those tdbs ships, by name")
+        if str(name) in robots() and source == Path(name):
+            # a bare name means the current folder's file or folder first (tdbs._shipped)
+            hint = (f"'{name}' here is a folder or file of the current folder, which hides "
+                    f"the shipped robot '{name}'; give its robot.yaml, or run from another "
+                    f"folder for the shipped one")
         raise RobotModelError("robot description not found", file=path, hint=hint)
     data, lines = read_yaml(path, RobotModelError)
     spec = validate(RobotFile, data, file=path, lines=lines, error=RobotModelError)

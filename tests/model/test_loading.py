@@ -445,3 +445,13 @@ def test_a_point_mass_and_a_material_defined_in_a_visual_are_accepted(tmp_path):
     q = np.array([0.3, -0.7])
     # link 2 a point mass at lc2 = 0.5 m: D22 = m2 lc2² + Jr = 6 · 0.25 + 1 [kg·m²]
     assert robot.inertia(q)[1, 1] == pytest.approx(6 * 0.25 + 1.0, abs=1e-12)
+
+
+def test_a_local_folder_that_hides_a_shipped_robot_is_named(tmp_path, monkeypatch):
+    # a bare name is the current folder's first: an empty 'elbow/' there hides the shipped arm
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "elbow").mkdir()
+    with pytest.raises(RobotModelError, match="hides the shipped robot 'elbow'"):
+        load_robot("elbow")
+    monkeypatch.chdir(tmp_path / "elbow")
+    assert load_robot("elbow").n == 2            # elsewhere, the shipped one
