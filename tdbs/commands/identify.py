@@ -19,7 +19,8 @@ def _pair(text: str) -> tuple[str, str]:
 def arguments(p) -> None:
     p.add_argument("logs", nargs="+", metavar="LOG",
                    help="a tdbs run folder, a CSV ('t [s]', 'q.<joint> [rad]', "
-                        "'u.<joint> [V]') or a .mat of tdbs export")
+                        "'u.<joint> [V]'), a .mat of tdbs export, or a ROS 2 bag (a folder "
+                        "with metadata.yaml, or an .mcap / .db3 file; needs tdbs[ros])")
     p.add_argument("--robot", required=True, metavar="NOMINAL",
                    help="the nominal robot folder (kinematics and starting values)")
     p.add_argument("--out", required=True, metavar="DIR", help="the robot folder to write")
@@ -37,6 +38,14 @@ def arguments(p) -> None:
                         "unseen, rather than stop")
     p.add_argument("--joint-map", type=_pair, action="append", default=[],
                    metavar="LOG_NAME=ROBOT_NAME", help="a log's joint name (repeatable)")
+    # the defaults are tdbs.identify.rosbag's (not imported here: every command's start-up
+    # would pay for the identification package)
+    p.add_argument("--positions-topic", metavar="TOPIC",
+                   help="a bag's sensor_msgs/msg/JointState topic of encoder positions "
+                        "[rad] (default /joint_states)")
+    p.add_argument("--voltages-topic", metavar="TOPIC",
+                   help="a bag's sensor_msgs/msg/JointState topic whose effort holds the "
+                        "applied voltages [V] (default /motor_voltages)")
     p.add_argument("--name", help="the identified robot's name (default NOMINAL_identified)")
     add_force(p, "replace DIR if it exists")
 
@@ -47,13 +56,18 @@ def run(args) -> int:
     result = identify(args.logs, args.robot, cutoff=args.cutoff, held_out=args.held_out,
                       ratios=args.ratios, min_speed=args.min_speed,
                       allow_unseen=args.allow_unseen,
-                      joint_map=dict(args.joint_map), name=args.name)
+                      joint_map=dict(args.joint_map), name=args.name,
+                      **{f"{which}_topic": topic for which, topic in (
+                          ("positions", args.positions_topic),
+                          ("voltages", args.voltages_topic)) if topic is not None})
     out = result.write(args.out, force=args.force)
     fit = result.fit
     print(f"identified {result.robot.name} from {len(args.logs)} log(s): "
           f"{fit.rank} of {fit.layout.size} parameter directions seen, condition number "
           f"{fit.condition:.3g}; scale K1 = {result.K1:.4g} N·m/V from the nominal "
           f"({result.scale})")
+    for source, note in result.settings.get("log_notes", {}).items():
+        print(f"  {source}: {note}")
     for line in result.summary_lines():
         print("  " + line)
     if fit.unseen:

@@ -23,6 +23,7 @@ from ..errors import IdentificationError
 from .fit import Fit, fit, predict_voltages
 from .logs import filtered, read_log
 from .regressor import INERTIAL, kappa_of, layout
+from .rosbag import POSITIONS_TOPIC, VOLTAGES_TOPIC
 from .writer import robot_texts, write_folder
 
 __all__ = ["Identification", "identify", "SCALES"]
@@ -194,7 +195,8 @@ def nrmse(measured, predicted) -> np.ndarray:
 def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: float = 0.2,
              ratios: bool = False, allow_unseen: bool = False, joint_map=None,
              scale: str = "datasheet", name: str | None = None,
-             min_speed: float = 0.05) -> Identification:
+             min_speed: float = 0.05, positions_topic: str = POSITIONS_TOPIC,
+             voltages_topic: str = VOLTAGES_TOPIC) -> Identification:
     """Identify the arm of ``logs`` (paths) from the ``nominal`` robot (a Robot, or what
     :func:`tdbs.load_robot` takes).
 
@@ -208,6 +210,9 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
         allow_unseen: keep the nominal's values where the excitation sees nothing, rather
             than stop.
         joint_map: log joint name → nominal joint name.
+        positions_topic, voltages_topic: a ROS 2 bag's topics, both
+            ``sensor_msgs/msg/JointState``: ``position`` [rad] and ``effort`` holding the
+            applied voltage [V] (:mod:`tdbs.identify.rosbag`).
         scale: how K₁ is fixed (:data:`SCALES`).
         name: the identified robot's name (default ``<nominal>_identified``).
         min_speed: joint i's samples at |q̇_i| below it [rad/s] are left out of the fit
@@ -230,8 +235,9 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
     if not logs:
         raise IdentificationError("no log given")
     lay = layout(robot, ratios)
-    parts = [filtered(read_log(p, robot.joint_names, robot.u_max, joint_map), cutoff, order)
-             .split(held_out) for p in logs]
+    read = [read_log(p, robot.joint_names, robot.u_max, joint_map, positions_topic,
+                     voltages_topic) for p in logs]
+    parts = [filtered(log, cutoff, order).split(held_out) for log in read]
     result = fit(robot, lay, [a for a, _ in parts], allow_unseen=allow_unseen, sources=logs,
                  min_speed=min_speed)
     K1 = float(robot.drives.K[0])
@@ -256,7 +262,8 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
                 "static_friction": lay.static_friction,
                 "static_friction_velocity_rad_s": lay.static_friction_velocity,
                 "min_speed_rad_s": min_speed,
-                "rows": result.rows}
+                "rows": result.rows,
+                "log_notes": {log.source: log.note for log in read if log.note}}
     a_pred_all = np.concatenate(a_pred)
     moving = np.abs(np.concatenate([b.dq for b in held])) >= min_speed
     err = np.where(moving, a_pred_all - a_all, 0.0)

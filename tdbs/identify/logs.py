@@ -8,7 +8,10 @@ What a log may be (docs/identification.md):
 - a CSV whose header names the columns as ``tdbs export`` does: ``t [s]``,
   ``q.<joint> [rad]`` (or ``q_meas.<joint> [rad]``, preferred when both are there) and
   ``u.<joint> [V]``; other columns are ignored. That is what a real arm's logger writes;
-- a ``.mat`` file of ``tdbs export`` (variables ``t``, ``q`` or ``q_meas``, ``u``, ``joints``).
+- a ``.mat`` file of ``tdbs export`` (variables ``t``, ``q`` or ``q_meas``, ``u``, ``joints``);
+- a ROS 2 bag (a folder with ``metadata.yaml``, or an ``.mcap`` / ``.db3`` file): a
+  ``sensor_msgs/msg/JointState`` topic of positions and one whose ``effort`` holds the applied
+  voltages (:mod:`tdbs.identify.rosbag`).
 
 Joint names are mapped to the nominal robot's (``joint_map``: log name → nominal name).
 
@@ -31,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import IdentificationError
+from .rosbag import POSITIONS_TOPIC, VOLTAGES_TOPIC, is_bag, read_bag
 
 __all__ = ["Log", "Samples", "read_log", "filtered"]
 
@@ -48,12 +52,14 @@ class Log:
         t: time [s], shape (N,), increasing.
         q: encoder positions [rad] (m for prismatic joints), shape (N, n).
         u: applied voltages [V], shape (N, n).
+        note: what the reader had to decide, for the report (a bag's clock), or None.
     """
 
     source: str
     t: np.ndarray
     q: np.ndarray
     u: np.ndarray
+    note: str | None = None
 
 
 @dataclass(frozen=True)
@@ -80,9 +86,10 @@ def _fail(source, message, hint=None):
     raise IdentificationError(message, file=source, hint=hint)
 
 
-def read_log(path, joints, u_max, joint_map=None) -> Log:
+def read_log(path, joints, u_max, joint_map=None, positions_topic: str = POSITIONS_TOPIC,
+             voltages_topic: str = VOLTAGES_TOPIC) -> Log:
     """Read and check one log for a robot with ``joints`` (names, in order) and voltage
-    limits ``u_max`` [V].
+    limits ``u_max`` [V]; a bag's topics are ``positions_topic`` and ``voltages_topic``.
 
     Raises:
         IdentificationError: naming the file and what is wrong.
@@ -90,19 +97,20 @@ def read_log(path, joints, u_max, joint_map=None) -> Log:
     path = Path(path)
     if not path.exists():
         _fail(path, "no such file or folder")
+    if is_bag(path):
+        return _bag(path, joints, u_max, joint_map, positions_topic, voltages_topic)
     if path.is_dir():
         names, t, q, u = _run_folder(path)
     elif path.suffix.lower() == ".csv":
         names, t, q, u = _csv(path)
     elif path.suffix.lower() == ".mat":
         names, t, q, u = _mat(path)
-    elif path.suffix.lower() in (".mcap", ".db3", ".bag"):
-        _fail(path, "ROS 2 bags and MCAP files are not read yet",
-              hint="export the topics to a CSV with columns 't [s]', 'q.<joint> [rad]', "
-                   "'u.<joint> [V]' (docs/identification.md)")
+    elif path.suffix.lower() == ".bag":
+        _fail(path, "a ROS 1 bag is not read", hint="make a ROS 2 bag of it with "
+              "rosbags-convert (docs/identification.md, 'From a ROS 2 bag')")
     else:
         _fail(path, f"'{path.suffix}' is not a log tdbs reads",
-              hint="give a run folder, a .csv or a .mat (tdbs export)")
+              hint="give a run folder, a .csv or a .mat (tdbs export), or a ROS 2 bag")
     names = [dict(joint_map or {}).get(name, name) for name in names]
     if sorted(names) != sorted(joints):
         _fail(path, "its joint names do not match the nominal robot's: log "
@@ -114,24 +122,37 @@ def read_log(path, joints, u_max, joint_map=None) -> Log:
     return Log(str(path), t, q, u)
 
 
-def _check(path, t, q, u, joints, u_max) -> None:
+def _bag(path, joints, u_max, joint_map, positions_topic, voltages_topic) -> Log:
+    bag = read_bag(path, joints, joint_map, positions_topic, voltages_topic)
+    _check(path, bag.t, bag.q, bag.u, joints, np.asarray(u_max, dtype=float),
+           {"time": f"the time ({bag.clock}) of '{positions_topic}'",
+            "q": f"a position of '{positions_topic}'",
+            "u": f"a voltage (effort) of '{voltages_topic}'"})
+    return Log(str(path), bag.t, bag.q, bag.u, bag.note)
+
+
+def _check(path, t, q, u, joints, u_max, labels=None) -> None:
+    """NaN, time increasing, volts; ``labels`` name t, q and u where they came from."""
+    labels = {"t": "t", "time": "time", "q": "q", "u": "u", **(labels or {})}
     for what, values in (("t", t), ("q", q), ("u", u)):
         bad = ~np.isfinite(values)
         if bad.any():
             row = int(np.argwhere(bad)[0][0])
-            _fail(path, f"{what} is not a number (NaN or infinite) at sample {row}"
+            _fail(path, f"{labels[what]} is not a number (NaN or infinite) at sample {row}"
                   + (f" (t = {t[row]:g} s)" if np.isfinite(t[row]) else ""),
                   hint="cut the log before the gap, or fill it")
     steps = np.diff(t)
     if steps.size and not np.all(steps > 0):
         k = int(np.argmax(steps <= 0))
-        _fail(path, f"time does not increase at sample {k + 1}: t = {t[k]:g} s then "
-              f"{t[k + 1]:g} s", hint="sort the log by time and drop repeated samples")
+        _fail(path, f"{labels.get('time', labels['t'])} does not increase at sample "
+              f"{k + 1}: t = {t[k]:g} s then {t[k + 1]:g} s",
+              hint="sort the log by time and drop repeated samples")
     peak = np.abs(u).max(axis=0) if len(u) else np.zeros(len(joints))
     for i, joint in enumerate(joints):
         if peak[i] > VOLTAGE_RANGE * u_max[i]:
-            _fail(path, f"u.{joint} reaches {peak[i]:.4g}, {peak[i] / u_max[i]:.0f} times the "
-                  f"drive's limit u_max = {u_max[i]:g} V: not volts (millivolts?)",
+            where = "" if labels["u"] == "u" else f" ({labels['u']})"
+            _fail(path, f"u.{joint}{where} reaches {peak[i]:.4g}, {peak[i] / u_max[i]:.0f} "
+                  f"times the drive's limit u_max = {u_max[i]:g} V: not volts (millivolts?)",
                   hint="convert the column to volts")
 
 
