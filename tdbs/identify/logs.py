@@ -160,6 +160,10 @@ def _run_folder(path: Path):
     from ..results import Result
 
     if not (path / "result.npz").exists():
+        storage = sorted(p.name for p in path.iterdir() if p.suffix in (".mcap", ".db3"))
+        if storage:
+            _fail(path, f"holds {storage[0]} but no metadata.yaml: not a whole ROS 2 bag",
+                  hint=f"give the storage file itself ({path / storage[0]})")
         _fail(path, "no result.npz here: not a run folder")
     try:
         result = Result.load(path)

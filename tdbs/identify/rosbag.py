@@ -10,10 +10,14 @@ library (the optional extra ``tdbs[ros]``; no ROS installation):
   joint ``name[i]``'s encoder position [rad] (m for a prismatic joint);
 - voltages: ``sensor_msgs/msg/JointState`` on :data:`VOLTAGES_TOPIC`, ``effort[i]`` the
   voltage [V] applied to joint ``name[i]``'s drive (a driver that commands voltages publishes
-  what it applied, as ``joint_state_broadcaster`` publishes efforts);
-- time: each message's ``header.stamp`` [s]. When one of the two topics has every stamp zero
-  (a publisher that leaves it unset), both take the bag's log time (when the recorder
-  received each message) instead: one clock for both, said in :attr:`BagLog.clock`.
+  what it applied, as ``joint_state_broadcaster`` publishes efforts); or a
+  ``std_msgs/msg/Float64MultiArray`` whose ``data`` holds one voltage [V] per joint of the
+  nominal robot, in its order (what ros2_control's ``forward_command_controller`` takes on
+  ``/<controller>/commands``);
+- time: each message's ``header.stamp`` [s]. When a topic has no stamps (every stamp zero, a
+  publisher that leaves it unset, or a Float64MultiArray, which has no header), both topics
+  take the bag's log time (when the recorder received each message) instead: one clock for
+  both, said in :attr:`BagLog.clock` and :attr:`BagLog.note`.
 
 Names are per message (any order; joints the nominal robot does not have, e.g. a gripper,
 are ignored), mapped to the nominal's by ``joint_map`` (bag name → nominal name). A voltage
@@ -32,12 +36,14 @@ import numpy as np
 
 from ..errors import IdentificationError
 
-__all__ = ["POSITIONS_TOPIC", "VOLTAGES_TOPIC", "JOINT_STATE", "BagLog", "is_bag", "read_bag"]
+__all__ = ["POSITIONS_TOPIC", "VOLTAGES_TOPIC", "JOINT_STATE", "ARRAY", "BagLog", "is_bag",
+           "read_bag"]
 
 #: the topics read by default, both sensor_msgs/msg/JointState
 POSITIONS_TOPIC = "/joint_states"
 VOLTAGES_TOPIC = "/motor_voltages"
 JOINT_STATE = "sensor_msgs/msg/JointState"
+ARRAY = "std_msgs/msg/Float64MultiArray"
 #: the storage files read on their own (without a bag folder's metadata.yaml)
 STORAGE_SUFFIXES = (".mcap", ".db3")
 INSTALL = 'pip install "tdbs[ros]"'
@@ -82,8 +88,8 @@ def read_bag(path, joints, joint_map=None, positions_topic: str = POSITIONS_TOPI
 
     Raises:
         IdentificationError: rosbags is not installed; the bag cannot be read; a topic is not
-            in it (its topics are listed), is not a JointState, is empty, lacks a joint or a
-            value; the voltages' times do not increase; no position follows the first voltage.
+            in it (its topics are listed), is of another message type, is empty, lacks a joint
+            or a value; the voltages' times do not increase; no position follows the first voltage.
     """
     try:
         from rosbags.highlevel import AnyReader, AnyReaderError
@@ -98,20 +104,22 @@ def read_bag(path, joints, joint_map=None, positions_topic: str = POSITIONS_TOPI
         with AnyReader([path], default_typestore=get_typestore(Stores.LATEST)) as reader:
             topics = {c.topic: c.msgtype for c in reader.connections}
             positions = _topic(reader, path, topics, positions_topic, "position", joints,
-                               joint_map)
+                               joint_map, (JOINT_STATE,))
             voltages = _topic(reader, path, topics, voltages_topic, "effort", joints,
-                              joint_map)
+                              joint_map, (JOINT_STATE, ARRAY))
     except (AnyReaderError, OSError) as exc:
         _fail(path, f"cannot read it as a ROS 2 bag: {exc}",
               hint="give a bag folder (metadata.yaml and its storage) or an .mcap / .db3 file")
     (tp, logp, q), (tv, logv, u) = positions, voltages
     clock, notes = "header.stamp", []
-    unstamped = [name for name, stamps in ((positions_topic, tp), (voltages_topic, tv))
-                 if not stamps.any()]
+    unstamped = [f"'{name}' (" + ("a Float64MultiArray has none" if stamps is None
+                                  else "all zero") + ")"
+                 for name, stamps in ((positions_topic, tp), (voltages_topic, tv))
+                 if stamps is None or not stamps.any()]
     if unstamped:
         clock, tp, tv = "log time", logp, logv
-        notes.append(f"time from the bag's log time: every header stamp of "
-                     f"{' and '.join(repr(n) for n in unstamped)} is zero")
+        notes.append(f"time from the bag's log time: no header stamps on "
+                     f"{' and '.join(unstamped)}")
     steps = np.diff(tv)
     if steps.size and not np.all(steps > 0):
         k = int(np.argmax(steps <= 0)) + 1
@@ -132,20 +140,31 @@ def read_bag(path, joints, joint_map=None, positions_topic: str = POSITIONS_TOPI
     return BagLog(t, q[keep], u[held[keep]], clock, dropped, "; ".join(notes) or None)
 
 
-def _topic(reader, path, topics, topic, field, joints, joint_map):
-    """(header stamps [ns], log times [ns], values (N, n)) of one JointState topic."""
+def _topic(reader, path, topics, topic, field, joints, joint_map, kinds):
+    """(header stamps [ns] or None, log times [ns], values (N, n)) of one topic of a message
+    type in ``kinds``: a JointState's ``field`` by name, or a Float64MultiArray's ``data``."""
     if topic not in topics:
         listed = ", ".join(f"{name} ({kind})" for name, kind in sorted(topics.items()))
         _fail(path, f"has no topic '{topic}'; its topics: {listed or 'none'}",
               hint="name the topic with --positions-topic / --voltages-topic")
-    if topics[topic] != JOINT_STATE:
-        _fail(path, f"topic '{topic}' is a {topics[topic]}, not a {JOINT_STATE}",
+    if topics[topic] not in kinds:
+        _fail(path, f"topic '{topic}' is a {topics[topic]}, not a {' or a '.join(kinds)}",
               hint="docs/identification.md, 'From a ROS 2 bag', says what each topic holds")
     connections = [c for c in reader.connections if c.topic == topic]
     columns: dict[tuple, list[int]] = {}
     stamps, log_times, rows = [], [], []
     for k, (connection, log_time, raw) in enumerate(reader.messages(connections=connections)):
         msg = reader.deserialize(raw, connection.msgtype)
+        log_times.append(log_time)
+        if connection.msgtype == ARRAY:
+            values = np.asarray(msg.data, dtype=float)
+            if len(values) != len(joints):
+                _fail(path, f"message {k} of topic '{topic}' holds {len(values)} values, not "
+                      f"one voltage per joint of the nominal robot ({', '.join(joints)})",
+                      hint="a Float64MultiArray of voltages lists the joints in the nominal's "
+                           "order; a JointState names them")
+            rows.append(values)
+            continue
         names = tuple(msg.name)
         if names not in columns:
             columns[names] = _columns(path, topic, k, names, joints, joint_map)
@@ -156,11 +175,10 @@ def _topic(reader, path, topics, topic, field, joints, joint_map):
                   hint=f"the {field} field must give one value per name")
         rows.append(values[columns[names]])
         stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-        log_times.append(log_time)
     if not rows:
         _fail(path, f"topic '{topic}' has no messages")
-    return (np.array(stamps, dtype=np.int64), np.array(log_times, dtype=np.int64),
-            np.array(rows))
+    return (np.array(stamps, dtype=np.int64) if stamps else None,
+            np.array(log_times, dtype=np.int64), np.array(rows))
 
 
 def _columns(path, topic, k, names, joints, joint_map) -> list[int]:

@@ -7,7 +7,7 @@ import builtins
 import numpy as np
 import pytest
 from identify_helpers import excitation_run, nominal_folder
-from rosbags.rosbag2 import StoragePlugin, Writer    # the test extra has it (pyproject.toml)
+from rosbags.rosbag2 import StoragePlugin, Writer  # the test extra has it (pyproject.toml)
 from rosbags.typesys import Stores, get_typestore
 
 import tdbs
@@ -16,13 +16,16 @@ from tdbs.errors import IdentificationError
 from tdbs.export import export_csv
 from tdbs.identify import identify
 from tdbs.identify.logs import read_log
-from tdbs.identify.rosbag import JOINT_STATE
+from tdbs.identify.rosbag import ARRAY, JOINT_STATE
 from tdbs.results import Result
 
 STORE = get_typestore(Stores.LATEST)
 JointState = STORE.types[JOINT_STATE]
 Header = STORE.types["std_msgs/msg/Header"]
 Time = STORE.types["builtin_interfaces/msg/Time"]
+Float64MultiArray = STORE.types[ARRAY]
+MultiArrayLayout = STORE.types["std_msgs/msg/MultiArrayLayout"]
+String = STORE.types["std_msgs/msg/String"]
 JOINTS = ("joint1", "joint2")
 U_MAX = np.array([150.0, 150.0])
 EPOCH = 1_750_000_000 * 10**9          # a bag's stamps are wall-clock times [ns]
@@ -35,6 +38,11 @@ def _joint_state(stamp_ns, names, position=(), effort=()):
                       position=np.asarray(position, dtype=np.float64),
                       velocity=np.zeros(0, dtype=np.float64),
                       effort=np.asarray(effort, dtype=np.float64))
+
+
+def _array(values):
+    return Float64MultiArray(layout=MultiArrayLayout(dim=[], data_offset=0),
+                             data=np.asarray(values, dtype=np.float64))
 
 
 def write_bag(path, topics, storage="sqlite3"):
@@ -100,11 +108,15 @@ def test_identifying_from_a_bag_gives_the_csvs_parameters(elbow_run, tmp_path, s
                        from_csv.robot.inertia(np.array([0.4, -0.9])), rtol=1e-7)
 
 
-def test_a_bare_mcap_file_is_read(elbow_run, tmp_path):
+@pytest.mark.parametrize("storage, suffix", [("mcap", "mcap"), ("sqlite3", "db3")])
+def test_a_bare_storage_file_is_read(elbow_run, tmp_path, storage, suffix):
     _, csv, (t, q, u) = elbow_run
-    bag = write_bag(tmp_path / "bag", arm_topics(t[:500], q[:500], u[:500]), "mcap")
-    (storage,) = bag.glob("*.mcap")
-    log = read_log(storage, JOINTS, U_MAX)
+    bag = write_bag(tmp_path / "bag", arm_topics(t[:500], q[:500], u[:500]), storage)
+    (file,) = bag.glob(f"*.{suffix}")
+    (bag / "metadata.yaml").unlink()
+    with pytest.raises(IdentificationError, match=f"holds {file.name} but no metadata.yaml"):
+        read_log(bag, JOINTS, U_MAX)
+    log = read_log(file, JOINTS, U_MAX)
     assert np.array_equal(log.q, q[:500]) and np.array_equal(log.u, u[:500])
 
 
@@ -114,6 +126,20 @@ def test_unstamped_messages_take_the_log_time_and_it_is_said(elbow_run, tmp_path
     log = read_log(bag, JOINTS, U_MAX)
     assert np.allclose(log.t, t[:500], rtol=0, atol=1e-9)
     assert "log time" in log.note and "/joint_states" in log.note
+
+
+def test_voltages_as_a_float64_multi_array_in_the_nominals_order(elbow_run, tmp_path):
+    # ros2_control's forward_command_controller: no header, so both topics on the log time
+    _, csv, (t, q, u) = elbow_run
+    topics = arm_topics(t[:500], q[:500], u[:500])
+    topics["/arm_controller/commands"] = (ARRAY, [
+        (log_time, _array(u[k])) for k, (log_time, _) in enumerate(topics.pop(
+            "/motor_voltages")[1])])
+    bag = write_bag(tmp_path / "bag", topics, "mcap")
+    log = read_log(bag, JOINTS, U_MAX, voltages_topic="/arm_controller/commands")
+    assert np.allclose(log.t, t[:500], rtol=0, atol=1e-9)
+    assert np.array_equal(log.q, q[:500]) and np.array_equal(log.u, u[:500])
+    assert "a Float64MultiArray has none" in log.note
 
 
 def test_voltages_are_held_from_their_stamp_and_earlier_positions_dropped(tmp_path):
@@ -138,15 +164,16 @@ def _short(**kwargs):
     return arm_topics(t, q, u, **kwargs)
 
 
-def _bad_bag(case, path):
+def _bad_bag(case, path, storage):
     topics = _short()
     if case == "no topic":
         topics["/motor_commands"] = topics.pop("/motor_voltages")
     elif case == "wrong type":
-        msgtype = "std_msgs/msg/Float64MultiArray"
-        array = STORE.types[msgtype](layout=STORE.types["std_msgs/msg/MultiArrayLayout"](
-            dim=[], data_offset=0), data=np.array([1.0, 2.0]))
-        topics["/motor_voltages"] = (msgtype, [(EPOCH, array)])
+        topics["/joint_states"] = (ARRAY, [(EPOCH, _array([1.0, 2.0]))])
+    elif case == "wrong voltage type":
+        topics["/motor_voltages"] = ("std_msgs/msg/String", [(EPOCH, String(data="12 V"))])
+    elif case == "array length":
+        topics["/motor_voltages"] = (ARRAY, [(EPOCH, _array([1.0, 2.0, 3.0]))])
     elif case == "missing joint":
         topics["/joint_states"] = (JOINT_STATE, [
             (s, _joint_state(s, ["joint1"], [0.1])) for s, _ in topics["/joint_states"][1]])
@@ -169,14 +196,18 @@ def _bad_bag(case, path):
     elif case == "stamps back":
         msg = topics["/joint_states"][1][20][1]
         msg.header.stamp.nanosec -= 5_000_000
-    return write_bag(path, topics)
+    return write_bag(path, topics, storage)
 
 
 @pytest.mark.parametrize("case, expected", [
     ("no topic", "has no topic '/motor_voltages'; its topics: /joint_states "
                  "(sensor_msgs/msg/JointState), /motor_commands (sensor_msgs/msg/JointState)"),
-    ("wrong type", "topic '/motor_voltages' is a std_msgs/msg/Float64MultiArray, not a "
+    ("wrong type", "topic '/joint_states' is a std_msgs/msg/Float64MultiArray, not a "
                    "sensor_msgs/msg/JointState"),
+    ("wrong voltage type", "topic '/motor_voltages' is a std_msgs/msg/String, not a "
+                           "sensor_msgs/msg/JointState or a std_msgs/msg/Float64MultiArray"),
+    ("array length", "message 0 of topic '/motor_voltages' holds 3 values, not one voltage "
+                     "per joint of the nominal robot (joint1, joint2)"),
     ("missing joint", "joint 'joint2' of the nominal robot is not in message 0 of topic "
                       "'/joint_states', which names joint1"),
     ("empty", "topic '/motor_voltages' has no messages"),
@@ -187,8 +218,9 @@ def _bad_bag(case, path):
                       "'/motor_voltages'"),
     ("stamps back", "the time (header.stamp) of '/joint_states' does not increase at "
                     "sample 20")])
-def test_bad_bags_are_named_with_the_topic_and_what_is_wrong(tmp_path, case, expected):
-    bag = _bad_bag(case, tmp_path / "bag")
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+def test_bad_bags_are_named_with_the_topic_and_what_is_wrong(tmp_path, case, expected, storage):
+    bag = _bad_bag(case, tmp_path / "bag", storage)
     with pytest.raises(IdentificationError) as info:
         read_log(bag, JOINTS, U_MAX)
     assert str(bag) in str(info.value)
@@ -239,3 +271,16 @@ def test_without_rosbags_the_error_says_how_to_install_it(tmp_path, monkeypatch)
     monkeypatch.setattr(builtins, "__import__", no_rosbags)
     with pytest.raises(IdentificationError, match=r'pip install "tdbs\[ros\]"'):
         read_log(bag, JOINTS, U_MAX)
+
+
+def test_the_commands_topic_defaults_are_the_readers():
+    import argparse
+
+    from tdbs.commands.identify import arguments
+    from tdbs.identify.rosbag import POSITIONS_TOPIC, VOLTAGES_TOPIC
+
+    parser = argparse.ArgumentParser()
+    arguments(parser)
+    helps = {a.dest: a.help for a in parser._actions}
+    assert f"(default {POSITIONS_TOPIC})" in helps["positions_topic"]
+    assert f"(default {VOLTAGES_TOPIC})" in helps["voltages_topic"]
