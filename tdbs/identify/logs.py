@@ -106,8 +106,8 @@ def read_log(path, joints, u_max, joint_map=None, positions_topic: str = POSITIO
     elif path.suffix.lower() == ".mat":
         names, t, q, u = _mat(path)
     elif path.suffix.lower() == ".bag":
-        _fail(path, "a ROS 1 bag is not read", hint="make a ROS 2 bag of it with "
-              "rosbags-convert (docs/identification.md, 'From a ROS 2 bag')")
+        _fail(path, "a ROS 1 bag is not read", hint="make a ROS 2 bag of it: "
+              f"rosbags-convert --src {path} --dst FOLDER (it comes with rosbags)")
     else:
         _fail(path, f"'{path.suffix}' is not a log tdbs reads",
               hint="give a run folder, a .csv or a .mat (tdbs export), or a ROS 2 bag")

@@ -103,9 +103,25 @@ def test_identifying_from_a_bag_gives_the_csvs_parameters(elbow_run, tmp_path, s
     from_bag = identify([bag], nominal, allow_unseen=True,
                         joint_map={"shoulder": "joint1", "elbow": "joint2"})
     from_csv = identify([csv], nominal, allow_unseen=True)
-    assert np.allclose(from_bag.phi_physical, from_csv.phi_physical, rtol=1e-7, atol=1e-12)
-    assert np.allclose(from_bag.robot.inertia(np.array([0.4, -0.9])),
-                       from_csv.robot.inertia(np.array([0.4, -0.9])), rtol=1e-7)
+    assert_same_identification(from_bag, from_csv)
+
+
+def assert_same_identification(a, b):
+    """The same samples in (times within 10⁻¹⁴ s: ns stamps against the run's float times),
+    so the same fit up to rounding: each seen parameter within 10⁻⁷ of its value plus 10⁻⁶ of
+    its standard deviation (rounding moves a poorly seen one most), the inertia matrix and
+    the drives within 10⁻⁸ (relative)."""
+    pa, pb = a.parameters(), b.parameters()
+    assert pa.keys() == pb.keys()
+    for name, p in pb.items():
+        if p["std"] is not None:
+            assert abs(pa[name]["value"] - p["value"]) <= 1e-7 * abs(p["value"]) \
+                + 1e-6 * p["std"], name
+    for q in np.random.default_rng(5).uniform(-np.pi, np.pi, (10, 2)):
+        assert np.allclose(a.robot.inertia(q), b.robot.inertia(q), rtol=1e-8, atol=0)
+    for what in ("K", "damping", "Fs"):
+        assert np.allclose(getattr(a.robot.drives, what), getattr(b.robot.drives, what),
+                           rtol=1e-8, atol=0), what
 
 
 @pytest.mark.parametrize("storage, suffix", [("mcap", "mcap"), ("sqlite3", "db3")])
@@ -196,6 +212,9 @@ def _bad_bag(case, path, storage):
     elif case == "stamps back":
         msg = topics["/joint_states"][1][20][1]
         msg.header.stamp.nanosec -= 5_000_000
+    elif case == "voltage stamps back":
+        msg = topics["/motor_voltages"][1][5][1]
+        msg.header.stamp.nanosec -= 1_000_000
     return write_bag(path, topics, storage)
 
 
@@ -217,7 +236,9 @@ def _bad_bag(case, path, storage):
     ("late voltages", "no message of '/joint_states' is at or after the first of "
                       "'/motor_voltages'"),
     ("stamps back", "the time (header.stamp) of '/joint_states' does not increase at "
-                    "sample 20")])
+                    "sample 20"),
+    ("voltage stamps back", "the times (header.stamp) of topic '/motor_voltages' do not "
+                            "increase at message 5")])
 @pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
 def test_bad_bags_are_named_with_the_topic_and_what_is_wrong(tmp_path, case, expected, storage):
     bag = _bad_bag(case, tmp_path / "bag", storage)
@@ -253,7 +274,7 @@ def test_what_is_not_a_readable_bag_says_so(tmp_path):
     ros1 = tmp_path / "log.bag"
     ros1.write_bytes(b"#ROSBAG V2.0\n")
     for path, expected in ((garbage, "cannot read it as a ROS 2 bag"),
-                           (ros1, "a ROS 1 bag is not read")):
+                           (ros1, "a ROS 1 bag is not read.*rosbags-convert --src")):
         with pytest.raises(IdentificationError, match=expected) as info:
             read_log(path, JOINTS, U_MAX)
         assert str(path) in str(info.value)
