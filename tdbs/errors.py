@@ -201,8 +201,8 @@ class RealtimeError(TdbsError):
 class IdentificationError(TdbsError):
     """A log cannot be identified from (``tdbs identify``, docs/identification.md): too short,
     NaN, time not increasing, a missing column, joint names that do not match the nominal
-    robot's, a voltage column in another unit, or an excitation that leaves a parameter
-    unseen. Nothing is written."""
+    robot's, a voltage column in another unit, a ROS 2 bag without the topic, message type or
+    joint asked for, or an excitation that leaves a parameter unseen. Nothing is written."""
 
     exit_code = 21
 
@@ -245,6 +245,7 @@ EXIT_CODES = {
         "session, or its watchdog tripped; zero voltage sent first, periods so far saved",
     21: "tdbs identify: a log cannot be identified from (IdentificationError): too short, "
         "NaN, time not increasing, missing or mis-named columns, voltages in another unit, "
+        "a ROS 2 bag without the topic, message type or joint asked for, "
         "or an excitation that leaves parameters unseen (named); nothing is written; or "
         "tdbs check: an identified folder's identification.json cannot be read",
     130: "run interrupted (SIGINT/SIGTERM, status 'interrupted'); results so far saved",

@@ -3,6 +3,7 @@ storage) from a simulated excitation run give what the run's CSV export gives; b
 one line naming the file and the topic, exit 21, nothing written."""
 
 import builtins
+import json
 
 import numpy as np
 import pytest
@@ -259,6 +260,8 @@ def test_the_command_reads_a_bag_with_its_topics_and_refuses_a_bad_one(elbow_run
     out = capsys.readouterr().out
     assert code == 0 and "time from the bag's log time" in out
     assert tdbs.load_robot(tmp_path / "id").n == 2
+    report = json.loads((tmp_path / "id" / "identification.json").read_text())
+    assert "log time" in report["settings"]["log_notes"][str(bag)]
     code = main(["identify", str(bag), "--robot", str(nominal), "--out", str(tmp_path / "no"),
                  "--positions-topic", "/arm/encoders", "--voltages-topic", "/volts"])
     err = capsys.readouterr().err
