@@ -4,9 +4,13 @@ one line naming the file and the topic, exit 21, nothing written."""
 
 import builtins
 import json
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from identify_helpers import excitation_run, nominal_folder
 from rosbags.rosbag2 import StoragePlugin, Writer  # the test extra has it (pyproject.toml)
 from rosbags.typesys import Stores, get_typestore
@@ -172,6 +176,32 @@ def test_voltages_are_held_from_their_stamp_and_earlier_positions_dropped(tmp_pa
     assert np.array_equal(log.q, q[k])
     assert np.array_equal(log.u, u[10 + 2 * ((k - 10) // 2)])
     assert "10 sample(s)" in log.note
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.sets(st.integers(0, 400), min_size=1, max_size=40),
+       st.sets(st.integers(0, 400), min_size=1, max_size=40))
+def test_each_position_takes_the_last_voltage_at_or_before_it(position_ms, voltage_ms):
+    # against a plain search over the stamps: the voltage of the latest stamp <= the sample's
+    tp, tv = sorted(position_ms), sorted(voltage_ms)
+    q = np.column_stack([np.arange(len(tp)), -np.arange(len(tp))]) * 1e-3
+    states = [(EPOCH + k * 10**6, _joint_state(EPOCH + k * 10**6, JOINTS, q[i]))
+              for i, k in enumerate(tp)]
+    volts = [(EPOCH + k * 10**6, _joint_state(EPOCH + k * 10**6, JOINTS, [], [k, -k]))
+             for k in tv]
+    with tempfile.TemporaryDirectory() as folder:
+        bag = write_bag(Path(folder) / "bag", {"/joint_states": (JOINT_STATE, states),
+                                               "/motor_voltages": (JOINT_STATE, volts)}, "mcap")
+        if tp[-1] < tv[0]:
+            with pytest.raises(IdentificationError, match="no message of '/joint_states'"):
+                read_log(bag, JOINTS, U_MAX * 10)
+            return
+        log = read_log(bag, JOINTS, U_MAX * 10)
+    kept = [(i, k) for i, k in enumerate(tp) if k >= tv[0]]
+    held = [max(v for v in tv if v <= k) for _, k in kept]
+    assert np.allclose(log.t, [(k - kept[0][1]) * 1e-3 for _, k in kept], rtol=0, atol=1e-12)
+    assert np.array_equal(log.q, q[[i for i, _ in kept]])
+    assert np.array_equal(log.u, np.column_stack([held, [-v for v in held]]).astype(float))
 
 
 def _short(**kwargs):
