@@ -127,7 +127,7 @@ def _bag(path, joints, u_max, joint_map, positions_topic, voltages_topic) -> Log
     _check(path, bag.t, bag.q, bag.u, joints, np.asarray(u_max, dtype=float),
            {"time": f"the time ({bag.clock}) of '{positions_topic}'",
             "q": f"a position of '{positions_topic}'",
-            "u": f"a voltage (effort) of '{voltages_topic}'"})
+            "u": f"a voltage of '{voltages_topic}'"})
     return Log(str(path), bag.t, bag.q, bag.u, bag.note)
 
 

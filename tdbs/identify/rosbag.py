@@ -39,7 +39,7 @@ from ..errors import IdentificationError
 __all__ = ["POSITIONS_TOPIC", "VOLTAGES_TOPIC", "JOINT_STATE", "ARRAY", "BagLog", "is_bag",
            "read_bag"]
 
-#: the topics read by default, both sensor_msgs/msg/JointState
+#: the topics read by default (positions: a JointState; voltages: a JointState or an ARRAY)
 POSITIONS_TOPIC = "/joint_states"
 VOLTAGES_TOPIC = "/motor_voltages"
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -56,7 +56,7 @@ class BagLog:
     Attributes:
         t: time [s] from the first sample kept, shape (N,).
         q: positions [rad], shape (N, n); u: the voltages held at t [V], shape (N, n).
-        clock: ``"header.stamp"`` or ``"log time"`` (every stamp of a topic was zero).
+        clock: ``"header.stamp"`` or ``"log time"`` (a topic had no stamps).
         dropped: position samples before the first voltage, left out.
         note: what of the two above a user should hear, or None.
     """

@@ -262,7 +262,7 @@ def _bad_bag(case, path, storage):
                       "'/joint_states', which names joint1"),
     ("empty", "topic '/motor_voltages' has no messages"),
     ("nan", "a position of '/joint_states' is not a number (NaN or infinite) at sample 7"),
-    ("millivolts", "u.joint1 (a voltage (effort) of '/motor_voltages') reaches"),
+    ("millivolts", "u.joint1 (a voltage of '/motor_voltages') reaches"),
     ("no effort", "message 0 of topic '/motor_voltages' names 3 joints but has 0 effort"),
     ("late voltages", "no message of '/joint_states' is at or after the first of "
                       "'/motor_voltages'"),
