@@ -19,7 +19,8 @@ def _pair(text: str) -> tuple[str, str]:
 def arguments(p) -> None:
     p.add_argument("logs", nargs="+", metavar="LOG",
                    help="a tdbs run folder, a CSV ('t [s]', 'q.<joint> [rad]', "
-                        "'u.<joint> [V]') or a .mat of tdbs export")
+                        "'u.<joint> [V]'), a .mat of tdbs export, or a ROS 2 bag (a folder "
+                        "with metadata.yaml, or an .mcap / .db3 file; needs tdbs[ros])")
     p.add_argument("--robot", required=True, metavar="NOMINAL",
                    help="the nominal robot folder (kinematics and starting values)")
     p.add_argument("--out", required=True, metavar="DIR", help="the robot folder to write")
@@ -48,6 +49,14 @@ def arguments(p) -> None:
     p.add_argument("--payload-inertia", type=float, nargs="+", metavar="I",
                    help="its inertia about its centre of mass [kg·m²]: IXX IYY IZZ "
                         "[IXY IXZ IYZ] (default 0: a point mass)")
+    # the defaults are tdbs.identify.rosbag's (not imported here: every command's start-up
+    # would pay for the identification package)
+    p.add_argument("--positions-topic", metavar="TOPIC",
+                   help="a bag's sensor_msgs/msg/JointState topic of encoder positions "
+                        "[rad] (default /joint_states)")
+    p.add_argument("--voltages-topic", metavar="TOPIC",
+                   help="a bag's sensor_msgs/msg/JointState topic whose effort holds the "
+                        "applied voltages [V] (default /motor_voltages)")
     p.add_argument("--name", help="the identified robot's name (default NOMINAL_identified)")
     add_force(p, "replace DIR if it exists")
 
@@ -64,12 +73,17 @@ def run(args) -> int:
                       ratios=args.ratios, min_speed=args.min_speed,
                       allow_unseen=args.allow_unseen,
                       joint_map=dict(args.joint_map), name=args.name, payload=payload,
-                      payload_logs=args.payload)
+                      payload_logs=args.payload,
+                      **{f"{which}_topic": topic for which, topic in (
+                          ("positions", args.positions_topic),
+                          ("voltages", args.voltages_topic)) if topic is not None})
     out = result.write(args.out, force=args.force)
     fit = result.fit
     print(f"identified {result.robot.name} from {len(args.logs) + len(args.payload)} "
           f"log(s): {fit.rank} of {fit.layout.size + (payload is not None)} parameter "
           f"directions seen, condition number {fit.condition:.3g}; {result.scale_text()}")
+    for source, note in result.settings.get("log_notes", {}).items():
+        print(f"  {source}: {note}")
     for line in result.summary_lines():
         print("  " + line)
     if fit.unseen:

@@ -23,6 +23,7 @@ from ..errors import IdentificationError
 from .fit import Fit, fit, predict_voltages
 from .logs import filtered, read_log
 from .regressor import INERTIAL, kappa_of, layout
+from .rosbag import POSITIONS_TOPIC, VOLTAGES_TOPIC
 from .writer import robot_texts, write_folder
 
 __all__ = ["Identification", "identify", "SCALES"]
@@ -223,7 +224,9 @@ def nrmse(measured, predicted) -> np.ndarray:
 def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: float = 0.2,
              ratios: bool = False, allow_unseen: bool = False, joint_map=None,
              scale: str | None = None, name: str | None = None,
-             min_speed: float = 0.05, payload=None, payload_logs=()) -> Identification:
+             min_speed: float = 0.05, payload=None, payload_logs=(),
+             positions_topic: str = POSITIONS_TOPIC,
+             voltages_topic: str = VOLTAGES_TOPIC) -> Identification:
     """Identify the arm of ``logs`` (paths) from the ``nominal`` robot (a Robot, or what
     :func:`tdbs.load_robot` takes).
 
@@ -237,6 +240,9 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
         allow_unseen: keep the nominal's values where the excitation sees nothing, rather
             than stop.
         joint_map: log joint name → nominal joint name.
+        positions_topic, voltages_topic: a ROS 2 bag's topics, both
+            ``sensor_msgs/msg/JointState``: ``position`` [rad] and ``effort`` holding the
+            applied voltage [V] (:mod:`tdbs.identify.rosbag`).
         scale: how K₁ is fixed (:data:`SCALES`); default ``payload`` when ``payload_logs``
             are given, else ``datasheet``.
         name: the identified robot's name (default ``<nominal>_identified``).
@@ -274,8 +280,9 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
     if not logs and not payload_logs:
         raise IdentificationError("no log given")
     lay = layout(robot, ratios)
-    parts = [filtered(read_log(p, robot.joint_names, robot.u_max, joint_map), cutoff, order)
-             .split(held_out) for p in [*logs, *payload_logs]]
+    read = [read_log(p, robot.joint_names, robot.u_max, joint_map, positions_topic,
+                     voltages_topic) for p in [*logs, *payload_logs]]
+    parts = [filtered(log, cutoff, order).split(held_out) for log in read]
     loaded = [None] * len(logs) + [payload] * len(payload_logs)
 
     def torques(which):        # τ_p of each run's samples (None where it has no payload)
@@ -319,7 +326,8 @@ def identify(logs, nominal, *, cutoff: float = 20.0, order: int = 4, held_out: f
                 "static_friction": lay.static_friction,
                 "static_friction_velocity_rad_s": lay.static_friction_velocity,
                 "min_speed_rad_s": min_speed,
-                "rows": result.rows}
+                "rows": result.rows,
+                "log_notes": {log.source: log.note for log in read if log.note}}
     a_pred_all = np.concatenate(a_pred)
     moving = np.abs(np.concatenate([b.dq for b in held])) >= min_speed
     err = np.where(moving, a_pred_all - a_all, 0.0)
