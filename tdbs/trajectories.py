@@ -240,6 +240,15 @@ class JointFourier(Trajectory):
         ddq = ((-self.a * s + self.b * c) * self.lw).sum(axis=1)
         return q, dq, ddq
 
+    def joint_samples(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`joint` at each of ``times`` [s] at once: three arrays of shape (N, n)."""
+        phase = np.multiply.outer(np.asarray(times, dtype=float), self.lw)     # (N, L)
+        c, s = np.cos(phase), np.sin(phase)
+        q = self.offset + (s @ (self.a / self.lw).T - c @ (self.b / self.lw).T)
+        dq = c @ self.a.T + s @ self.b.T
+        ddq = (c @ (self.b * self.lw).T) - (s @ (self.a * self.lw).T)
+        return q, dq, ddq
+
     def __call__(self, t):
         q, dq, ddq = self.joint(t)
         if self.robot is None:

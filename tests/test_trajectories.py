@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from tdbs.trajectories import Circle, Line, MinimumJerk, paper_circle, singular_circle
+from tdbs.trajectories import (
+    Circle,
+    JointFourier,
+    Line,
+    MinimumJerk,
+    paper_circle,
+    singular_circle,
+)
 
 CASES = [
     paper_circle(),
@@ -67,3 +74,21 @@ def test_the_circle_radius_is_the_one_asked_for():
     c = Circle([0.1, 0.2, 0.3], 0.2, 1.5, axes=[[1, 0, 0], [0, 0.6, 0.8]])
     for t in np.linspace(0.0, 4.0, 9):
         assert np.linalg.norm(c(t)[0] - c.center) == pytest.approx(0.2, rel=1e-12)
+
+
+def test_joint_fourier_at_many_times_is_the_path_at_each():
+    rng = np.random.default_rng(4)
+    path = JointFourier(rng.normal(size=3), rng.normal(size=(3, 5)), rng.normal(size=(3, 5)),
+                        period=2.5)
+    times = np.linspace(0.0, 7.0, 50)
+    many = path.joint_samples(times)
+    for k, t in enumerate(times):
+        for at_once, alone in zip(many, path.joint(t), strict=True):
+            assert np.allclose(at_once[k], alone, rtol=1e-12, atol=1e-12)
+    # q̇ and q̈ are the derivatives of q (central differences, h = 1e-5 s)
+    h = 1e-5
+    qp, dqp, _ = path.joint_samples(times + h)
+    qm, dqm, _ = path.joint_samples(times - h)
+    assert np.allclose((qp - qm) / (2 * h), many[1], atol=1e-6)
+    assert np.allclose((dqp - dqm) / (2 * h), many[2], atol=1e-5)
+    assert np.allclose(many[0][0], path.start)                 # q(0) = start

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..trajectories import JointFourier
-from .fit import structural_rank
+from .fit import one_blas_thread, structural_rank
 from .regressor import layout, regressor
 
 __all__ = ["Excitation", "design", "config_text"]
@@ -93,14 +93,14 @@ def _voltages(robot, Q, dQ, ddQ) -> np.ndarray:
     import pinocchio as pin
 
     d = robot.drives
-    return np.array([(pin.rnea(robot.model, robot.data, q, dq, ddq) + d.damping * dq
-                      + d.static_friction_torque(dq)) / d.K
-                     for q, dq, ddq in zip(Q, dQ, ddQ, strict=True)])
+    tau = np.array([pin.rnea(robot.model, robot.data, q, dq, ddq)
+                    for q, dq, ddq in zip(Q, dQ, ddQ, strict=True)])
+    return (tau + d.damping * dQ + d.static_friction_torque(dQ)) / d.K
 
 
 def _peaks(robot, path, times, lo, hi, speed, start, free_range, limit_margin):
     """Largest fraction of the position room, the speed and the voltage limits used."""
-    Q, dQ, ddQ = (np.array(a) for a in zip(*(path.joint(t) for t in times), strict=True))
+    Q, dQ, ddQ = path.joint_samples(times)
     span = hi - lo
     free = ~np.isfinite(span) | (span > 2 * np.pi)
     low = np.where(free, start - free_range, lo + limit_margin * span)
@@ -123,7 +123,14 @@ def _candidate(rng, n, harmonics):
     return a, b
 
 
-def design(robot, duration: float, *, period: float | None = None, harmonics: int = 5,
+def design(robot, duration: float, **options) -> Excitation:
+    """The excitation of the module docstring for the nominal ``robot`` (:func:`_design`'s
+    arguments), with one BLAS thread (:func:`~tdbs.identify.fit.one_blas_thread`)."""
+    with one_blas_thread():
+        return _design(robot, duration, **options)
+
+
+def _design(robot, duration: float, *, period: float | None = None, harmonics: int = 5,
            candidates: int = 40, seed: int = 0, start=None, limit_margin: float = 0.05,
            speed_margin: float = 0.8, voltage_margin: float = 0.7, free_range: float = 1.5,
            samples: int = 100) -> Excitation:

@@ -43,6 +43,8 @@ it excites, or λ is confounded with them) and K₁ = 1/λ known to
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -253,15 +255,24 @@ def _consistent(lay: Layout, phi_ls, phi_nominal, M_seen, M_unseen):
     return phi           # physical (consistent by construction)
 
 
-def fit(robot, lay: Layout, samples, **options) -> Fit:
-    """Steps 1–4 of the module docstring (:func:`_fit`'s arguments), with one BLAS thread:
-    the factorisations here are small, and a multi-threaded BLAS makes them up to ~100×
-    slower on a busy machine (``threadpoolctl``; without it, the BLAS's own setting)."""
+@contextmanager
+def one_blas_thread():
+    """One BLAS thread inside: identification's factorisations are small, and a multi-
+    threaded BLAS makes them up to ~100× slower on a busy machine (``threadpoolctl``;
+    without it, the BLAS's own setting)."""
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:                        # pragma: no cover - a dependency of tdbs
-        return _fit(robot, lay, samples, **options)
+        yield
+        return
     with threadpool_limits(limits=1, user_api="blas"):
+        yield
+
+
+def fit(robot, lay: Layout, samples, **options) -> Fit:
+    """Steps 1–4 of the module docstring (:func:`_fit`'s arguments), with one BLAS thread
+    (:func:`one_blas_thread`)."""
+    with one_blas_thread():
         return _fit(robot, lay, samples, **options)
 
 
