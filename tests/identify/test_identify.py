@@ -190,3 +190,29 @@ def test_the_log_cholesky_jacobian_is_the_finite_difference(theta):
         theta - h * e)) / (2 * h) for e in np.eye(10)])
     analytic = log_cholesky_jacobian(theta)
     assert np.allclose(analytic, numeric, rtol=1e-5, atol=1e-6 * np.abs(numeric).max())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("truth", ["ur5", "planar3"])
+def test_the_whole_workflow_on_arms_it_was_not_developed_on(truth, tmp_path, capsys):
+    # what a user does, through the commands: the excitation designed on the (30 % off)
+    # nominal, run on the true arm with encoders, identified from the run's encoder log
+    from identify_helpers import SENSORS
+
+    nominal = nominal_folder(truth, tmp_path / "nominal")
+    excite = tmp_path / "excite.yaml"
+    assert main(["excite", str(nominal), "--duration", "20", "--out", str(excite)]) == 0
+    sets = [a for s in [f"robot={truth}", *SENSORS] for a in ("--set", s)]
+    assert main(["run", str(excite), "--out", str(tmp_path / "run"), *sets]) == 0
+    assert main(["identify", str(tmp_path / "run"), "--robot", str(nominal),
+                 "--out", str(tmp_path / "id")]) == 0
+    capsys.readouterr()
+    identified = tdbs.load_robot(tmp_path / "id")
+    true = tdbs.load_robot(truth)
+    assert kinv_d_error(true, tdbs.load_robot(nominal)) > 0.2       # where it started
+    assert kinv_d_error(true, identified) < 0.03
+    assert np.allclose(identified.drives.Fs, true.drives.Fs, rtol=0.10)
+    assert np.allclose(identified.drives.damping, true.drives.damping, rtol=0.10)
+    report = json.loads((tmp_path / "id" / "identification.json").read_text())
+    accelerations = report["held_out_nrmse"]["acceleration"]
+    assert max(accelerations.values()) < 0.05, accelerations
