@@ -7,6 +7,8 @@ command line returns for it (see ``docs/troubleshooting.md``).
 
 from __future__ import annotations
 
+import re
+
 __all__ = [
     "TdbsError",
     "ConfigError",
@@ -40,6 +42,27 @@ __all__ = [
 ]
 
 
+#: a quoted value longer than this many characters is cut in a message (QUOTE_KEPT kept)
+QUOTE_LIMIT, QUOTE_KEPT = 80, 60
+_QUOTED = re.compile(r"""(['"])([^'"\n]{%d,})\1""" % (QUOTE_LIMIT + 1))
+
+
+def clip_quotes(text):
+    """``text`` with each quoted run ('…' or "…") longer than :data:`QUOTE_LIMIT` cut to its
+    first :data:`QUOTE_KEPT` characters and "…": a name, key or value a user's file gives is
+    quoted in an error, never echoed whole (a 5000-character name is still one line)."""
+    if not isinstance(text, str):
+        return text
+    return _QUOTED.sub(lambda m: f"{m[1]}{m[2][:QUOTE_KEPT]}…{m[1]}", text)
+
+
+def _clip(name):
+    """A key path or joint name, cut as :func:`clip_quotes` cuts a quoted value."""
+    if isinstance(name, str) and len(name) > QUOTE_LIMIT:
+        return name[:QUOTE_KEPT] + "…"
+    return name
+
+
 class TdbsError(Exception):
     """Base of every tdbs error.
 
@@ -55,11 +78,12 @@ class TdbsError(Exception):
     exit_code = 1
 
     def __init__(self, message, *, file=None, key=None, joint=None, time=None, hint=None):
+        message, hint = clip_quotes(message), clip_quotes(hint)
         super().__init__(message)
         self.message = message
         self.file = None if file is None else str(file)
-        self.key = key
-        self.joint = joint
+        self.key = _clip(key)
+        self.joint = _clip(joint)
         self.time = time
         self.hint = hint
 

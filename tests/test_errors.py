@@ -21,3 +21,18 @@ def test_the_status_groups_split_the_statuses():
     assert set(FINISHED) == set(RAN_TO_END) | set(STOPPED_EARLY)
     assert set(STATUSES) == set(FINISHED) | {"interrupted"}
     assert not set(RAN_TO_END) & set(STOPPED_EARLY)
+
+
+def test_a_long_quoted_value_is_cut_and_the_message_stays_one_line():
+    from tdbs.errors import QUOTE_KEPT, RobotModelError
+
+    name = "9" * 5000
+    error = RobotModelError(f"material '{name}' has no color", file="arm.urdf",
+                            key="k" * 300, hint=f'define "{name}" under <robot>')
+    text = str(error)
+    assert len(text) < 400 and "\n" not in text
+    assert f"material '{'9' * QUOTE_KEPT}…' has no color" in text
+    assert f'define "{"9" * QUOTE_KEPT}…" under' in text
+    assert error.key == "k" * QUOTE_KEPT + "…"
+    short = RobotModelError("joint 'shoulder' has no <limit>", joint="shoulder")
+    assert str(short) == "joint 'shoulder': joint 'shoulder' has no <limit>"
