@@ -44,13 +44,16 @@ __all__ = [
 
 #: a quoted value longer than this many characters is cut in a message (QUOTE_KEPT kept)
 QUOTE_LIMIT, QUOTE_KEPT = 80, 60
-_QUOTED = re.compile(r"""(['"])([^'"\n]{%d,})\1""" % (QUOTE_LIMIT + 1))
+#: a quoted name or value: no blank (prose's apostrophes are not quotes) and no '/' (a path
+#: is kept whole: it says where the file is)
+_QUOTED = re.compile(r"""(['"])([^'"\s/]{%d,})\1""" % (QUOTE_LIMIT + 1))
 
 
 def clip_quotes(text):
-    """``text`` with each quoted run ('…' or "…") longer than :data:`QUOTE_LIMIT` cut to its
-    first :data:`QUOTE_KEPT` characters and "…": a name, key or value a user's file gives is
-    quoted in an error, never echoed whole (a 5000-character name is still one line)."""
+    """``text`` with each quoted name or value ('…' or "…": no blank, no '/') longer than
+    :data:`QUOTE_LIMIT` cut to its first :data:`QUOTE_KEPT` characters and "…": a name or
+    value a user's file gives is quoted in an error, never echoed whole (a 5000-character
+    name is still a short line); paths are kept whole."""
     if not isinstance(text, str):
         return text
     return _QUOTED.sub(lambda m: f"{m[1]}{m[2][:QUOTE_KEPT]}…{m[1]}", text)

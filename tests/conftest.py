@@ -3,6 +3,15 @@
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# README's test command runs the same tests every time: the property tests draw their examples
+# from a fixed seed, so a run never fails on examples an earlier run did not try. To look for
+# new ones: python -m pytest --hypothesis-profile=explore (a random seed per run; a failure
+# prints the example and the @reproduce_failure line to keep it as a test).
+settings.register_profile("default", derandomize=True, print_blob=True)
+settings.register_profile("explore", derandomize=False, print_blob=True)
+settings.load_profile("default")
 
 REPO = Path(__file__).resolve().parents[1]
 ELBOW = REPO / "robots" / "elbow"

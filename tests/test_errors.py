@@ -36,3 +36,7 @@ def test_a_long_quoted_value_is_cut_and_the_message_stays_one_line():
     assert error.key == "k" * QUOTE_KEPT + "…"
     short = RobotModelError("joint 'shoulder' has no <limit>", joint="shoulder")
     assert str(short) == "joint 'shoulder': joint 'shoulder' has no <limit>"
+    # prose's apostrophes are not quotes, and a quoted path stays whole
+    path = "/" + "deep/" * 40 + "arm.urdf"
+    prose = f"link 'arm' names '{path}', outside the robot's folder (" + "x" * 100 + "'s)"
+    assert RobotModelError(prose).message == prose
