@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -80,11 +81,13 @@ def read_yaml(path: Path, error: type[TdbsError] = ConfigError) -> tuple[Any, di
     cached = _PARSED.get(key)
     if cached is None:
         data, lines = parse_yaml(text, path, error)
-        cached = (({} if data is None else data), lines)
+        # kept pickled: a fresh copy each time (callers may edit what they get) costs one
+        # loads, a fifth of a deepcopy (safe-loaded data are plain values)
+        cached = (pickle.dumps({} if data is None else data), lines)
         if len(_PARSED) >= 64:
             _PARSED.clear()
         _PARSED[key] = cached
-    return copy.deepcopy(cached[0]), dict(cached[1])   # callers may edit what they get
+    return pickle.loads(cached[0]), dict(cached[1])
 
 
 #: parsed files by (text, path, error class): see read_yaml

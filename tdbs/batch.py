@@ -21,7 +21,7 @@ from pathlib import Path
 from .errors import TdbsError
 from .experiment import BuildCache
 
-__all__ = ["run_case", "run_batch", "row_of", "Journal", "JOURNAL"]
+__all__ = ["run_case", "run_batch", "row_of", "batches", "batch_size", "Journal", "JOURNAL"]
 
 #: this process's cache: a worker builds what its cases share once
 CACHE = BuildCache()
@@ -75,8 +75,13 @@ def batches(cases: list, workers: int) -> list[list]:
     """``cases`` cut into batches, in order: at most 4 cases each (a worker process and its
     cache serve all the batches it is given; a small batch keeps the progress fine and loses
     little to Ctrl-C), and several per worker so that the last ones balance the load."""
-    size = max(1, min(4, len(cases) // max(1, 4 * workers)))
+    size = batch_size(len(cases), workers)
     return [cases[i:i + size] for i in range(0, len(cases), size)]
+
+
+def batch_size(count: int, workers: int) -> int:
+    """The size of the batches of :func:`batches` for ``count`` cases on ``workers``."""
+    return max(1, min(4, count // max(1, 4 * workers)))
 
 
 class Journal:
@@ -92,16 +97,17 @@ class Journal:
         """The rows written so far, by case name (the last one of a name wins)."""
         out: dict[str, dict] = {}
         try:
-            text = self.path.read_text(encoding="utf-8")
+            file = open(self.path, encoding="utf-8")   # noqa: SIM115
         except FileNotFoundError:
             return out
-        for line in text.splitlines():
-            try:
-                row = json.loads(line)
-            except ValueError:
-                continue                 # the last line of a study killed while writing it
-            if isinstance(row, dict) and isinstance(row.get("case"), str):
-                out[row["case"]] = row
+        with file:
+            for line in file:            # line by line: the file's text is never held whole
+                try:
+                    row = json.loads(line)
+                except ValueError:
+                    continue             # the last line of a study killed while writing it
+                if isinstance(row, dict) and isinstance(row.get("case"), str):
+                    out[row["case"]] = row
         return out
 
     def append(self, row: dict) -> None:

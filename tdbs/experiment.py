@@ -49,6 +49,9 @@ class Experiment:
     sensors: Sensors | None = None
     #: the backend asked for (auto, python, compiled); the controller was built with it
     backend: str = "auto"
+    #: the path's default tolerance [m] when ``simulation.tolerance`` is not set, known
+    #: already (:meth:`BuildCache.default_tolerance`); None: the run works it out
+    default_tolerance: float | None = None
 
     def simulate(self, progress=None, stop=None, start=None, checkpoint=None) -> Result:
         """The closed loop; ``start``: an earlier run's checkpoint to continue;
@@ -69,7 +72,8 @@ class Experiment:
                           engine_options=self.config.plant.options,
                           dq0=self.dq0, saturation=self.config.amplifier_saturation,
                           max_error=sim.max_error, backend=self.backend,
-                          tolerance=sim.tolerance,
+                          tolerance=(self.default_tolerance if sim.tolerance is None
+                                     else sim.tolerance),
                           transient=sim.transient_s, progress=progress, stop=stop,
                           sensors=self.sensors, start=start, checkpoint=checkpoint,
                           checkpoint_every=every)
@@ -166,9 +170,11 @@ class BuildCache:
         self._robots: dict = {}
         self._reachable: set = set()
         self._starts: dict = {}
+        self._tolerances: dict = {}
 
-    def robot(self, path: Path) -> Robot:
-        key = (str(path), _folder_stamp(path))
+    def robot(self, path: Path, stamp: tuple | None = None) -> Robot:
+        """The robot of folder ``path`` (``stamp``: its :func:`_folder_stamp`, if known)."""
+        key = (str(path), _folder_stamp(path) if stamp is None else stamp)
         robot = self._robots.get(key)
         if robot is None:
             if len(self._robots) >= 8:
@@ -176,15 +182,21 @@ class BuildCache:
             robot = self._robots[key] = load_robot(path)
         return robot
 
-    def _kinematics(self, config: RunConfig) -> tuple:
-        """What the true plant's kinematics and the path depend on (not the estimate)."""
-        return (str(config.robot_path), _folder_stamp(config.robot_path),
+    def kinematics(self, config: RunConfig, path: Path | None = None,
+                   stamp: tuple | None = None) -> tuple:
+        """What the true plant's kinematics and the path depend on (not the estimate): the
+        key of the start, the reachability and the tolerance (``path``, ``stamp``: the robot
+        folder and its stamp, if known)."""
+        path = config.robot_path if path is None else path
+        return (str(path), _folder_stamp(path) if stamp is None else stamp,
                 json.dumps(config.task.model_dump() if config.task else None),
-                json.dumps(config.trajectory.model_dump()))
+                json.dumps(config.trajectory.model_dump()),
+                json.dumps(config.simulation.initial.model_dump()))
 
-    def initial_configuration(self, config: RunConfig, plant: Robot, trajectory):
+    def initial_configuration(self, config: RunConfig, plant: Robot, trajectory,
+                              kinematics: tuple | None = None):
         """:func:`initial_configuration` (q₀ by inverse kinematics), solved once per start."""
-        key = (self._kinematics(config), json.dumps(config.simulation.initial.model_dump()))
+        key = self.kinematics(config) if kinematics is None else kinematics
         q0 = self._starts.get(key)
         if q0 is None:
             if len(self._starts) >= 64:
@@ -192,12 +204,29 @@ class BuildCache:
             q0 = self._starts[key] = initial_configuration(config, plant, trajectory)
         return q0.copy()
 
-    def check_reachable(self, config: RunConfig, plant: Robot, trajectory, q0) -> None:
-        key = (self._kinematics(config), config.simulation.duration,
-               tuple(float(v) for v in q0))
+    def check_reachable(self, config: RunConfig, plant: Robot, trajectory, q0,
+                        kinematics: tuple | None = None) -> None:
+        key = (self.kinematics(config) if kinematics is None else kinematics,
+               config.simulation.duration, tuple(float(v) for v in q0))
         if key not in self._reachable:
             check_reachable(plant, trajectory, config.simulation.duration, q0)
             self._reachable.add(key)
+
+    def default_tolerance(self, config: RunConfig, trajectory,
+                          kinematics: tuple | None = None) -> float:
+        """:func:`tdbs.sim.simulate.default_tolerance` of the run's path, once per path and
+        duration (the path is the same for the same kinematics key)."""
+        from .sim.simulate import default_tolerance
+
+        key = (self.kinematics(config) if kinematics is None else kinematics,
+               config.simulation.duration)
+        value = self._tolerances.get(key)
+        if value is None:
+            if len(self._tolerances) >= 64:
+                self._tolerances.clear()
+            value = self._tolerances[key] = default_tolerance(trajectory,
+                                                              config.simulation.duration)
+        return value
 
 
 def _folder_stamp(folder: Path) -> tuple:
@@ -279,7 +308,13 @@ def true_plant(config: RunConfig, robot: Robot) -> Robot:
 
 
 def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> Experiment:
-    loaded = load_robot(config.robot_path) if cache is None else cache.robot(config.robot_path)
+    kinematics = None
+    if cache is None:
+        loaded = load_robot(config.robot_path)
+    else:
+        path = config.robot_path
+        stamp = _folder_stamp(path)
+        loaded = cache.robot(path, stamp)
     robot = with_task(loaded, config.task)
     # the estimate is made before the payload is added: the payload is unmodelled
     estimated = estimate(robot, Uncertainty(**config.uncertainty.model_dump()))
@@ -298,13 +333,19 @@ def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> 
     controller = build_controller(config, estimated, backend)
     reference = plant.task_position(start_guess(config, plant))
     trajectory = build_trajectory(config.trajectory, plant.task, reference)
-    q0 = (initial_configuration(config, plant, trajectory) if cache is None
-          else cache.initial_configuration(config, plant, trajectory))
+    tolerance = None
+    if cache is None:
+        q0 = initial_configuration(config, plant, trajectory)
+    else:
+        kinematics = cache.kinematics(config, path, stamp)
+        q0 = cache.initial_configuration(config, plant, trajectory, kinematics)
+        if config.simulation.tolerance is None:
+            tolerance = cache.default_tolerance(config, trajectory, kinematics)
     if config.simulation.check_workspace:
         if cache is None:
             check_reachable(plant, trajectory, config.simulation.duration, q0)
         else:
-            cache.check_reachable(config, plant, trajectory, q0)
+            cache.check_reachable(config, plant, trajectory, q0, kinematics)
     if getattr(config.plant.options, "obstacle", None) is not None:
         # the tip inside the obstacle at t = 0: refused now, before the run
         make_plant(plant, config.controller.period, engine=config.plant.engine,
@@ -312,7 +353,7 @@ def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> 
     dq0 = config.simulation.initial.dq0
     return Experiment(config, plant, estimated, controller, trajectory, q0,
                       None if dq0 is None else np.array(dq0, dtype=float),
-                      build_sensors(config, plant), backend)
+                      build_sensors(config, plant), backend, tolerance)
 
 
 def estimated_robot(config: RunConfig, robot: Robot) -> Robot:

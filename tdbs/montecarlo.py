@@ -16,6 +16,12 @@ each sample's run folder ``sample_00000/`` (``result.npz``, ``summary.json``).
 The table ``montecarlo.csv`` has one row per sample; ``montecarlo.json`` the statistics
 (failure rate, percentiles, rank correlations); ``max_error.png`` the distribution of the
 maximum error and ``influence.png`` the error against the most influential parameter.
+
+The parent process holds no sample's case or row: the cases are made as they are sent
+(:class:`SampleCases`), each row's figures go into the columns of :class:`Columns` as it
+arrives (about 0.2 kB a sample: the sampled values, the figures, the status), and the
+statistics, the table (written row by row) and the plots are made from those columns, so
+the memory of a study hardly grows with its samples.
 """
 
 from __future__ import annotations
@@ -26,17 +32,19 @@ import json
 import math
 import time
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from .config import MonteCarloConfig, RunConfig, load_config
 from .errors import ConfigError, OutputExists
+from .atomic import atomic_write
 from .results import STOPPED_EARLY, atomic_write_text, jsonable
 from .sweep import Case, locks_study, run_cases, scheduler_address
 
-__all__ = ["sample_values", "make_samples", "run_montecarlo", "statistics",
-           "METRICS"]
+__all__ = ["sample_values", "make_samples", "run_montecarlo", "statistics", "Columns",
+           "SampleCases", "SampleValues", "METRICS"]
 
 #: statuses of runs that stopped before the end, ranked worst in the rank correlations
 STOPPED = STOPPED_EARLY
@@ -108,9 +116,50 @@ def _check_keys(path, config: RunConfig, fixed) -> None:
                                   hint="move low/high into the valid range") from None
 
 
-def make_samples(path, samples: int, seed: int, fixed=()) -> tuple[RunConfig, list[Case],
-                                                                   list[dict]]:
-    """The cases of a Monte Carlo: the config, one case per sample, and the sampled values.
+class _Drawn(Sequence):
+    """The samples of a Monte Carlo, one row of ``drawn`` (N × parameters, the sampled values)
+    each, made on demand: a study of many samples holds 8 B a sampled value, not an object
+    per sample."""
+
+    def __init__(self, path, fixed, keys, drawn: np.ndarray):
+        self.path, self.fixed, self.keys, self.drawn = str(path), tuple(fixed), tuple(keys), drawn
+
+    def __len__(self) -> int:
+        return len(self.drawn)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        return self._make(range(len(self))[index])
+
+    def __eq__(self, other):
+        return (isinstance(other, Sequence) and len(self) == len(other)
+                and all(a == b for a, b in zip(self, other, strict=True)))
+
+    __hash__ = None
+
+    def _values(self, i: int) -> tuple:
+        return tuple(zip(self.keys, self.drawn[i].tolist(), strict=True))
+
+
+class SampleCases(_Drawn):
+    """The cases of a Monte Carlo (:class:`tdbs.sweep.Case`), ``sample_00000`` on."""
+
+    def _make(self, i: int):
+        return Case(self.path, self.fixed + self._values(i), f"sample_{i:05d}")
+
+
+class SampleValues(_Drawn):
+    """The sampled values of each sample, ``{key: value}``."""
+
+    def _make(self, i: int) -> dict[str, float]:
+        return dict(self._values(i))
+
+
+def make_samples(path, samples: int, seed: int, fixed=()) -> tuple[RunConfig, SampleCases,
+                                                                   SampleValues]:
+    """The cases of a Monte Carlo: the config, one case per sample, and the sampled values
+    (both sequences made on demand from one array of the values).
 
     Args:
         path: the run configuration, with a ``montecarlo`` section.
@@ -133,12 +182,12 @@ def make_samples(path, samples: int, seed: int, fixed=()) -> tuple[RunConfig, li
     config = load_config(path, fixed)
     spec = _spec(config)
     _check_keys(path, config, fixed)
-    cases, values = [], []
+    keys = list(spec.parameters)
+    drawn = np.empty((samples, len(keys)))
     for i in range(samples):
-        drawn = sample_values(spec, seed, i)
-        cases.append(Case(str(path), tuple(fixed) + tuple(drawn.items()), f"sample_{i:05d}"))
-        values.append(drawn)
-    return config, cases, values
+        drawn[i] = list(sample_values(spec, seed, i).values())
+    return (config, SampleCases(path, fixed, keys, drawn),
+            SampleValues(path, fixed, keys, drawn))
 
 
 def _failed(row: dict, tolerance: float | None) -> bool:
@@ -148,59 +197,137 @@ def _failed(row: dict, tolerance: float | None) -> bool:
     return tolerance is not None and late is not None and late > tolerance
 
 
-def _table_rows(values, rows, tolerance) -> list[dict]:
-    table = []
-    for i, (drawn, row) in enumerate(zip(values, rows, strict=True)):
-        entry = {"sample": i, "status": row.get("status", "error"),
-                 "failed": _failed(row, tolerance), **drawn}
-        entry.update({m: row.get(m) for m in METRICS})
-        entry["message"] = row.get("message", "")
-        table.append(entry)
-    return table
+class Columns:
+    """A Monte Carlo's table as columns, filled row by row as the samples finish (``add``):
+    the sampled values, the figures of :data:`METRICS` (with which are present), the status,
+    whether the sample failed, its loop's time; the messages of the rows that have one.
+    About 0.2 kB a sample for 14 sampled parameters; the statistics, the table and the plots
+    read it."""
+
+    def __init__(self, keys, drawn: np.ndarray, tolerance: float | None = None):
+        n = len(drawn)
+        self.keys, self.drawn, self.tolerance = list(keys), drawn, tolerance
+        self.status = ["interrupted"] * n      # one shared str a row: 8 B
+        self.failed = np.ones(n, dtype=bool)
+        self.metrics = np.zeros((n, len(METRICS)))
+        self.present = np.zeros((n, len(METRICS)), dtype=bool)
+        self.wall = np.zeros(n)
+        self.resumed = np.zeros(n, dtype=bool)
+        self.messages: dict[int, object] = {}
+
+    @classmethod
+    def of(cls, table, keys, tolerance=None) -> Columns:
+        """The columns of a table given as a list of rows (each with ``failed`` and its
+        sampled values under ``keys``)."""
+        columns = cls(keys, np.array([[r[k] for k in keys] for r in table],
+                                     dtype=float).reshape(len(table), len(keys)), tolerance)
+        for i, r in enumerate(table):
+            columns.add(i, r, failed=bool(r["failed"]))
+        return columns
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+    def add(self, i: int, row: dict, failed: bool | None = None) -> None:
+        """Sample ``i``'s row (its run's summary figures, or its error)."""
+        status = row.get("status", "error")
+        self.status[i] = status
+        self.failed[i] = _failed(row, self.tolerance) if failed is None else failed
+        for j, metric in enumerate(METRICS):
+            value = row.get(metric)
+            self.present[i, j] = value is not None
+            self.metrics[i, j] = 0.0 if value is None else value
+        self.wall[i] = row.get("wall_time_s") or 0.0
+        self.resumed[i] = bool(row.get("resumed"))
+        message = row.get("message", "")
+        if message != "":
+            self.messages[i] = message
+        else:
+            self.messages.pop(i, None)
+
+    def metric(self, name: str, rows=None) -> np.ndarray:
+        """The values of ``name`` present, in sample order (of ``rows``, a mask, if given)."""
+        j = METRICS.index(name)
+        mask = self.present[:, j] if rows is None else rows & self.present[:, j]
+        return self.metrics[mask, j]
+
+    def row(self, i: int) -> dict:
+        """Row ``i`` of the table: sample, status, failed, the sampled values, the figures,
+        the message."""
+        entry = {"sample": i, "status": self.status[i], "failed": bool(self.failed[i]),
+                 **dict(zip(self.keys, self.drawn[i].tolist(), strict=True))}
+        entry.update((m, float(self.metrics[i, j]) if self.present[i, j] else None)
+                     for j, m in enumerate(METRICS))
+        entry["message"] = self.messages.get(i, "")
+        return entry
 
 
-def statistics(table: list[dict], keys, tolerance: float | None = None) -> dict:
+class Table(Sequence):
+    """The rows of a Monte Carlo's table (:meth:`Columns.row`), made as they are read."""
+
+    def __init__(self, columns: Columns):
+        self.columns = columns
+
+    def __len__(self) -> int:
+        return len(self.columns)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        return self.columns.row(range(len(self))[index])
+
+    def __eq__(self, other):
+        return (isinstance(other, Sequence) and len(self) == len(other)
+                and all(a == b for a, b in zip(self, other, strict=True)))
+
+    __hash__ = None
+
+
+def statistics(table, keys, tolerance: float | None = None) -> dict:
     """Failure rate, percentiles of the errors, and each parameter's rank correlation.
 
-    Percentiles are over the samples whose run gave an error figure (every status but
-    ``error``). The influence of a parameter is its Spearman rank correlation with the
-    maximum error after the transient (with the maximum error when there is none), a sample
-    that stopped early (diverged, singular) counting as the worst.
+    ``table``: a list of rows, or the :class:`Columns` of one. Percentiles are over the
+    samples whose run gave an error figure (every status but ``error``). The influence of a
+    parameter is its Spearman rank correlation with the maximum error after the transient
+    (with the maximum error when there is none), a sample that stopped early (diverged,
+    singular) counting as the worst.
     """
+    c = table if isinstance(table, Columns) else Columns.of(table, keys, tolerance)
     statuses = {}
-    for r in table:
-        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
-    table = [r for r in table if r["status"] != "interrupted"]   # not run: not a sample
-    n = len(table)
-    failed = sum(bool(r["failed"]) for r in table)
+    for status in c.status:
+        statuses[status] = statuses.get(status, 0) + 1
+    run = np.array([s != "interrupted" for s in c.status], dtype=bool)  # not run: no sample
+    n = int(run.sum())
+    failed = int(c.failed[run].sum())
     out = {"samples": n, "failed": failed, "failure_rate": failed / n if n else None,
            "statuses": statuses, "tolerance_m": tolerance}
     for metric in ("max_error_m", "max_error_after_transient_m", "rms_error_m"):
-        v = np.array([r[metric] for r in table if r.get(metric) is not None], dtype=float)
+        v = c.metric(metric, run)
         out[metric] = ({"p50": float(np.percentile(v, 50)), "p95": float(np.percentile(v, 95)),
                         "max": float(v.max()), "mean": float(v.mean()), "count": int(v.size)}
                        if v.size else None)
-    target = ("max_error_after_transient_m"
-              if any(r.get("max_error_after_transient_m") is not None for r in table)
+    target = ("max_error_after_transient_m" if c.metric("max_error_after_transient_m", run).size
               else "max_error_m")
     out["influence_on"] = target
-    out["spearman"] = _spearman(table, keys, target)
+    out["spearman"] = _spearman(c, run, list(keys), target)
     ranked = [k for k, rho in sorted(out["spearman"].items(), key=lambda kv: -abs(kv[1]))
               if not math.isnan(rho)]
     out["most_influential"] = ranked[0] if ranked else None
     return out
 
 
-def _spearman(table, keys, target) -> dict[str, float]:
+def _spearman(c: Columns, run: np.ndarray, keys, target) -> dict[str, float]:
     from scipy.stats import spearmanr
 
     # a sample that stopped early (diverged, singular) ranks as the worst
-    rows = [r for r in table if r.get(target) is not None or r["status"] in STOPPED]
-    y = np.array([np.inf if r.get(target) is None else r[target] for r in rows], dtype=float)
+    j = METRICS.index(target)
+    stopped = np.array([s in STOPPED for s in c.status], dtype=bool)
+    rows = run & (c.present[:, j] | stopped)
+    y = np.where(c.present[:, j], c.metrics[:, j], np.inf)[rows]
     result = {}
     for key in keys:
-        x = np.array([r[key] for r in rows], dtype=float)
-        if len(rows) < 3 or np.ptp(x) == 0 or len(set(y.tolist())) < 2:
+        x = c.drawn[rows, c.keys.index(key)]
+        if rows.sum() < 3 or np.ptp(x) == 0 or len(set(y.tolist())) < 2:
             result[key] = float("nan")
             continue
         with warnings.catch_warnings():
@@ -209,26 +336,37 @@ def _spearman(table, keys, target) -> dict[str, float]:
     return result
 
 
-def write_table(table: list[dict], keys, out: Path) -> None:
-    """``montecarlo.csv``: one row per sample; floats in full precision (``repr``)."""
+def write_table(table, keys, out: Path) -> None:
+    """``montecarlo.csv``: one row per sample (rows read one at a time: a :class:`Table` is
+    never held whole); floats in full precision (``repr``)."""
     columns = ["sample", "status", "failed", *keys, *METRICS, "message"]
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
-    writer.writeheader()
-    for row in table:
-        writer.writerow({k: ("" if row.get(k) is None else repr(row[k])
-                             if isinstance(row.get(k), float) else row.get(k)) for k in columns})
-    atomic_write_text(out / "montecarlo.csv", buffer.getvalue())
+
+    def write(f) -> None:
+        text = io.TextIOWrapper(f, encoding="utf-8", newline="")
+        writer = csv.DictWriter(text, fieldnames=columns, lineterminator="\n")
+        writer.writeheader()
+        for row in table:
+            writer.writerow({k: ("" if row.get(k) is None else repr(row[k])
+                                 if isinstance(row.get(k), float) else row.get(k))
+                             for k in columns})
+        text.flush()
+        text.detach()                         # the atomic write syncs and closes the file
+
+    atomic_write(out / "montecarlo.csv", write)
 
 
-def plot_montecarlo(table: list[dict], stats: dict, out: Path, title: str = "") -> None:
-    """``max_error.png`` (histograms) and ``influence.png`` (error against a parameter)."""
+def plot_montecarlo(table, stats: dict, out: Path, title: str = "", keys=None) -> None:
+    """``max_error.png`` (histograms) and ``influence.png`` (error against a parameter).
+    ``table``: a list of rows (with ``keys``, the sampled keys, given) or its
+    :class:`Columns`."""
     from .plots import figure, save_png
 
+    c = table if isinstance(table, Columns) else Columns.of(
+        table, keys if keys is not None else [k for k in stats.get("spearman", {})])
     fig, ax = figure((7, 4))
     for metric, label in (("max_error_m", "max error"),
                           ("max_error_after_transient_m", "max error after the transient")):
-        v = np.array([r[metric] for r in table if r.get(metric) is not None], dtype=float)
+        v = c.metric(metric)
         if v.size:
             ax.hist(1e3 * v, bins=min(40, max(5, v.size // 5)), alpha=0.6, label=label)
             p95 = stats[metric]["p95"] if stats.get(metric) else None
@@ -239,7 +377,7 @@ def plot_montecarlo(table: list[dict], stats: dict, out: Path, title: str = "") 
     ax.set_ylabel("samples")
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
-    ax.set_title(f"{title}: {len(table)} samples, failure rate "
+    ax.set_title(f"{title}: {len(c)} samples, failure rate "
                  f"{100 * (stats['failure_rate'] or 0):.1f} %")
     save_png(fig, out / "max_error.png")
 
@@ -247,15 +385,16 @@ def plot_montecarlo(table: list[dict], stats: dict, out: Path, title: str = "") 
     if key is None:
         return
     target = stats["influence_on"]
+    j, k = METRICS.index(target), c.keys.index(key)
+    present = c.present[:, j]
     fig, ax = figure((7, 4))
     for failed, marker, label in ((False, "o", "ok"), (True, "x", "failed")):
-        pts = [(r[key], r[target]) for r in table
-               if r.get(target) is not None and bool(r["failed"]) == failed]
-        if pts:
-            x, y = np.array(pts).T
+        rows = present & (c.failed == failed)
+        if rows.any():
+            x, y = c.drawn[rows, k], c.metrics[rows, j]
             ax.plot(x, 1e3 * y, marker, ms=4, ls="none", alpha=0.7, label=label)
-    shown = [r[target] for r in table if r.get(target)]
-    early = [r[key] for r in table if r.get(target) is None]
+    shown = c.metrics[present & (c.metrics[:, j] != 0), j].tolist()
+    early = c.drawn[~present, k].tolist()
     if early and shown:  # stopped before the transient ended: drawn on the top edge
         ax.plot(early, [1.5e3 * max(shown)] * len(early), "^", ms=4, ls="none", color="C3",
                 label="stopped before the transient ended")
@@ -287,7 +426,8 @@ def run_montecarlo(path, out, *, samples: int, seed: int, fixed=(), jobs=None, f
             samples' rows go to ``cases.jsonl`` (what a resumed Monte Carlo reads).
 
     Returns:
-        ``{"table": rows, "statistics": ..., "out": folder}``.
+        ``{"table": rows, "statistics": ..., "out": folder}``; the rows a :class:`Table`,
+        made from the columns as they are read.
     """
     out = Path(out)
     config, cases, values = make_samples(path, samples, seed, fixed)
@@ -303,23 +443,22 @@ def run_montecarlo(path, out, *, samples: int, seed: int, fixed=(), jobs=None, f
     if plots is None and not any(k == "output.plots" for k, _ in fixed):
         plots = False
     workers = "dask" if scheduler_address(scheduler) else (jobs or "all cores")
+    columns = Columns(keys, values.drawn, spec.tolerance)
     wall = time.perf_counter()
-    rows = run_cases(cases, out, jobs=jobs, force=force, progress=progress,
-                     scheduler=scheduler, plots=plots if keep_runs else False,
-                     keep_runs=keep_runs)
+    run_cases(cases, out, jobs=jobs, force=force, progress=progress, scheduler=scheduler,
+              plots=plots if keep_runs else False, keep_runs=keep_runs, sink=columns.add)
     wall = time.perf_counter() - wall
-    table = _table_rows(values, rows, spec.tolerance)
-    stats = statistics(table, keys, spec.tolerance)
+    stats = statistics(columns, keys, spec.tolerance)
+    table = Table(columns)
     write_table(table, keys, out)
     meta = {"config": str(path), "seed": seed, "samples": samples,
             "overrides": [f"{k}={json.dumps(v)}" for k, v in fixed],
             "spec": spec.model_dump(), "statistics": stats,
             "timing": {"wall_s": wall, "workers": workers,
-                       "loops_s": sum(r.get("wall_time_s") or 0.0 for r in rows
-                                      if not r.get("resumed")),
-                       "resumed": sum(bool(r.get("resumed")) for r in rows)}}
+                       "loops_s": sum(columns.wall[~columns.resumed].tolist()),
+                       "resumed": int(columns.resumed.sum())}}
     atomic_write_text(meta_path, json.dumps(jsonable(meta), indent=2) + "\n")
     if stats["samples"]:                   # none, when interrupted before the first finished
-        plot_montecarlo(table, stats, out, title=config.name or Path(path).stem)
+        plot_montecarlo(columns, stats, out, title=config.name or Path(path).stem)
     return {"table": table, "statistics": stats, "out": out}
 

@@ -35,9 +35,9 @@ from .errors import ConfigError
 from .progress import progress_bar  # noqa: F401  (its former home: kept importable from here)
 from .results import FINISHED, atomic_write_text
 
-__all__ = ["Case", "make_cases", "run_cases", "run_sweep", "pending_cases", "progress_bar",
-           "interrupted",
-           "scheduler_address", "locks_study", "TABLE_COLUMNS", "FINISHED"]
+__all__ = ["Case", "make_cases", "run_cases", "run_sweep", "pending_cases", "count_pending",
+           "progress_bar", "interrupted",
+           "scheduler_address", "locks_study", "Workers", "TABLE_COLUMNS", "FINISHED"]
 
 TABLE_COLUMNS = ("case", "status", "max_error_m", "max_error_after_transient_m", "rms_error_m",
                  "max_abs_u_V", "saturation_fraction", "wall_time_s", "real_time_factor",
@@ -155,13 +155,27 @@ def pending_cases(cases, out: Path, force: bool = False, keep_runs: bool = True
     """Split ``cases`` into those to run and the rows of those already done in ``out`` (in
     their run folders, or in the study's journal when it keeps no runs). A run folder that
     does not hold one whole run (a case killed while it saved) is run again."""
+    rows: dict[str, dict] = {}
+    pending = _resume(cases, out, force, keep_runs,
+                      lambda i, row: rows.__setitem__(row["case"], row))
+    return [case for case, todo in zip(cases, pending, strict=True) if todo], rows
+
+
+def count_pending(cases, out: Path, force: bool = False, keep_runs: bool = True) -> int:
+    """How many of ``cases`` are still to run in ``out`` (see :func:`pending_cases`), holding
+    none of the rows of those done."""
+    return _resume(cases, out, force, keep_runs, lambda i, row: None).count(1)
+
+
+def _resume(cases, out: Path, force: bool, keep_runs: bool, sink) -> bytearray:
+    """Which of ``cases`` are to run (1) or done (0), in one pass; the row of each case done
+    (or whose folder holds another case's run: an error row) goes to ``sink(index, row)``."""
     from .errors import IncompleteRun
     from .run_folder import verify
 
-    rows: dict[str, dict] = {}
-    todo = []
+    pending = bytearray(len(cases))
     journal = None if keep_runs or force else _journal_rows(out)
-    for case in cases:
+    for i, case in enumerate(cases):
         summary = out / case.name / "summary.json"
         done = None
         where = summary.parent
@@ -173,21 +187,21 @@ def pending_cases(cases, out: Path, force: bool = False, keep_runs: bool = True
                 verify(summary.parent)
                 done = json.loads(summary.read_text())
             except IncompleteRun:        # a case killed while it saved: run it again
-                todo.append(case)
+                pending[i] = 1
                 continue
             except (OSError, ValueError):
                 done = {}
         if done is not None:
             if done.get("overrides") != _override_strings(case):
-                rows[case.name] = {"case": case.name, "status": "error", "message": (
+                sink(i, {"case": case.name, "status": "error", "message": (
                     f"{where} holds a run of case {case.name} with other overrides "
-                    f"({done.get('overrides')}); pass --force or use another --out")}
+                    f"({done.get('overrides')}); pass --force or use another --out")})
                 continue
             if done.get("status") in FINISHED:
-                rows[case.name] = {"case": case.name, **done, "resumed": True}
+                sink(i, {"case": case.name, **done, "resumed": True})
                 continue
-        todo.append(case)
-    return todo, rows
+        pending[i] = 1
+    return pending
 
 
 def _journal_rows(out: Path) -> dict[str, dict]:
@@ -198,7 +212,8 @@ def _journal_rows(out: Path) -> dict[str, dict]:
 
 def run_cases(cases, out, *, jobs: int | None = None, force: bool = False, progress=None,
               scheduler: str | None = None, plots: bool | None = None,
-              keep_runs: bool = True) -> list[dict]:
+              keep_runs: bool = True, sink=None, workers: Workers | None = None
+              ) -> list[dict] | None:
     """Run ``cases`` into ``out/<case name>/``, skipping those already done (resume).
 
     Args:
@@ -209,15 +224,23 @@ def run_cases(cases, out, *, jobs: int | None = None, force: bool = False, progr
         plots: per-case plots; None: as each case's config says.
         keep_runs: write each case's run folder; False: no folder per case, each finished
             case a line of ``out/cases.jsonl`` (:mod:`tdbs.batch`), which resuming reads.
+        sink: ``sink(index, row)`` given each case's row as soon as it is known (those done
+            before first, then as they finish, in any order), none of them kept: a study of
+            many cases (``cases`` may then be a sequence that makes its cases on demand, and
+            only a few batches are in flight at a time), and nothing is returned.
+        workers: local worker processes kept between calls (:class:`Workers`: the
+            generations of a tuning); None: processes started for this call.
 
     Returns:
-        The rows (each case's summary, or its error), one dict per case, in case order.
+        The rows (each case's summary, or its error), one dict per case, in case order;
+        None with a ``sink``.
     """
     from .run_folder import lock
 
     out = _study_folder(out)
     with lock(out, "study"):
-        return _run_cases(cases, out, jobs, force, progress, scheduler, plots, keep_runs)
+        return _run_cases(cases, out, jobs, force, progress, scheduler, plots, keep_runs,
+                          sink, workers)
 
 
 def locks_study(func):
@@ -251,63 +274,72 @@ def _study_folder(out) -> Path:
     return out
 
 
-def _run_cases(cases, out: Path, jobs, force, progress, scheduler, plots, keep_runs: bool
-               ) -> list[dict]:
+def _run_cases(cases, out: Path, jobs, force, progress, scheduler, plots, keep_runs: bool,
+               sink=None, workers=None) -> list[dict] | None:
     from .batch import Journal
 
-    todo, rows = pending_cases(cases, out, force, keep_runs)
+    collected = None
+    if sink is None:
+        collected = [None] * len(cases)
+        sink = collected.__setitem__
+    pending = _resume(cases, out, force, keep_runs, sink)
+    count = pending.count(1)
     address = scheduler_address(scheduler)
-    if todo:
-        _announce(todo, None if address else jobs, keep_runs)
+    if count:
+        _announce(cases[pending.index(1)], count, None if address else jobs, keep_runs)
     journal = None
     if not keep_runs:
         journal = Journal(out)
         if force:
             journal.path.unlink(missing_ok=True)
-    finished = _finisher(rows, progress, journal)
+    finished = _finisher(sink, pending, progress, journal)
+    todo = ((i, cases[i]) for i in range(len(cases)) if pending[i])
     try:
-        if todo and address:
-            _run_on_dask(todo, out, address, plots, finished, keep_runs)
-        elif todo:
-            _run_local(todo, out, jobs, plots, finished, keep_runs)
+        if count and address:
+            _run_on_dask(todo, count, out, address, plots, finished, keep_runs)
+        elif count:
+            _run_local(todo, count, out, jobs, plots, finished, keep_runs, workers)
     except KeyboardInterrupt:
         # SIGINT or SIGTERM (the CLI turns both into this): the workers are already stopped;
         # the cases that finished keep their rows, the others say so, and the caller writes
         # the table of what finished
-        for case in todo:
-            rows.setdefault(case.name, {"case": case.name, "status": "interrupted",
-                                        "message": "not run: the sweep was interrupted"})
+        for i in range(len(cases)):
+            if pending[i]:
+                sink(i, {"case": cases[i].name, "status": "interrupted",
+                         "message": "not run: the sweep was interrupted"})
     finally:
         if journal is not None:
             journal.close()
-    return [rows[c.name] for c in cases]
+    return collected
 
 
-def _finisher(rows: dict, progress, journal):
-    """What is done with each finished case's row: kept, told to ``progress``, journaled."""
-    def finished(case: Case, row: dict) -> None:
-        rows[case.name] = row
+def _finisher(sink, pending: bytearray, progress, journal):
+    """What is done with each finished case's row: given to ``sink``, marked done in
+    ``pending``, told to ``progress``, journaled."""
+    def finished(index: int, case: Case, row: dict) -> None:
+        pending[index] = 0
         if journal is not None and row.get("status") in FINISHED:
             journal.append({**row, "overrides": _override_strings(case)})
+        sink(index, row)
         if progress:
             progress(case.name)
 
     return finished
 
 
-def _announce(todo, jobs, keep_runs: bool) -> None:
-    """Say how long and how much the cases to run will take, when that is large (the cost of
-    a run of the first case's config; :mod:`tdbs.budget`); without ``keep_runs`` they keep
-    a line each, not a folder."""
+def _announce(first: Case, count: int, jobs, keep_runs: bool) -> None:
+    """Say how long and how much the ``count`` cases to run will take, when that is large
+    (the cost of a run of the ``first`` one's config; :mod:`tdbs.budget`); without
+    ``keep_runs`` they keep a line each, not a folder."""
     from .budget import announce_runs
     from .config import load_config
     from .errors import TdbsError
 
     try:
-        config = load_config(todo[0].config, todo[0].overrides)
+        config = load_config(first.config, first.overrides)
     except TdbsError:
         return                      # the case reports its error in the table
-    announce_runs(f"{len(todo):,} cases to run", len(todo), config, jobs, folders=keep_runs)
+    announce_runs(f"{count:,} cases to run", count, config, jobs, folders=keep_runs)
 
 
 def interrupted(table) -> int:
@@ -340,15 +372,60 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _run_local(todo, out: Path, jobs, plots, finished, keep_runs: bool) -> None:
-    from .batch import batches, run_batch
+#: batches a worker has in flight (running or queued): enough that none waits for the next
+IN_FLIGHT = 4
 
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo)))
+
+class Workers:
+    """Local worker processes kept for several calls of :func:`run_cases` (the generations of
+    a tuning), so that their imports and build caches (:mod:`tdbs.batch`) serve every call
+    instead of being made again by new processes each time. A context manager; the
+    processes are started by the first call that needs them and stopped on exit."""
+
+    def __init__(self):
+        self._pool: ProcessPoolExecutor | None = None
+        self._size = 0
+
+    def pool(self, jobs: int) -> ProcessPoolExecutor:
+        """The processes, ``jobs`` of them (started again if another count is asked)."""
+        if self._pool is None or self._size != jobs:
+            self.close()
+            self._pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init)
+            self._size = jobs
+        return self._pool
+
+    def stop(self) -> None:
+        """Kill the processes now (an interrupted call)."""
+        if self._pool is not None:
+            _stop_workers(self._pool)
+            self._pool = None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def __enter__(self) -> Workers:
+        return self
+
+    def __exit__(self, kind, value, traceback) -> None:
+        self.stop() if kind is not None else self.close()
+
+
+def _run_local(todo, count: int, out: Path, jobs, plots, finished, keep_runs: bool,
+               workers: Workers | None = None) -> None:
+    """The ``count`` cases of ``todo`` (``(index, case)`` pairs) on local processes (those of
+    ``workers`` if given)."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    from .batch import batch_size, run_batch
+
+    jobs = max(1, min(jobs or os.cpu_count() or 1, count))
     folder = str(out) if keep_runs else None
     if jobs == 1:
-        for case in todo:
+        for index, case in todo:
             row = run_batch([case], folder, plots)[0]
-            finished(case, row)
+            finished(index, case, row)
             if row.get("status") == "interrupted":   # Ctrl-C inside the case
                 raise KeyboardInterrupt
         return
@@ -358,21 +435,40 @@ def _run_local(todo, out: Path, jobs, plots, finished, keep_runs: bool) -> None:
         from .plots import preload
 
         preload()
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init)
+    chunks = _chunks(todo, batch_size(count, jobs))
+    own = workers is None
+    workers = Workers() if own else workers
+    pool = workers.pool(jobs)
     try:
-        futures = {pool.submit(run_batch, batch, folder, plots): batch
-                   for batch in batches(todo, jobs)}
-        for future in as_completed(futures):
-            for case, row in zip(futures[future], future.result(), strict=False):
-                finished(case, row)
+        running: dict = {}
+        while True:
+            for chunk in itertools.islice(chunks, IN_FLIGHT * jobs - len(running)):
+                future = pool.submit(run_batch, [case for _, case in chunk], folder, plots)
+                running[future] = chunk
+            if not running:
+                break
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                for (index, case), row in zip(running.pop(future), future.result(),
+                                              strict=False):
+                    finished(index, case, row)
     except BaseException:
-        _stop_workers(pool)
+        workers.stop()
         raise
-    pool.shutdown(wait=True)
+    if own:
+        workers.close()
 
 
-def _run_on_dask(todo, out: Path, address: str, plots, finished, keep_runs: bool) -> None:
-    from .batch import batches
+def _chunks(todo, size: int):
+    """``todo`` in lists of ``size`` (the last one shorter), made as they are asked for."""
+    todo = iter(todo)
+    while chunk := list(itertools.islice(todo, size)):
+        yield chunk
+
+
+def _run_on_dask(todo, count: int, out: Path, address: str, plots, finished,
+                 keep_runs: bool) -> None:
+    from .batch import batch_size
 
     try:
         from distributed import Client
@@ -388,24 +484,37 @@ def _run_on_dask(todo, out: Path, address: str, plots, finished, keep_runs: bool
         raise ConfigError(f"cannot reach the Dask scheduler at {address}: {exc}",
                           key="--scheduler", hint="check the address (tcp://host:8786) and "
                           "that the scheduler runs, or unset TDBS_SCHEDULER") from None
-    futures = {}
+    futures: dict = {}
     try:
-        # the workers may run in other folders: the inputs go with absolute paths
-        remote = [Case(str(Path(c.config).resolve()), c.overrides, c.name) for c in todo]
         workers = max(1, len(client.scheduler_info().get("workers", {})))
-        futures = {client.submit(_run_batch_remote, batch, plots, keep_runs, pure=False,
-                                 retries=1): batch for batch in batches(remote, workers)}
-        for future in dask_completed(list(futures), loop=client.loop):
-            batch = futures[future]
+        chunks = _chunks(todo, batch_size(count, workers))
+
+        def submit(n: int) -> list:
+            new = []
+            for chunk in itertools.islice(chunks, n):
+                # the workers may run in other folders: the inputs go with absolute paths
+                remote = [Case(str(Path(c.config).resolve()), c.overrides, c.name)
+                          for _, c in chunk]
+                future = client.submit(_run_batch_remote, remote, plots, keep_runs,
+                                       pure=False, retries=1)
+                futures[future] = chunk
+                new.append(future)
+            return new
+
+        running = dask_completed(submit(IN_FLIGHT * workers), loop=client.loop)
+        for future in running:
+            chunk = futures.pop(future)
             try:
                 done = future.result()
             except Exception as exc:  # a worker died twice: one row a case, the others go on
                 done = [({"case": c.name, "status": "error", "message": "Dask worker failed: "
-                          f"{type(exc).__name__}: {exc}"}, {}) for c in batch]
-            for case, (row, files) in zip(batch, done, strict=False):
+                          f"{type(exc).__name__}: {exc}"}, {}) for _, c in chunk]
+            for (index, case), (row, files) in zip(chunk, done, strict=False):
                 if files:
                     _save_files(out / case.name, files)
-                finished(case, row)
+                finished(index, case, row)
+            for new in submit(1):
+                running.add(new)
     except BaseException:
         client.cancel(list(futures))
         raise

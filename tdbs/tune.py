@@ -24,14 +24,16 @@ import csv
 import io
 import json
 import math
-from dataclasses import dataclass
+import time
+from contextlib import nullcontext
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .errors import ConfigError
 from .results import RAN_TO_END
-from .sweep import locks_study
+from .sweep import locks_study, scheduler_address
 
 __all__ = ["tune", "GAINS", "DEFAULT_RANGES"]
 
@@ -60,6 +62,11 @@ class _Trials:
     rows: list
     objective: str = "late"
     keep_runs: bool = False
+    #: the local worker processes every generation runs on (:class:`tdbs.sweep.Workers`)
+    workers: object = None
+    #: wall time in the generations [s], the closed loops' time in them [s], runs resumed
+    timing: dict = field(default_factory=lambda: {"trials_s": 0.0, "loops_s": 0.0,
+                                                  "runs": 0, "resumed": 0})
 
     def evaluate(self, points) -> list[float]:
         from .sweep import Case, run_cases
@@ -73,9 +80,17 @@ class _Trials:
                 name = f"trial_{index:05d}" + (f"_s{j:03d}" if j else "")
                 cases.append(Case(self.config, sets + tuple(extra), name))
             owners.append((index, gains))
+        start = time.perf_counter()
         table = run_cases(cases, self.out, jobs=self.jobs, force=self.force,
                           progress=self.progress, scheduler=self.scheduler, plots=False,
-                          keep_runs=self.keep_runs)
+                          keep_runs=self.keep_runs, workers=self.workers)
+        self.timing["trials_s"] += time.perf_counter() - start
+        for row in table:
+            self.timing["runs"] += 1
+            if row.get("resumed"):
+                self.timing["resumed"] += 1
+            else:
+                self.timing["loops_s"] += row.get("wall_time_s") or 0.0
         if any(row.get("status") == "interrupted" for row in table):
             raise KeyboardInterrupt  # stopped: the trials so far are written, then resumed
         per = 1 + len(self.samples)
@@ -144,9 +159,11 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
     """
     from scipy.optimize import differential_evolution
 
+    from .batch import CACHE
     from .check import check
     from .config import RunConfig, load_config
     from .experiment import build
+    from .sweep import Workers
 
     if objective not in OBJECTIVES:
         raise ConfigError(f"the objective is 'late' or 'max', not '{objective}'",
@@ -175,7 +192,9 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
                                     f"(1 + --robust) and a folder on disk; "
                                     f"{budget.MAX_RUNS:,} runs in all"))
     bounds = _bounds(ranges)
-    experiment = build(config)
+    # built into this process's cache: the local workers, forked from it, and the baseline
+    # trial run here find the robot, the start and the path's checks done
+    experiment = build(config, cache=CACHE)
     u_max = float(np.max(experiment.plant.u_max))
     tde = check(experiment, samples=100).findings[0]
     if tde.status == "fail":
@@ -189,32 +208,49 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
         _, cases, _ = make_samples(path, robust, seed, list(fixed))
         samples = [tuple(c.overrides[len(fixed):]) for c in cases]
     search = _Trials(str(config.source), tuple(fixed), samples, out, jobs, scheduler, force,
-                     progress, [], objective, keep_runs)
+                     progress, [], objective, keep_runs,
+                     None if scheduler_address(scheduler) else Workers())
     generation = POPSIZE * len(GAINS)
     generations = max(2, int(trials) // generation)
     budget.announce_runs(f"tdbs tune of {generations * generation + 1:,} trials",
                          (generations * generation + 1) * per_trial, config,
                          None if scheduler else jobs, folders=keep_runs)
+    wall = time.perf_counter()
     try:
-        search.evaluate([[math.log10(getattr(config.controller, g)) for g in GAINS]])  # 0
-        differential_evolution(lambda x: 0.0, bounds, seed=seed, popsize=POPSIZE,
-                               maxiter=generations - 1, polish=False, updating="deferred",
-                               workers=lambda _f, points: search.evaluate(list(points)),
-                               init="latinhypercube", tol=0.0)
+        baseline = [math.log10(getattr(config.controller, g)) for g in GAINS]
+
+        def generation(_func, points) -> list[float]:
+            points = list(points)
+            if not search.rows:      # trial 0, the config's gains, runs with the first one
+                return search.evaluate([baseline, *points])[1:]
+            return search.evaluate(points)
+
+        with search.workers or nullcontext():
+            differential_evolution(lambda x: 0.0, bounds, seed=seed, popsize=POPSIZE,
+                                   maxiter=generations - 1, polish=False, updating="deferred",
+                                   workers=generation, init="latinhypercube", tol=0.0)
     except KeyboardInterrupt:
         if len(search.rows) > 1:  # what finished is kept; the same command resumes
-            _write(_report(search.rows, seed, generations, config, robust), out, config, u_max)
+            _write(_report(search, seed, generations, config, robust, wall), out, config,
+                   u_max)
         raise
-    report = _report(search.rows, seed, generations, config, robust)
+    report = _report(search, seed, generations, config, robust, wall)
     _write(report, out, config, u_max)
     return report
 
 
-def _report(rows, seed, generations, config, robust) -> dict:
+def _report(search: _Trials, seed, generations, config, robust, wall: float) -> dict:
+    """What ``tune.json`` holds; ``timing``: the search's wall time [s] since ``wall`` (a
+    ``perf_counter``), the part spent running the trials' generations and the closed
+    loops' own time in them (what a trial costs beyond its loop)."""
+    rows = search.rows
     best = min(rows[1:], key=lambda r: r["objective"])
+    workers = "dask" if scheduler_address(search.scheduler) else (search.jobs or "all cores")
     return {"best": {g: best[g] for g in GAINS}, "best_row": best, "trials": rows,
             "baseline": rows[0], "seed": seed, "generations": generations,
-            "config": str(config.source), "robust_samples": robust}
+            "config": str(config.source), "robust_samples": robust,
+            "timing": {"wall_s": time.perf_counter() - wall, "workers": workers,
+                       **search.timing}}
 
 
 def _bounds(ranges) -> list[tuple[float, float]]:

@@ -24,16 +24,16 @@ def run(args) -> int:
     from ..config import parse_overrides
     from ..montecarlo import make_samples, run_montecarlo
     from ..progress import progress_bar
-    from ..sweep import pending_cases, scheduler_address
+    from ..sweep import count_pending, scheduler_address
 
     fixed = parse_overrides(args.sets)
     out = out_folder(args.out, "montecarlo", config_name(args.config))
     _, cases, _ = make_samples(args.config, args.samples, args.seed, fixed)
-    todo, _ = pending_cases(cases, out, args.force, args.keep_runs)
+    todo = count_pending(cases, out, args.force, args.keep_runs)
     where = scheduler_address(args.scheduler) or f"{args.jobs or 'all'} local cores"
-    print(f"{len(cases)} samples (seed {args.seed}) into {out}/, {len(cases) - len(todo)} "
+    print(f"{len(cases)} samples (seed {args.seed}) into {out}/, {len(cases) - todo} "
           f"already done; running on {where}")
-    update, close = progress_bar(len(todo), "montecarlo", unit="sample")
+    update, close = progress_bar(todo, "montecarlo", unit="sample")
     try:
         report = run_montecarlo(args.config, out, samples=args.samples, seed=args.seed,
                                 fixed=fixed, jobs=args.jobs, force=args.force,

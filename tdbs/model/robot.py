@@ -121,6 +121,10 @@ def _selection(rows: np.ndarray):
     return rows
 
 
+#: whether Pinocchio's crba and aba return views of their Data (see Robot.__init__)
+_RETURNS_VIEWS: tuple[bool, bool] | None = None
+
+
 class Robot:
     """An n-DOF serial arm with DC-motor drives and a task space.
 
@@ -173,14 +177,17 @@ class Robot:
         self._pose = task.kind == "pose"
         self._xyz = not self._pose and list(self.rows) == [0, 1, 2]   # all of the linear part
         # Pinocchio's bindings return fresh arrays (crba, aba, rnea, frame Jacobians); copy
-        # only where a version returns a view of its Data instead.
-        q = pin.neutral(self.model)
-        self._copy_crba = np.shares_memory(pin.crba(self.model, self.data, q),
-                                           pin.crba(self.model, self.data, q))
-        self._copy_aba = np.shares_memory(pin.aba(self.model, self.data, q, self._zero,
-                                                  self._zero),
-                                          pin.aba(self.model, self.data, q, self._zero,
-                                                  self._zero))
+        # only where a version returns a view of its Data instead (a property of the
+        # bindings, not of the model: probed on the first robot of the process)
+        global _RETURNS_VIEWS
+        if _RETURNS_VIEWS is None:
+            q = pin.neutral(self.model)
+            _RETURNS_VIEWS = (
+                np.shares_memory(pin.crba(self.model, self.data, q),
+                                 pin.crba(self.model, self.data, q)),
+                np.shares_memory(pin.aba(self.model, self.data, q, self._zero, self._zero),
+                                 pin.aba(self.model, self.data, q, self._zero, self._zero)))
+        self._copy_crba, self._copy_aba = _RETURNS_VIEWS
 
     # --- sizes and names -------------------------------------------------------------------
     @property
