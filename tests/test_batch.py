@@ -6,7 +6,7 @@ import shutil
 import numpy as np
 from conftest import CONFIGS, ELBOW
 
-from tdbs.batch import Journal, batches
+from tdbs.batch import Journal, batch_size, batches
 from tdbs.config import load_config
 from tdbs.experiment import BuildCache, build
 
@@ -56,3 +56,49 @@ def test_the_journal_ignores_a_line_cut_short_and_the_last_line_of_a_case_wins(t
     rows = Journal(tmp_path).rows()
     assert set(rows) == {"a", "b"}
     assert rows["a"]["status"] == "interrupted" and rows["b"]["max_error_m"] == 2e-3
+
+
+def test_a_study_streams_its_rows_with_few_cases_in_flight(tmp_path, monkeypatch):
+    """run_cases with a sink: each case's row given once, the same figures as the rows it
+    returns without one, the cases made on demand, at most IN_FLIGHT batches a worker sent
+    ahead, and one set of worker processes serving two calls (tdbs.sweep.Workers)."""
+    from tdbs import sweep
+    from tdbs.montecarlo import make_samples
+
+    monkeypatch.setattr(sweep, "IN_FLIGHT", 1)
+    _, cases, _ = make_samples(CONFIGS / "elbow_montecarlo.yaml", 24, 0, SHORT)
+    got, sent, peaks, pools = {}, [0], [], []
+
+    class Counting(sweep.Workers):
+        def pool(self, jobs):
+            pool = super().pool(jobs)
+            pools.append(pool)
+
+            class Sending:
+                def submit(self, fn, batch, *args):
+                    sent[0] += len(batch)
+                    peaks.append(sent[0] - len(got))
+                    return pool.submit(fn, batch, *args)
+            return Sending()
+
+    def sink(index, row):
+        assert index not in got
+        got[index] = row
+
+    with Counting() as workers:
+        assert sweep.run_cases(cases, tmp_path / "a", jobs=2, keep_runs=False, sink=sink,
+                               workers=workers) is None
+        again = sweep.run_cases(cases[:4], tmp_path / "b", jobs=2, keep_runs=False,
+                                workers=workers)
+    rows = sweep.run_cases(list(cases), tmp_path / "c", jobs=1, keep_runs=False)
+    assert sorted(got) == list(range(24))
+    for i, row in enumerate(rows):
+        assert (got[i]["case"], got[i]["status"], got[i]["max_error_m"]) == (
+            row["case"], row["status"], row["max_error_m"])
+    assert [r["max_error_m"] for r in again] == [r["max_error_m"] for r in rows[:4]]
+    assert max(peaks) <= 2 * batch_size(24, 2)     # IN_FLIGHT (1) batch a worker, no more
+    assert len(pools) == 2 and pools[0] is pools[1]     # the same processes, twice
+    resumed = {}
+    sweep.run_cases(cases, tmp_path / "a", jobs=2, keep_runs=False,
+                    sink=lambda i, row: resumed.__setitem__(i, row))
+    assert len(resumed) == 24 and all(r.get("resumed") for r in resumed.values())

@@ -191,3 +191,39 @@ def test_the_table_is_the_same_on_the_python_and_the_compiled_backend(tmp_path, 
         for key, value in a.items():
             if isinstance(value, float):
                 assert b[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+
+
+def test_the_statistics_and_rows_kept_as_columns_agree_with_the_table_read_back(tmp_path):
+    """The parent keeps a Monte Carlo's rows as columns (tdbs.montecarlo.Columns): its rows
+    are the table file's, and its statistics are numpy's percentiles and scipy's rank
+    correlations of the file's columns, samples that stopped early ranked worst."""
+    import csv
+    import math
+
+    first = run_montecarlo(CONFIG, tmp_path / "free", samples=8, seed=1, fixed=SHORT, jobs=1)
+    # a bound on the error at the median of those samples' maxima: about half diverge
+    bound = float(np.median([r["max_error_m"] for r in first["table"]]))
+    fixed = [*SHORT, ("simulation.transient", 0.1), ("simulation.max_error", bound)]
+    report = run_montecarlo(CONFIG, tmp_path / "mc", samples=8, seed=1, fixed=fixed, jobs=2)
+    s = report["statistics"]
+    with open(tmp_path / "mc" / "montecarlo.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    keys = list(make_samples(CONFIG, 1, 1, fixed)[2][0])
+    numbers = [*keys, "max_error_m", "max_error_after_transient_m", "rms_error_m",
+               "final_error_m", "saturation_fraction"]
+    parsed = [{**r, "sample": int(r["sample"]), "failed": r["failed"] == "True",
+               **{k: None if r[k] == "" else float(r[k]) for k in numbers}} for r in rows]
+    assert list(report["table"]) == parsed and report["table"][2:4] == parsed[2:4]
+    assert {"ok", "diverged"} <= set(s["statuses"])
+    assert s["failed"] == sum(r["failed"] for r in parsed)
+    for metric in ("max_error_m", "max_error_after_transient_m", "rms_error_m"):
+        v = np.array([r[metric] for r in parsed if r[metric] is not None])
+        assert s[metric]["count"] == v.size
+        assert s[metric]["p95"] == pytest.approx(np.percentile(v, 95), rel=1e-12)
+        assert s[metric]["mean"] == pytest.approx(v.mean(), rel=1e-12)
+    target = s["influence_on"]
+    ranked = [r for r in parsed if r[target] is not None or r["status"] == "diverged"]
+    y = [math.inf if r[target] is None else r[target] for r in ranked]
+    for key in keys:
+        rho = stats.spearmanr([r[key] for r in ranked], y).statistic
+        assert s["spearman"][key] == pytest.approx(rho, rel=1e-12, abs=1e-15)

@@ -27,6 +27,10 @@ def test_the_best_trial_keeps_the_constraints_and_beats_the_configs_gains(tuned)
     assert best["feasible"] and best["saturation_fraction"] == 0.0
     assert best["max_error_after_transient_m"] < base["max_error_after_transient_m"]
     assert len(report["trials"]) == 31           # the config's gains, then 2 × 15
+    # what the trials cost: their generations' wall time and their closed loops' in them
+    timing = report["timing"]
+    assert timing["runs"] == 31 and timing["resumed"] == 0 and timing["workers"] == 2
+    assert timing["loops_s"] > 0 and timing["trials_s"] > 0 and timing["wall_s"] > 0
 
 
 def test_the_same_seed_gives_the_same_trials_and_a_second_run_resumes(tuned, tmp_path):
@@ -40,6 +44,7 @@ def test_the_same_seed_gives_the_same_trials_and_a_second_run_resumes(tuned, tmp
     resumed = tune(CONFIGS / "elbow.yaml", out, trials=30, seed=3, fixed=SHORT, jobs=2,
                    progress=ran.append)
     assert ran == [] and resumed["best"] == report["best"]     # nothing run again
+    assert resumed["timing"]["resumed"] == 31 and resumed["timing"]["loops_s"] == 0.0
 
 
 def test_the_outputs_are_ready_to_use(tuned, tmp_path, capsys):
