@@ -434,9 +434,11 @@ def parse_overrides(items) -> list[tuple[str, object]]:
     return out
 
 
-def apply_overrides(data: dict, overrides) -> dict:
-    """A copy of ``data`` with each ``(key.path, value)`` set."""
-    data = copy.deepcopy(data)
+def apply_overrides(data: dict, overrides, *, in_place: bool = False) -> dict:
+    """A copy of ``data`` with each ``(key.path, value)`` set (``in_place``: ``data`` itself,
+    for a caller whose ``data`` is its own copy already)."""
+    if not in_place:
+        data = copy.deepcopy(data)
     for key, value in overrides:
         node = data
         parts = key.split(".")
@@ -475,7 +477,7 @@ def load_config(path, overrides=()) -> RunConfig:
         if internal in data:
             raise ConfigError("unknown key", file=path, key=internal)
     try:
-        data = apply_overrides(data, overrides)
+        data = apply_overrides(data, overrides, in_place=True)   # read_yaml's own copy
     except ConfigError as exc:  # the file's value is in the way of the override
         exc.file = exc.file or str(path)
         raise

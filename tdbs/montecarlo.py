@@ -37,9 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_write
 from .config import MonteCarloConfig, RunConfig, load_config
 from .errors import ConfigError, OutputExists
-from .atomic import atomic_write
 from .results import STOPPED_EARLY, atomic_write_text, jsonable
 from .sweep import Case, locks_study, run_cases, scheduler_address
 
