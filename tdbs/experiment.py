@@ -290,21 +290,20 @@ def build_sensors(config: RunConfig, plant: Robot) -> Sensors | None:
 
 def true_plant(config: RunConfig, robot: Robot) -> Robot:
     """The simulated robot: the loaded one with the payload and the disturbance factor."""
-    plant = robot
+    drives = None
     factor = config.plant.disturbance
     if factor != 1.0:
-        drives = [replace(d, disturbance=Disturbance(
+        drives = robot.drives.replace([replace(d, disturbance=Disturbance(
             d.disturbance.constant * factor, d.disturbance.amplitude * factor,
-            d.disturbance.omega, d.disturbance.phase)) for d in robot.drives.drives]
-        plant = robot.with_model(robot.model, robot.drives.replace(drives))
+            d.disturbance.omega, d.disturbance.phase)) for d in robot.drives.drives])
     if config.payload.mass > 0:
         if config.plant.engine == "mujoco":
             raise ConfigError("the MuJoCo plant is built from the robot's file: it carries no "
                               "payload", key="payload.mass",
                               hint="use plant.engine: pinocchio, or add the payload to the "
                                    "robot's URDF or MJCF")
-        plant = plant.with_payload(config.payload.mass, config.payload.offset)
-    return plant
+        return robot.with_payload(config.payload.mass, config.payload.offset, drives)
+    return robot if drives is None else robot.with_model(robot.model, drives)
 
 
 def _build(config: RunConfig, backend: str, cache: BuildCache | None = None) -> Experiment:

@@ -44,7 +44,7 @@ from .results import STOPPED_EARLY, atomic_write_text, jsonable
 from .sweep import Case, locks_study, run_cases, scheduler_address
 
 __all__ = ["sample_values", "make_samples", "run_montecarlo", "statistics", "Columns",
-           "SampleCases", "SampleValues", "METRICS"]
+           "Table", "SampleCases", "SampleValues", "METRICS"]
 
 #: statuses of runs that stopped before the end, ranked worst in the rank correlations
 STOPPED = STOPPED_EARLY
@@ -116,16 +116,9 @@ def _check_keys(path, config: RunConfig, fixed) -> None:
                                   hint="move low/high into the valid range") from None
 
 
-class _Drawn(Sequence):
-    """The samples of a Monte Carlo, one row of ``drawn`` (N × parameters, the sampled values)
-    each, made on demand: a study of many samples holds 8 B a sampled value, not an object
-    per sample."""
-
-    def __init__(self, path, fixed, keys, drawn: np.ndarray):
-        self.path, self.fixed, self.keys, self.drawn = str(path), tuple(fixed), tuple(keys), drawn
-
-    def __len__(self) -> int:
-        return len(self.drawn)
+class _OnDemand(Sequence):
+    """A read-only sequence whose items are made when read (``_make(i)``); a slice is a
+    list; equal to any sequence of equal items."""
 
     def __getitem__(self, index):
         if isinstance(index, slice):
@@ -137,6 +130,18 @@ class _Drawn(Sequence):
                 and all(a == b for a, b in zip(self, other, strict=True)))
 
     __hash__ = None
+
+
+class _Drawn(_OnDemand):
+    """The samples of a Monte Carlo, one row of ``drawn`` (N × parameters, the sampled values)
+    each, made on demand: a study of many samples holds 8 B a sampled value, not an object
+    per sample."""
+
+    def __init__(self, path, fixed, keys, drawn: np.ndarray):
+        self.path, self.fixed, self.keys, self.drawn = str(path), tuple(fixed), tuple(keys), drawn
+
+    def __len__(self) -> int:
+        return len(self.drawn)
 
     def _values(self, i: int) -> tuple:
         return tuple(zip(self.keys, self.drawn[i].tolist(), strict=True))
@@ -262,7 +267,7 @@ class Columns:
         return entry
 
 
-class Table(Sequence):
+class Table(_OnDemand):
     """The rows of a Monte Carlo's table (:meth:`Columns.row`), made as they are read."""
 
     def __init__(self, columns: Columns):
@@ -271,16 +276,8 @@ class Table(Sequence):
     def __len__(self) -> int:
         return len(self.columns)
 
-    def __getitem__(self, index):
-        if isinstance(index, slice):
-            return [self[i] for i in range(*index.indices(len(self)))]
-        return self.columns.row(range(len(self))[index])
-
-    def __eq__(self, other):
-        return (isinstance(other, Sequence) and len(self) == len(other)
-                and all(a == b for a, b in zip(self, other, strict=True)))
-
-    __hash__ = None
+    def _make(self, i: int) -> dict:
+        return self.columns.row(i)
 
 
 def statistics(table, keys, tolerance: float | None = None) -> dict:

@@ -371,8 +371,10 @@ class Robot:
         """A new Robot on the same model and drives with another task (frame, kind, axes)."""
         return self.with_model(self.model, task=task)
 
-    def with_payload(self, mass: float, offset=(0.0, 0.0, 0.0)) -> Robot:
-        """A new Robot carrying a point mass [kg] at ``offset`` [m] in the task frame."""
+    def with_payload(self, mass: float, offset=(0.0, 0.0, 0.0), drives: Drives | None = None
+                     ) -> Robot:
+        """A new Robot carrying a point mass [kg] at ``offset`` [m] in the task frame (on
+        ``drives`` in place of its own, if given: one new Robot for both)."""
         if mass < 0:
             raise RobotModelError(f"payload mass must be >= 0 kg, got {mass}", key="payload.mass")
         model = self.model.copy()
@@ -380,7 +382,7 @@ class Robot:
         at_joint = frame.placement * pin.SE3(np.eye(3), np.asarray(offset, dtype=float))
         point = pin.Inertia(mass, np.zeros(3), np.zeros((3, 3)))
         model.inertias[frame.parentJoint] += at_joint.act(point)
-        return self.with_model(model, name=f"{self.name}+payload")
+        return self.with_model(model, drives, name=f"{self.name}+payload")
 
     def __repr__(self) -> str:
         return (f"Robot({self.name!r}, n={self.n}, task={self.task.frame}:"
