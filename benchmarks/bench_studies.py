@@ -102,7 +102,7 @@ def tune(trials: int, jobs: int, duration: float | None, scratch: Path) -> dict:
     figures = run_command(["tune", "elbow", "--trials", str(trials), "--jobs", str(jobs),
                            "--out", str(out), "--force", *extra], scratch)
     report = json.loads((out / "tune.json").read_text())
-    timing = report["timing"]
+    timing = report.get("timing")       # None: a tdbs before tune.json said what it cost
     rows = {}
     for line in (out / "cases.jsonl").read_text().splitlines():
         row = json.loads(line)
@@ -111,13 +111,16 @@ def tune(trials: int, jobs: int, duration: float | None, scratch: Path) -> dict:
              for i in range(len(report["trials"]))]
     size = 15                                  # tdbs.tune: POPSIZE × the 3 gains
     bounds = [0, *range(1 + size, len(loops) + 1, size)]   # trial 0 runs with the first
+    if timing is None:                  # trial 0 ran alone before the first generation
+        bounds = [0, *range(1, len(loops) + 1, size)]
     floor = schedule_floor(loops, bounds, jobs)
-    figures.update(trials=len(report["trials"]), jobs=jobs, wall_s=timing["wall_s"],
-                   running_s=timing["trials_s"], loops_s=timing["loops_s"],
-                   schedule_floor_s=floor,
-                   wall_per_loop=timing["trials_s"] * jobs / timing["loops_s"],
-                   floor_per_loop=floor * jobs / timing["loops_s"],
-                   wall_per_floor=timing["trials_s"] / floor)
+    running = figures["command_s"] if timing is None else timing["trials_s"]
+    total = sum(loops)
+    figures.update(trials=len(report["trials"]), jobs=jobs,
+                   running_s=None if timing is None else running, loops_s=total,
+                   schedule_floor_s=floor, wall_per_loop=running * jobs / total,
+                   command_per_loop=figures["command_s"] * jobs / total,
+                   floor_per_loop=floor * jobs / total, wall_per_floor=running / floor)
     shutil.rmtree(out, ignore_errors=True)
     return figures
 
@@ -128,6 +131,8 @@ def main(argv=None) -> int:
     p.add_argument("--trials", type=int, default=90)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--no-tune", action="store_true", help="the Monte Carlo only")
+    p.add_argument("--tune-only", action="store_true", help="the tuning only")
+    p.add_argument("--name", default="studies", help="results file stem")
     p.add_argument("--quick", action="store_true", help="tiny sizes, for the smoke test")
     p.add_argument("--out", type=Path, help="results folder (default benchmarks/results)")
     args = p.parse_args(argv)
@@ -146,7 +151,7 @@ def main(argv=None) -> int:
               f"({duration or 10.0:g} s samples)")
         print(f"  {'samples':>8} {'command':>9} {'running':>9} {'loops':>9} "
               f"{'wall x workers / loops':>23} {'parent peak':>12} {'workers peak':>13}")
-        for n in samples:
+        for n in () if args.tune_only else samples:
             r = montecarlo(n, args.jobs, duration, scratch)
             results["montecarlo"].append(r)
             print(f"  {n:>8} {r['command_s']:>8.1f}s {r['running_s']:>8.1f}s "
@@ -164,15 +169,17 @@ def main(argv=None) -> int:
         if not args.no_tune:
             r = tune(trials, args.jobs, duration, scratch)
             results["tune"] = r
+            running = ("not recorded (the command's time counts)" if r["running_s"] is None
+                       else f"{r['running_s']:.1f} s running them")
             print(f"\ntdbs tune elbow --trials {trials} --jobs {args.jobs}: {r['trials']} "
-                  f"trials in {r['command_s']:.1f} s (command), {r['running_s']:.1f} s running "
-                  f"them, loops {r['loops_s']:.1f} s")
-            print(f"  wall x workers / loops {r['wall_per_loop']:.3f}; the schedule floor "
-                  f"(generations of 15 ending together) {r['floor_per_loop']:.3f}; wall / floor "
-                  f"{r['wall_per_floor']:.3f}")
+                  f"trials in {r['command_s']:.1f} s (command), {running}, loops "
+                  f"{r['loops_s']:.1f} s")
+            print(f"  wall x workers / loops {r['wall_per_loop']:.3f} (the command's "
+                  f"{r['command_per_loop']:.3f}); the schedule floor (generations ending "
+                  f"together) {r['floor_per_loop']:.3f}; wall / floor {r['wall_per_floor']:.3f}")
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
-    write_results("studies", results, args.out)
+    write_results(args.name, results, args.out)
     failed = any(r["exit"] not in (0, 12) for r in results["montecarlo"]) or (
         results["tune"] is not None and results["tune"]["exit"] != 0)
     return 1 if failed else 0

@@ -15,6 +15,7 @@ BENCHMARKS = {
     "bench_controller.py": ("controller", ["--robots", "elbow", "panda"]),
     "bench_simulation.py": ("simulation", []),
     "bench_sweep.py": ("sweep", []),
+    "bench_studies.py": ("studies", []),
     "bench_memory.py": ("memory", []),
     "bench_identify.py": ("identify", []),
     "bench_realtime.py": ("realtime", []),
@@ -45,6 +46,11 @@ def test_benchmark_runs_quick_and_writes_its_results(script, tmp_path):
         assert rt["periods"] == 51 and 0 <= rt["missed"] <= rt["periods"]
     elif name == "sweep":
         assert data["parallel_efficiency"] > 0
+    elif name == "studies":
+        mc, tune = data["montecarlo"], data["tune"]
+        assert [r["samples"] for r in mc] == [8, 24] and all(r["exit"] == 0 for r in mc)
+        assert all(r["wall_per_loop"] > 0 and r["parent_peak_mib"] > 0 for r in mc)
+        assert tune["exit"] == 0 and tune["trials"] == 31 and tune["loops_s"] > 0
     elif name == "identify":
         assert data["wall_s"] > 0 and data["figures"]["kinv_d_error"] < 0.5
     else:
