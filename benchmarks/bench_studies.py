@@ -100,7 +100,7 @@ def tune(trials: int, jobs: int, duration: float | None, scratch: Path) -> dict:
     out = scratch / "tune"
     extra = [] if duration is None else ["--set", f"simulation.duration={duration}"]
     figures = run_command(["tune", "elbow", "--trials", str(trials), "--jobs", str(jobs),
-                           "--out", str(out), "--force", *extra], scratch)
+                           "--out", str(out), *extra], scratch)   # a new folder: no --force
     report = json.loads((out / "tune.json").read_text())
     timing = report.get("timing")       # None: a tdbs before tune.json said what it cost
     rows = {}

@@ -73,6 +73,38 @@ def simulation_table(after, before, python) -> str:
     return "\n".join(lines)
 
 
+def _duration(seconds: float) -> str:
+    minutes, rest = divmod(seconds, 60)
+    return f"{int(minutes)} min {rest:.0f} s" if minutes else f"{rest:.1f} s"
+
+
+def studies_table(data, before=None) -> str:
+    """The Monte Carlo rows of bench_studies.py (those of ``before`` first), then its
+    tuning's."""
+    lines = ["| code | study | command | running the cases | closed loops (sum) | wall × "
+             "workers / loops | parent peak RSS | workers' peak RSS |",
+             "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for label, d in (("before", before), ("now", data)):
+        if d is None:
+            continue
+        for r in d["montecarlo"]:
+            lines.append(f"| {label} | Monte Carlo, {r['samples']:,} samples | "
+                         f"{_duration(r['command_s'])} | {r['running_s']:.1f} s | "
+                         f"{r['loops_s']:.1f} s | **{r['wall_per_loop']:.3f}** | "
+                         f"{r['parent_peak_mib']:.0f} MiB | {r['workers_peak_mib']:.0f} MiB |")
+        t = d.get("tune")
+        if t:
+            running = "—" if t["running_s"] is None else f"{t['running_s']:.1f} s"
+            lines.append(f"| {label} | tune, {t['trials']} trials | {_duration(t['command_s'])} "
+                         f"| {running} | {t['loops_s']:.1f} s | **{t['wall_per_loop']:.3f}** "
+                         f"(floor {t['floor_per_loop']:.3f}) | {t['parent_peak_mib']:.0f} MiB "
+                         f"| {t['workers_peak_mib']:.0f} MiB |")
+    growth = data.get("parent_growth_bytes_per_sample")
+    if growth is not None:
+        lines.append(f"\nThe parent's peak grows by {growth:.0f} B a sample.")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--results", type=Path, default=RESULTS)
@@ -99,6 +131,13 @@ def main(argv=None) -> int:
                   + (f"Python loop {pyc['wall_s']:.2f} s, " if pyc else "")
                   + f"compiled {cmd['wall_s']:.2f} s")
         print()
+    studies = _load(args.results, "studies")
+    if studies is not None:
+        before = _load(args.results, "studies_before")
+        print(f"### studies: {machine_line(studies)}\n")
+        if before:
+            print(f"before: {machine_line(before)}\n")
+        print(studies_table(studies, before) + "\n")
     for name in ("sweep", "memory"):
         for suffix in ("_before", ""):
             data = _load(args.results, name + suffix)

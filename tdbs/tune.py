@@ -80,8 +80,11 @@ class _Trials:
                 name = f"trial_{index:05d}" + (f"_s{j:03d}" if j else "")
                 cases.append(Case(self.config, sets + tuple(extra), name))
             owners.append((index, gains))
+        # --force: the first generation starts the journal afresh; the later ones add to it
+        # (each would delete the earlier ones' lines: a resume ran them all again)
+        force = self.force and (self.keep_runs or not self.rows)
         start = time.perf_counter()
-        table = run_cases(cases, self.out, jobs=self.jobs, force=self.force,
+        table = run_cases(cases, self.out, jobs=self.jobs, force=force,
                           progress=self.progress, scheduler=self.scheduler, plots=False,
                           keep_runs=self.keep_runs, workers=self.workers)
         self.timing["trials_s"] += time.perf_counter() - start

@@ -47,6 +47,26 @@ def test_the_same_seed_gives_the_same_trials_and_a_second_run_resumes(tuned, tmp
     assert resumed["timing"]["resumed"] == 31 and resumed["timing"]["loops_s"] == 0.0
 
 
+def test_force_runs_every_trial_again_and_journals_them_all(tuned, tmp_path):
+    """--force runs each generation afresh into the journal, and the next run resumes them
+    all (each generation's --force deleted the lines of those before it)."""
+    import json
+    import shutil
+
+    out, report = tuned
+    shutil.copytree(out, tmp_path / "f")
+    forced = tune(CONFIGS / "elbow.yaml", tmp_path / "f", trials=30, seed=3, fixed=SHORT,
+                  jobs=2, force=True)
+    assert forced["timing"]["resumed"] == 0 and forced["best"] == report["best"]
+    lines = (tmp_path / "f" / "cases.jsonl").read_text().splitlines()
+    assert sorted(json.loads(line)["case"] for line in lines) == [
+        f"trial_{i:05d}" for i in range(31)]
+    ran = []
+    tune(CONFIGS / "elbow.yaml", tmp_path / "f", trials=30, seed=3, fixed=SHORT, jobs=2,
+         progress=ran.append)
+    assert ran == []
+
+
 def test_the_outputs_are_ready_to_use(tuned, tmp_path, capsys):
     out, report = tuned
     fragment = yaml.safe_load((out / "tuned.yaml").read_text())
