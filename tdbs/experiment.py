@@ -160,11 +160,11 @@ def _position_trajectory(cfg, m: int, offset) -> Trajectory:
 
 class BuildCache:
     """What :func:`build` can reuse between runs of one process (the cases of a study): the
-    loaded robots, by folder and the text of their files, the start configurations solved
-    and the paths already found reachable, by what decides them (the robot, its task, the
-    path, the duration and the start: the estimate, the gains, the payload or the
-    disturbance do not change the true plant's kinematics). A run built with it is the run
-    built without it."""
+    loaded robots, by folder and the text of their files, the start configurations solved,
+    the paths already found reachable and their default tolerances, by what decides them
+    (the robot, its task, the path, the duration and the start: the estimate, the gains, the
+    payload or the disturbance do not change the true plant's kinematics). A run built with
+    it is the run built without it."""
 
     def __init__(self):
         self._robots: dict = {}

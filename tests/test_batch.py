@@ -21,6 +21,8 @@ def test_a_cached_build_runs_the_same_as_a_fresh_one():
         fresh, cached = build(config).simulate(), build(config, cache=cache).simulate()
         for key, value in fresh.arrays.items():
             np.testing.assert_array_equal(value, cached.arrays[key], err_msg=key)
+        for key in ("status", "tolerance_m", "max_error_after_transient_m"):
+            assert cached.summary[key] == fresh.summary[key], key
     assert len(cache._robots) == 1 and len(cache._reachable) == 1
 
 
