@@ -311,11 +311,16 @@ def tracking_summary(arrays: dict, robot: Robot, trajectory: Trajectory, duratio
         from ..config import default_transient
 
         transient = default_transient(duration)
-    # ‖p − p_d‖ row by row, with one (k, 3) temporary
-    error = np.subtract(arrays["x"][:, :3], arrays["x_des"][:, :3])
-    error *= error
-    arrays["error_norm"] = np.sqrt(error.sum(axis=1))
-    del error
+    # ‖p − p_d‖ row by row, a column at a time (the sum in the order of sum(axis=1), whose
+    # reduction across 2 or 3 columns of many rows costs ten times as much)
+    x, x_des = arrays["x"], arrays["x_des"]
+    squares = None
+    for j in range(min(3, x.shape[1])):
+        d = x[:, j] - x_des[:, j]
+        d *= d
+        squares = d if squares is None else np.add(squares, d, out=squares)
+    arrays["error_norm"] = np.sqrt(squares)
+    del squares
     if robot.task.kind == "pose":
         arrays["orientation_error"] = _rotation_angle(arrays["x"][:, 3:7],
                                                       arrays["x_des"][:, 3:7])
