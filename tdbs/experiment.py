@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import os
 from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -233,8 +234,10 @@ def _folder_stamp(folder: Path) -> tuple:
     """Names, sizes and modification times of a robot folder's files: a changed file is a
     new robot for :class:`BuildCache`."""
     try:
-        return tuple(sorted((p.name, p.stat().st_size, p.stat().st_mtime_ns)
-                            for p in Path(folder).iterdir() if p.is_file()))
+        # one stat a file (links followed, as Path.stat follows them)
+        with os.scandir(folder) as entries:
+            return tuple(sorted((e.name, st.st_size, st.st_mtime_ns)
+                                for e in entries if e.is_file() for st in (e.stat(),)))
     except OSError:
         return ()
 
