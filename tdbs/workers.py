@@ -91,7 +91,7 @@ class Workers:
 
 
 def run_local(todo, count: int, out: Path, jobs, plots, finished, keep_runs: bool,
-               workers: Workers | None = None) -> None:
+              workers: Workers | None = None) -> None:
     """The ``count`` cases of ``todo`` (``(index, case)`` pairs) on local processes (those of
     ``workers`` if given)."""
     from concurrent.futures import FIRST_COMPLETED, wait
@@ -145,7 +145,9 @@ def _chunks(todo, size: int):
 
 
 def run_on_dask(todo, count: int, out: Path, address: str, plots, finished,
-                 keep_runs: bool) -> None:
+                keep_runs: bool) -> None:
+    """The ``count`` cases of ``todo`` (``(index, case)`` pairs) on the Dask cluster at
+    ``address``, their files (with ``keep_runs``) brought back into ``out``."""
     from .batch import batch_size
 
     try:
