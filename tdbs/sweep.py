@@ -19,25 +19,21 @@ import io
 import itertools
 import json
 import math
-import multiprocessing
 import os
 import re
-import signal
-import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .config import parse_overrides, split_values
-from .errors import ConfigError
 from .progress import progress_bar  # noqa: F401  (its former home: kept importable from here)
 from .results import FINISHED, atomic_write_text
+from .workers import Workers
 
-__all__ = ["Case", "make_cases", "run_cases", "run_sweep", "pending_cases", "progress_bar",
-           "interrupted",
-           "scheduler_address", "locks_study", "TABLE_COLUMNS", "FINISHED"]
+__all__ = ["Case", "make_cases", "run_cases", "run_sweep", "pending_cases", "count_pending",
+           "progress_bar", "interrupted",
+           "scheduler_address", "locks_study", "Workers", "TABLE_COLUMNS", "FINISHED"]
 
 TABLE_COLUMNS = ("case", "status", "max_error_m", "max_error_after_transient_m", "rms_error_m",
                  "max_abs_u_V", "saturation_fraction", "wall_time_s", "real_time_factor",
@@ -100,50 +96,6 @@ def _override_strings(case: Case) -> list[str]:
 
 
 
-def _run_batch_remote(cases, plots: bool | None, keep_runs: bool
-                      ) -> list[tuple[dict, dict[str, bytes]]]:
-    """Run a batch of cases on a Dask worker (into scratch folders when the study keeps its
-    runs); return each case's row and its files.
-
-    The files travel back to the client, so the output folder need not be shared with the
-    workers (the config and robot folders must be: same paths on every worker).
-    """
-    import tempfile
-
-    from .batch import run_batch
-
-    if not keep_runs:
-        return [(row, {}) for row in run_batch(cases, None, plots)]
-    out = []
-    with tempfile.TemporaryDirectory(prefix="tdbs-case-") as scratch:
-        for case, row in zip(cases, run_batch(cases, scratch, plots), strict=False):
-            folder = Path(scratch) / case.name
-            files = ({p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
-                     if folder.is_dir() else {})
-            out.append((row, files))
-    return out
-
-
-def _save_files(folder: Path, files: dict[str, bytes]) -> None:
-    """Write a case's files as one run (:class:`tdbs.run_folder.RunWriter`, under the case
-    folder's lock), with the run id of the manifest the worker wrote."""
-    from .run_folder import MANIFEST, RunWriter, lock
-
-    try:
-        run_id = json.loads(files.get(MANIFEST, b"{}")).get("run_id")
-    except ValueError:
-        run_id = None
-    with lock(folder):
-        writer = RunWriter(folder, run_id).open()
-        try:
-            for name, data in files.items():
-                if name != MANIFEST:
-                    writer.stage(name, lambda f, data=data: f.write(data))
-            writer.commit()
-        finally:
-            writer.discard()
-
-
 def scheduler_address(scheduler: str | None = None) -> str | None:
     """The Dask scheduler to use: ``scheduler``, else ``$TDBS_SCHEDULER``, else None (local)."""
     address = scheduler if scheduler is not None else os.environ.get("TDBS_SCHEDULER", "")
@@ -155,13 +107,27 @@ def pending_cases(cases, out: Path, force: bool = False, keep_runs: bool = True
     """Split ``cases`` into those to run and the rows of those already done in ``out`` (in
     their run folders, or in the study's journal when it keeps no runs). A run folder that
     does not hold one whole run (a case killed while it saved) is run again."""
+    rows: dict[str, dict] = {}
+    pending = _resume(cases, out, force, keep_runs,
+                      lambda i, row: rows.__setitem__(row["case"], row))
+    return [case for case, todo in zip(cases, pending, strict=True) if todo], rows
+
+
+def count_pending(cases, out: Path, force: bool = False, keep_runs: bool = True) -> int:
+    """How many of ``cases`` are still to run in ``out`` (see :func:`pending_cases`), holding
+    none of the rows of those done."""
+    return _resume(cases, out, force, keep_runs, lambda i, row: None).count(1)
+
+
+def _resume(cases, out: Path, force: bool, keep_runs: bool, sink) -> bytearray:
+    """Which of ``cases`` are to run (1) or done (0), in one pass; the row of each case done
+    (or whose folder holds another case's run: an error row) goes to ``sink(index, row)``."""
     from .errors import IncompleteRun
     from .run_folder import verify
 
-    rows: dict[str, dict] = {}
-    todo = []
+    pending = bytearray(len(cases))
     journal = None if keep_runs or force else _journal_rows(out)
-    for case in cases:
+    for i, case in enumerate(cases):
         summary = out / case.name / "summary.json"
         done = None
         where = summary.parent
@@ -173,21 +139,21 @@ def pending_cases(cases, out: Path, force: bool = False, keep_runs: bool = True
                 verify(summary.parent)
                 done = json.loads(summary.read_text())
             except IncompleteRun:        # a case killed while it saved: run it again
-                todo.append(case)
+                pending[i] = 1
                 continue
             except (OSError, ValueError):
                 done = {}
         if done is not None:
             if done.get("overrides") != _override_strings(case):
-                rows[case.name] = {"case": case.name, "status": "error", "message": (
+                sink(i, {"case": case.name, "status": "error", "message": (
                     f"{where} holds a run of case {case.name} with other overrides "
-                    f"({done.get('overrides')}); pass --force or use another --out")}
+                    f"({done.get('overrides')}); pass --force or use another --out")})
                 continue
             if done.get("status") in FINISHED:
-                rows[case.name] = {"case": case.name, **done, "resumed": True}
+                sink(i, {"case": case.name, **done, "resumed": True})
                 continue
-        todo.append(case)
-    return todo, rows
+        pending[i] = 1
+    return pending
 
 
 def _journal_rows(out: Path) -> dict[str, dict]:
@@ -198,7 +164,8 @@ def _journal_rows(out: Path) -> dict[str, dict]:
 
 def run_cases(cases, out, *, jobs: int | None = None, force: bool = False, progress=None,
               scheduler: str | None = None, plots: bool | None = None,
-              keep_runs: bool = True) -> list[dict]:
+              keep_runs: bool = True, sink=None, workers: Workers | None = None
+              ) -> list[dict] | None:
     """Run ``cases`` into ``out/<case name>/``, skipping those already done (resume).
 
     Args:
@@ -209,15 +176,23 @@ def run_cases(cases, out, *, jobs: int | None = None, force: bool = False, progr
         plots: per-case plots; None: as each case's config says.
         keep_runs: write each case's run folder; False: no folder per case, each finished
             case a line of ``out/cases.jsonl`` (:mod:`tdbs.batch`), which resuming reads.
+        sink: ``sink(index, row)`` given each case's row as soon as it is known (those done
+            before first, then as they finish, in any order), none of them kept: a study of
+            many cases (``cases`` may then be a sequence that makes its cases on demand, and
+            only a few batches are in flight at a time), and nothing is returned.
+        workers: local worker processes kept between calls (:class:`Workers`: the
+            generations of a tuning); None: processes started for this call.
 
     Returns:
-        The rows (each case's summary, or its error), one dict per case, in case order.
+        The rows (each case's summary, or its error), one dict per case, in case order;
+        None with a ``sink``.
     """
     from .run_folder import lock
 
     out = _study_folder(out)
     with lock(out, "study"):
-        return _run_cases(cases, out, jobs, force, progress, scheduler, plots, keep_runs)
+        return _run_cases(cases, out, jobs, force, progress, scheduler, plots, keep_runs,
+                          sink, workers)
 
 
 def locks_study(func):
@@ -251,166 +226,78 @@ def _study_folder(out) -> Path:
     return out
 
 
-def _run_cases(cases, out: Path, jobs, force, progress, scheduler, plots, keep_runs: bool
-               ) -> list[dict]:
+def _run_cases(cases, out: Path, jobs, force, progress, scheduler, plots, keep_runs: bool,
+               sink=None, workers=None) -> list[dict] | None:
     from .batch import Journal
+    from .workers import run_local, run_on_dask
 
-    todo, rows = pending_cases(cases, out, force, keep_runs)
+    collected = None
+    if sink is None:
+        collected = [None] * len(cases)
+        sink = collected.__setitem__
+    pending = _resume(cases, out, force, keep_runs, sink)
+    count = pending.count(1)
     address = scheduler_address(scheduler)
-    if todo:
-        _announce(todo, None if address else jobs, keep_runs)
+    if count:
+        _announce(cases[pending.index(1)], count, None if address else jobs, keep_runs)
     journal = None
     if not keep_runs:
         journal = Journal(out)
         if force:
             journal.path.unlink(missing_ok=True)
-    finished = _finisher(rows, progress, journal)
+    finished = _finisher(sink, pending, progress, journal)
+    todo = ((i, cases[i]) for i in range(len(cases)) if pending[i])
     try:
-        if todo and address:
-            _run_on_dask(todo, out, address, plots, finished, keep_runs)
-        elif todo:
-            _run_local(todo, out, jobs, plots, finished, keep_runs)
+        if count and address:
+            run_on_dask(todo, count, out, address, plots, finished, keep_runs)
+        elif count:
+            run_local(todo, count, out, jobs, plots, finished, keep_runs, workers)
     except KeyboardInterrupt:
         # SIGINT or SIGTERM (the CLI turns both into this): the workers are already stopped;
         # the cases that finished keep their rows, the others say so, and the caller writes
         # the table of what finished
-        for case in todo:
-            rows.setdefault(case.name, {"case": case.name, "status": "interrupted",
-                                        "message": "not run: the sweep was interrupted"})
+        for i in range(len(cases)):
+            if pending[i]:
+                sink(i, {"case": cases[i].name, "status": "interrupted",
+                         "message": "not run: the sweep was interrupted"})
     finally:
         if journal is not None:
             journal.close()
-    return [rows[c.name] for c in cases]
+    return collected
 
 
-def _finisher(rows: dict, progress, journal):
-    """What is done with each finished case's row: kept, told to ``progress``, journaled."""
-    def finished(case: Case, row: dict) -> None:
-        rows[case.name] = row
+def _finisher(sink, pending: bytearray, progress, journal):
+    """What is done with each finished case's row: given to ``sink``, marked done in
+    ``pending``, told to ``progress``, journaled."""
+    def finished(index: int, case: Case, row: dict) -> None:
+        pending[index] = 0
         if journal is not None and row.get("status") in FINISHED:
             journal.append({**row, "overrides": _override_strings(case)})
+        sink(index, row)
         if progress:
             progress(case.name)
 
     return finished
 
 
-def _announce(todo, jobs, keep_runs: bool) -> None:
-    """Say how long and how much the cases to run will take, when that is large (the cost of
-    a run of the first case's config; :mod:`tdbs.budget`); without ``keep_runs`` they keep
-    a line each, not a folder."""
+def _announce(first: Case, count: int, jobs, keep_runs: bool) -> None:
+    """Say how long and how much the ``count`` cases to run will take, when that is large
+    (the cost of a run of the ``first`` one's config; :mod:`tdbs.budget`); without
+    ``keep_runs`` they keep a line each, not a folder."""
     from .budget import announce_runs
     from .config import load_config
     from .errors import TdbsError
 
     try:
-        config = load_config(todo[0].config, todo[0].overrides)
+        config = load_config(first.config, first.overrides)
     except TdbsError:
         return                      # the case reports its error in the table
-    announce_runs(f"{len(todo):,} cases to run", len(todo), config, jobs, folders=keep_runs)
+    announce_runs(f"{count:,} cases to run", count, config, jobs, folders=keep_runs)
 
 
 def interrupted(table) -> int:
     """How many rows of a table were not run because the sweep was interrupted."""
     return sum(row.get("status") == "interrupted" for row in table)
-
-
-def _worker_init() -> None:
-    """In each local worker: Ctrl-C is the parent's to handle (it stops the workers), and a
-    worker dies with its parent even if the parent is killed (Linux: PR_SET_PDEATHSIG)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PDEATHSIG
-        except (OSError, AttributeError):
-            pass
-
-
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Kill the pool's workers now (a case half done is run again on resume) and reap them."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    for process in processes:
-        if process.is_alive():
-            process.kill()
-    for process in processes:
-        process.join(timeout=1.0)
-    pool.shutdown(wait=False, cancel_futures=True)
-
-
-def _run_local(todo, out: Path, jobs, plots, finished, keep_runs: bool) -> None:
-    from .batch import batches, run_batch
-
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo)))
-    folder = str(out) if keep_runs else None
-    if jobs == 1:
-        for case in todo:
-            row = run_batch([case], folder, plots)[0]
-            finished(case, row)
-            if row.get("status") == "interrupted":   # Ctrl-C inside the case
-                raise KeyboardInterrupt
-        return
-    if plots is not False and multiprocessing.get_start_method() == "fork":
-        # matplotlib's import and first figure, once here instead of in each worker (forked
-        # workers inherit them), and this process needs them for the overlay anyway
-        from .plots import preload
-
-        preload()
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init)
-    try:
-        futures = {pool.submit(run_batch, batch, folder, plots): batch
-                   for batch in batches(todo, jobs)}
-        for future in as_completed(futures):
-            for case, row in zip(futures[future], future.result(), strict=False):
-                finished(case, row)
-    except BaseException:
-        _stop_workers(pool)
-        raise
-    pool.shutdown(wait=True)
-
-
-def _run_on_dask(todo, out: Path, address: str, plots, finished, keep_runs: bool) -> None:
-    from .batch import batches
-
-    try:
-        from distributed import Client
-        from distributed import as_completed as dask_completed
-    except ImportError:
-        raise ConfigError("running on a Dask scheduler needs the 'distributed' package",
-                          key="--scheduler", hint='pip install "tdbs[dask]", or drop '
-                          "--scheduler and unset TDBS_SCHEDULER to use local processes"
-                          ) from None
-    try:
-        client = Client(address, set_as_default=False)  # timeout: distributed.comm.timeouts
-    except OSError as exc:
-        raise ConfigError(f"cannot reach the Dask scheduler at {address}: {exc}",
-                          key="--scheduler", hint="check the address (tcp://host:8786) and "
-                          "that the scheduler runs, or unset TDBS_SCHEDULER") from None
-    futures = {}
-    try:
-        # the workers may run in other folders: the inputs go with absolute paths
-        remote = [Case(str(Path(c.config).resolve()), c.overrides, c.name) for c in todo]
-        workers = max(1, len(client.scheduler_info().get("workers", {})))
-        futures = {client.submit(_run_batch_remote, batch, plots, keep_runs, pure=False,
-                                 retries=1): batch for batch in batches(remote, workers)}
-        for future in dask_completed(list(futures), loop=client.loop):
-            batch = futures[future]
-            try:
-                done = future.result()
-            except Exception as exc:  # a worker died twice: one row a case, the others go on
-                done = [({"case": c.name, "status": "error", "message": "Dask worker failed: "
-                          f"{type(exc).__name__}: {exc}"}, {}) for c in batch]
-            for case, (row, files) in zip(batch, done, strict=False):
-                if files:
-                    _save_files(out / case.name, files)
-                finished(case, row)
-    except BaseException:
-        client.cancel(list(futures))
-        raise
-    finally:
-        client.close()
 
 
 @locks_study
