@@ -45,7 +45,8 @@ def _boundary(keys) -> float:
 @pytest.mark.parametrize("keys, predicted", [
     (("uncertainty.mass", "uncertainty.inertia", "uncertainty.Jm"), 2.0),   # D̂ = c D
     (("uncertainty.Km",), 0.5),                                             # K̂ = c K
-    (("uncertainty.Jm",), None),                                            # rotor only
+    # rotor only: its boundary is found by bisection on the check (6 s): CI's slow stage
+    pytest.param(("uncertainty.Jm",), None, marks=pytest.mark.slow),
 ], ids=["inertia", "torque constant", "rotor inertia"])
 def test_the_condition_predicts_where_the_closed_loop_diverges(keys, predicted):
     if predicted is None:

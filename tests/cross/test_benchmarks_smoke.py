@@ -22,8 +22,11 @@ BENCHMARKS = {
 }
 
 
+# a benchmark, even --quick, runs whole studies in subprocesses (4-10 s each): CI's slow
+# stage runs them ('python -m pytest -m slow'), the real-time one alone with the others
 @pytest.mark.parametrize("script", [pytest.param(s, marks=pytest.mark.realtime)
-                                    if s == "bench_realtime.py" else s
+                                    if s == "bench_realtime.py" else
+                                    pytest.param(s, marks=pytest.mark.slow)
                                     for s in sorted(BENCHMARKS)])
 def test_benchmark_runs_quick_and_writes_its_results(script, tmp_path):
     name, extra = BENCHMARKS[script]

@@ -228,6 +228,7 @@ def test_live_viewer_renders_in_a_browser(elbow_run, tmp_path):
     assert blue.sum() > 3000 and orange.sum() > 3000
 
 
+@pytest.mark.slow        # 7 s; a mesh arm's page is drawn by the UR5 test above too
 def test_the_simplified_z1_replay_draws_the_arm(tmp_path):
     """The Unitree Z1 (21 MB of Collada meshes): with --max-faces 5000 its page is under 5 MB
     and headless Chromium draws the arm from it (at the run's end)."""
