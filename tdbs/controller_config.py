@@ -11,6 +11,7 @@ controller: its class in ``tdbs/control/``, its section here (a subclass of
 
 from __future__ import annotations
 
+import inspect
 from typing import Annotated, ClassVar, Literal, Union
 
 from pydantic import AfterValidator, Field, PositiveFloat, StrictBool
@@ -82,10 +83,17 @@ class ControllerSection(Strict):
     def build(self, estimated, voltage_limit: bool, backend: str = "auto",
               trajectory=None) -> Controller:
         """The controller on the ``estimated`` model; ``voltage_limit``: the run's resolved
-        choice (:attr:`tdbs.config.RunConfig.law_voltage_limit`); ``backend`` of the laws
-        that have one; ``trajectory``: the run's path, for a law that follows a joint-space
-        one as it is."""
-        return self.law(estimated, voltage_limit=voltage_limit, **self.arguments())
+        choice (:attr:`tdbs.config.RunConfig.law_voltage_limit`); ``backend``: the backend
+        request (``auto``, ``python``, ``compiled``), passed to a law that takes one (every
+        shipped one does); ``trajectory``: the run's path, for a law that follows a
+        joint-space one as it is."""
+        return self.law(estimated, voltage_limit=voltage_limit, **self._backend(backend),
+                        **self.arguments())
+
+    def _backend(self, backend: str) -> dict:
+        """``{"backend": backend}`` if the law's constructor takes it, else nothing."""
+        takes = "backend" in inspect.signature(self.law).parameters
+        return {"backend": backend} if takes else {}
 
 
 class _StrategyKeys(Strict):
@@ -143,11 +151,6 @@ class TDCBacksteppingConfig(_StrategyKeys, ControllerSection):
             "tde_filter_cutoff": f.cutoff, "tde_filter_order": f.order,
             "tde_filter_input": f.input})}
 
-    def build(self, estimated, voltage_limit: bool, backend: str = "auto",
-              trajectory=None) -> Controller:
-        return self.law(estimated, voltage_limit=voltage_limit, backend=backend,
-                        **self.arguments())
-
 
 class ComputedTorqueConfig(_StrategyKeys, ControllerSection):
     """Task-space computed torque on the estimated model, no time-delay estimation.
@@ -204,7 +207,7 @@ class JointPIDConfig(ControllerSection):
 
         reference = trajectory.joint if isinstance(trajectory, JointFourier) else None
         return self.law(estimated, voltage_limit=voltage_limit, reference=reference,
-                        **self.arguments())
+                        **self._backend(backend), **self.arguments())
 
 
 class _TaskLawKeys(_StrategyKeys, ControllerSection):
@@ -216,11 +219,6 @@ class _TaskLawKeys(_StrategyKeys, ControllerSection):
     posture_gain: NonNegative = 0.0                       # null-space k_p [1/s²]; 0 = off
     posture_damping: NonNegative | None = None            # k_d [1/s]; default 2√k_p
     q_rest: list[float] | None = None                     # [rad]; default mid-limits
-
-    def build(self, estimated, voltage_limit: bool, backend: str = "auto",
-              trajectory=None) -> Controller:
-        return self.law(estimated, voltage_limit=voltage_limit, backend=backend,
-                        **self.arguments())
 
 
 class TDCConfig(_TaskLawKeys):

@@ -18,27 +18,23 @@ the torque mismatch (D − D̂) q̈ + h − ĥ is not cancelled: it is what the 
 means by "feedback linearization … without realizing and canceling the uncertainties". The
 TDC law differs from this one in one place only: ĥ is replaced by the time-delay estimate of
 Eq. (8), which does see the mismatch.
+
+A :class:`~tdbs.control.task_law.TaskSpaceLaw`: the errors, 𝒥(Ĵ) with the optional
+null-space posture term of a redundant arm, the voltage and the backends (``src/task_laws.cpp``
+holds the compiled step, tested equal to this one) are the shared ones.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 from ..model.robot import Robot
-from .base import (
-    DEFAULT_PERIOD,
-    Controller,
-    positive_period,
-    task_velocity,
-    velocity_source,
-    voltage_limits,
-)
-from .jacobian import JacobianStrategy, make_strategy
+from .base import DEFAULT_PERIOD
+from .jacobian import JacobianStrategy
+from .task_law import TaskSpaceLaw
 
 __all__ = ["ComputedTorque"]
 
 
-class ComputedTorque(Controller):
+class ComputedTorque(TaskSpaceLaw):
     """Task-space computed torque with the estimated model only.
 
     Args:
@@ -47,57 +43,40 @@ class ComputedTorque(Controller):
         kd: velocity gain k_d [1/s].
         velocity: ``measured`` (Ẋ from the sensor) or ``estimated`` (Ĵ q̇).
         jacobian: strategy name (``inverse``, ``pinv``, ``dls``) or instance.
-        jacobian_options: passed to the strategy.
-        voltage_limit: clip u to ±u_max (Constraint 2.1).
-        period: the control period [s].
+        Other arguments: :class:`~tdbs.control.task_law.TaskSpaceLaw`.
     """
 
-    parameters = ("kp", "kd", "period", "velocity", "strategy", "voltage_limit", "K", "u_max")
+    gains = ("kp", "kd")
+    kind = "computed_torque"
 
     def __init__(self, model: Robot, *, kp=500.0, kd=60.0, velocity="measured",
                  jacobian: str | JacobianStrategy = "inverse", jacobian_options=None,
-                 voltage_limit=True, period=DEFAULT_PERIOD):
+                 posture_gain=0.0, posture_damping=None, q_rest=None, voltage_limit=True,
+                 period=DEFAULT_PERIOD, backend="auto"):
         if not kp > 0 or not kd > 0:
             raise ValueError(f"kp and kd must be > 0, got kp = {kp}, kd = {kd}")
-        self.model = model
-        self.n, self.m = model.n, model.m
-        self.kp, self.kd = float(kp), float(kd)
-        self.period = positive_period(period)
-        self.velocity = velocity_source(velocity)
-        self.strategy = (jacobian if isinstance(jacobian, JacobianStrategy)
-                         else make_strategy(jacobian, **(jacobian_options or {})))
-        if self.strategy.name == "inverse" and self.m != self.n:
+        name = jacobian.name if isinstance(jacobian, JacobianStrategy) else jacobian
+        if name == "inverse" and model.m != model.n:
             raise ValueError(f"computed torque with the inverse needs a square Jacobian, this "
-                             f"one is {self.m}×{self.n}: use jacobian 'pinv' or 'dls'")
-        self.strategy.check_shape(self.m, self.n)
-        self.voltage_limit = bool(voltage_limit)
-        self.K = model.K.copy()
-        self.u_max = voltage_limits(model, voltage_limit)
-        self.u = np.zeros(self.n)
+                             f"one is {model.m}×{model.n}: use jacobian 'pinv' or 'dls'")
+        self._setup(model, velocity=velocity, jacobian=jacobian,
+                    jacobian_options=jacobian_options, posture_gain=posture_gain,
+                    posture_damping=posture_damping, q_rest=q_rest,
+                    voltage_limit=voltage_limit, period=period)
+        self.kp, self.kd = float(kp), float(kd)
+        self._attach_backend(backend)
 
-    def _init_parameters(self):
-        return ("kp", "kd", "period", "velocity", "voltage_limit")
-
-    def with_params(self, **changes):
-        """As :meth:`Controller.with_params`; the strategy is given as ``jacobian`` (a
-        :class:`JacobianStrategy` or a name), as to the constructor."""
-        if "strategy" in changes:
-            changes["jacobian"] = changes.pop("strategy")
-        jacobian = changes.pop("jacobian", self.strategy)
-        self._check_changes(changes)
-        settings = {name: getattr(self, name) for name in self._init_parameters()}
-        return type(self)(self.model, **{**settings, **changes, "jacobian": jacobian})
+    def _values(self) -> dict:
+        return {"kp": self.kp, "kd": self.kd}
 
     def _reset(self, t, q, dq, u):
         self.u = u.copy()
 
     def _step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
         model = self.model
-        J = model.jacobian(q)
-        v = task_velocity(self.velocity, J, dq, dx)
-        e = model.task_error(x, x_des)
-        a = ddx_des - self.kd * (v - dx_des) - self.kp * e
-        ddq_cmd = self.strategy(J, a - model.jacobian_drift(q, dq), t)
-        tau = model.inertia(q) @ ddq_cmd + model.h(q, dq, t)
-        self.u = np.clip(tau / self.K, -self.u_max, self.u_max)
-        return self.u
+        J, drift, e, de = self._errors(q, dq, x, x_des, dx_des, dx)
+        a = ddx_des - self.kd * de - self.kp * e - drift
+        ddq_cmd = self._joint_acceleration(J, a, q, dq, t)
+        u = self._voltage(model.inertia(q) @ ddq_cmd + model.h(q, dq, t))
+        self.u = u
+        return u

@@ -15,7 +15,11 @@ for its own task acceleration a [m/s²] (the posture term only with ``posture_ga
 redundant arm; 𝒥 a :mod:`~tdbs.control.jacobian` strategy), and turns a joint torque into the
 armature voltage u = τ / K̂ [V] of the drive model (Eqs. 46-47), clipped to ±û_max
 (Constraint 2.1) unless the limit is lifted. The class below holds that plumbing once; each
-controller file holds its law.
+controller file holds its law. The paper's textbook baselines are task laws too, so that
+they have the same backends and checkpoints: :mod:`~tdbs.control.computed_torque` (all of
+the above), :mod:`~tdbs.control.transpose_pd` (no strategy: Ĵᵀ by definition) and
+:mod:`~tdbs.control.joint_pid` (neither strategy nor task velocity: a joint PID on the
+inverse kinematics); :attr:`TaskSpaceLaw.shared` says which common settings a law takes.
 
 **Backends.** Each law's Python step is the reference. Its settings are resolved once into a
 frozen :class:`ResolvedTaskLaw` (the shared keys and the law's own numbers, derived ones
@@ -82,13 +86,17 @@ class ResolvedTaskLaw(ResolvedCommand):
 
     Attributes:
         kind: its ``controller.type`` (``tdc``, ``tde_asmc``, ``adrc``, ``stsmc``,
-            ``adaptive``).
+            ``adaptive``, ``computed_torque``, ``jacobian_transpose_pd``, ``joint_pid``).
         values: the law's own numbers by name (gains and what is derived from them once, as
             read-only float arrays; units in each law's module).
+        needs: what this law's settings need beyond numbers, one phrase each (a Python
+            callable, e.g. the joint PID's joint-space reference); a backend runs it only if
+            it has each (``tdbs.kernel.FEATURES["law needs"]``).
     """
 
     kind: str
     values: MappingProxyType
+    needs: tuple[str, ...] = ()
 
 
 class OwnStep:
@@ -139,8 +147,9 @@ class _Published:
 class TaskSpaceLaw(RebuiltOnCopy, Controller):
     """Base of the task-space laws at the voltage level (see the module docstring).
 
-    Subclasses set :attr:`gains` (their own parameters, validated by :meth:`_set_gains`) and
-    implement ``_reset``/``_step``. Common arguments:
+    Subclasses set :attr:`gains` (their own parameters, validated by :meth:`_set_gains`),
+    :attr:`shared` (the common arguments below they take: all but the baselines that have no
+    Jacobian strategy or task velocity) and implement ``_reset``/``_step``. Common arguments:
 
     Args:
         model: the estimated model. Never the true plant.
@@ -161,14 +170,16 @@ class TaskSpaceLaw(RebuiltOnCopy, Controller):
     gains: tuple[str, ...] = ()
     #: its ``controller.type`` (the key of its config section)
     kind: str = ""
+    #: the common settings (module docstring) this law takes as parameters; ``strategy`` is
+    #: given to the constructor as ``jacobian``
+    shared: tuple[str, ...] = ("period", "velocity", "strategy", "voltage_limit",
+                               "posture_gain", "posture_damping", "q_rest")
     u = _Published()
     h_hat = _Published()
-    _COMMON = ("period", "velocity", "strategy", "voltage_limit", "posture_gain",
-               "posture_damping", "q_rest")
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
-        cls.parameters = (*cls.gains, *TaskSpaceLaw._COMMON, "K", "u_max")
+        cls.parameters = (*cls.gains, *cls.shared, "K", "u_max")
 
     def _setup(self, model: Robot, *, velocity, jacobian, jacobian_options, posture_gain,
                posture_damping, q_rest, voltage_limit, period) -> None:
@@ -205,19 +216,20 @@ class TaskSpaceLaw(RebuiltOnCopy, Controller):
             setattr(self, name, rules[name](name, values[name]))
 
     def _init_parameters(self):
-        return (*self.gains, "period", "velocity", "voltage_limit", "posture_gain",
-                "posture_damping", "q_rest")
+        return (*self.gains, *(name for name in self.shared if name != "strategy"))
 
     def with_params(self, **changes):
         """As :meth:`Controller.with_params`; the strategy is given as ``jacobian`` (a
         :class:`JacobianStrategy` or a name), as to the constructor; the same backend
         request."""
-        if "strategy" in changes:
-            changes["jacobian"] = changes.pop("strategy")
-        jacobian = changes.pop("jacobian", self.strategy)
+        strategy = {}
+        if "strategy" in self.shared:
+            if "strategy" in changes:
+                changes["jacobian"] = changes.pop("strategy")
+            strategy = {"jacobian": changes.pop("jacobian", self.strategy)}
         self._check_changes(changes)
         settings = {name: getattr(self, name) for name in self._init_parameters()}
-        return type(self)(self.model, **{**settings, **changes, "jacobian": jacobian,
+        return type(self)(self.model, **{**settings, **changes, **strategy,
                                          "backend": self._requested_backend})
 
     # --- the backend ------------------------------------------------------------------------
@@ -225,6 +237,10 @@ class TaskSpaceLaw(RebuiltOnCopy, Controller):
         """The law's own numbers for :class:`ResolvedTaskLaw` (name → a number or an array;
         an empty array for an unset option)."""
         return {}
+
+    def _needs(self) -> tuple[str, ...]:
+        """What the law's settings need beyond numbers (:attr:`ResolvedTaskLaw.needs`)."""
+        return ()
 
     def resolved(self) -> ResolvedTaskLaw:
         """The law resolved once (:class:`ResolvedTaskLaw`), after its gains are set."""
@@ -237,7 +253,8 @@ class TaskSpaceLaw(RebuiltOnCopy, Controller):
             measured=self.velocity == "measured", K=_frozen(self.K),
             u_max=_frozen(self.u_max), limited=self.voltage_limit,
             posture=self.posture_gain > 0.0, kp=self.posture_gain, kd=float(self._kd_post),
-            q_rest=_frozen(self._q_rest), values=MappingProxyType(values))
+            q_rest=_frozen(self._q_rest), values=MappingProxyType(values),
+            needs=self._needs())
 
     @property
     def law_backend(self):

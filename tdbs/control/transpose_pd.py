@@ -9,20 +9,22 @@ with V = Ĵ q̇ (or the measured Ẋ). It needs neither the inverse Jacobian nor
 for a set point it is asymptotically stable with any k_p, k_d > 0 when Ĝ = G; for a moving
 path its error scales as the unmodelled torques (inertial, friction, back-EMF damping,
 disturbance) divided by k_p, and Ĝ ≠ G adds a static offset.
+
+A :class:`~tdbs.control.task_law.TaskSpaceLaw` without a Jacobian strategy (Ĵᵀ is the law)
+or a posture term: the errors, the voltage and the backends are the shared ones
+(``src/task_laws.cpp`` holds the compiled step, tested equal to this one).
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 from ..model.robot import Robot
-from . import base
-from .base import DEFAULT_PERIOD, Controller, task_velocity, voltage_limits
+from .base import DEFAULT_PERIOD
+from .task_law import TaskSpaceLaw
 
 __all__ = ["JacobianTransposePD"]
 
 
-class JacobianTransposePD(Controller):
+class JacobianTransposePD(TaskSpaceLaw):
     """Jacobian-transpose PD in task space, with the estimated model only.
 
     Args:
@@ -33,35 +35,35 @@ class JacobianTransposePD(Controller):
         gravity: add the estimated gravity torque Ĝ(q).
         voltage_limit: clip u to ±u_max (Constraint 2.1).
         period: the control period [s].
+        backend: as :class:`~tdbs.control.task_law.TaskSpaceLaw`'s.
     """
 
-    parameters = ("kp", "kd", "period", "velocity", "gravity", "voltage_limit", "K", "u_max")
+    gains = ("kp", "kd", "gravity")
+    kind = "jacobian_transpose_pd"
+    shared = ("period", "velocity", "voltage_limit")
 
     def __init__(self, model: Robot, *, kp=8000.0, kd=1000.0, velocity="estimated",
-                 gravity=True, voltage_limit=True, period=DEFAULT_PERIOD):
+                 gravity=True, voltage_limit=True, period=DEFAULT_PERIOD, backend="auto"):
         if not kp > 0 or not kd >= 0:
             raise ValueError(f"kp must be > 0 and kd >= 0, got kp = {kp}, kd = {kd}")
-        self.model = model
-        self.n, self.m = model.n, model.m
+        self._setup(model, velocity=velocity, jacobian="transpose", jacobian_options=None,
+                    posture_gain=0.0, posture_damping=None, q_rest=None,
+                    voltage_limit=voltage_limit, period=period)
         self.kp, self.kd = float(kp), float(kd)
-        self.period = base.positive_period(period)
-        self.velocity = base.velocity_source(velocity)
         self.gravity = bool(gravity)
-        self.voltage_limit = bool(voltage_limit)
-        self.K = model.K.copy()
-        self.u_max = voltage_limits(model, voltage_limit)
-        self.u = np.zeros(self.n)
+        self._attach_backend(backend)
+
+    def _values(self) -> dict:
+        return {"kp": self.kp, "kd": self.kd, "gravity": float(self.gravity)}
 
     def _reset(self, t, q, dq, u):
         self.u = u.copy()
 
     def _step(self, t, q, dq, x, x_des, dx_des, ddx_des, dx, u_applied):
-        model = self.model
-        J = model.jacobian(q)
-        v = task_velocity(self.velocity, J, dq, dx)
-        force = -self.kp * model.task_error(x, x_des) - self.kd * (v - dx_des)
-        tau = J.T @ force
+        J, _, e, de = self._errors(q, dq, x, x_des, dx_des, dx)
+        tau = J.T @ (-self.kp * e - self.kd * de)
         if self.gravity:
-            tau = tau + model.gravity_torque(q)
-        self.u = np.clip(tau / self.K, -self.u_max, self.u_max)
-        return self.u
+            tau = tau + self.model.gravity_torque(q)
+        u = self._voltage(tau)
+        self.u = u
+        return u

@@ -40,11 +40,15 @@ JOINTS = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUna
 
 #: what the compiled backend supports; anything else runs in Python, with one notice
 FEATURES = {
-    # the laws: TDC-backstepping (34)/(36) and the task-space competitors of
+    # the laws: TDC-backstepping (34)/(36), the task-space competitors and baselines of
     # tdbs/control/task_law.py by class name (not SlotineLiAdaptive: its regressor and
     # projection stay in Python)
     "controllers": ("TDCBackstepping", "TimeDelayControl", "TDEAdaptiveSlidingMode",
-                    "ActiveDisturbanceRejection", "SuperTwistingSlidingMode"),
+                    "ActiveDisturbanceRejection", "SuperTwistingSlidingMode",
+                    "ComputedTorque", "JacobianTransposePD", "JointPID"),
+    # what a task law's settings may need beyond numbers (ResolvedTaskLaw.needs): none (the
+    # joint PID's joint-space reference, a Python callable, runs in Python)
+    "law needs": (),
     "strategies": ("inverse", "transpose", "pinv", "dls"),
     "task kinds": ("position", "pose"),
     "inertia": ("estimated", "diagonal"),
@@ -222,6 +226,9 @@ def lacking_law(law) -> str | None:
     the former's only), and only here."""
     if law.controller not in FEATURES["controllers"]:
         return f"lacks the controller {law.controller}"
+    lacking = [need for need in getattr(law, "needs", ()) if need not in FEATURES["law needs"]]
+    if lacking:
+        return "lacks " + " and ".join(lacking)
     strategy = law.strategy
     if strategy.name not in FEATURES["strategies"] or not law.strategy_builtin:
         return f"lacks the Jacobian strategy {type(strategy).__name__} ('{strategy.name}')"

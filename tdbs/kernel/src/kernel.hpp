@@ -10,6 +10,8 @@
 //   tdc.cpp      the controller step of laws (34)/(36), Eigen only
 //   task_laws.cpp the task-space competitors of tdbs/control/task_law.py (tdc, tde_asmc,
 //                adrc, stsmc), Eigen only
+//   baselines.cpp the paper's baselines as task laws (computed_torque,
+//                jacobian_transpose_pd, joint_pid with its inverse kinematics), Eigen only
 //   plant.cpp    the RK4 plant, Eigen only
 //   module.cpp   the pybind11 bindings (settings read from the Python side's dicts)
 // This header holds no Pinocchio and no pybind11, so that each unit parses only what it uses
@@ -72,6 +74,11 @@ class Arm {
   // (X, Ẋ) of Robot.measure for a position task: one forward-kinematics pass
   // (model_terms.cpp)
   void measure(const CRef &q, const CRef &dq, Eigen::Ref<VectorXd> x, Eigen::Ref<VectorXd> dx);
+  // X(q) of Robot.task_position: the selected axes of the frame's origin [m], or for a pose
+  // task (p [m], quaternion x, y, z, w) (model_terms.cpp)
+  void task_position(const CRef &q, VectorXd &x);
+  // J(q) of Robot.jacobian: computeFrameJacobian, the task's rows (model_terms.cpp)
+  void jacobian(const CRef &q, MatrixXd &J);
   // V_m(q, q̇) q̇ + G(q) = RNEA(q, q̇, 0) of Robot.coriolis_gravity (dynamics.cpp)
   void coriolis_gravity(const CRef &q, const CRef &dq, VectorXd &out);
   // q̈ = ABA(q, q̇, τ) (dynamics.cpp)
@@ -231,11 +238,17 @@ class TaskLaw : public Law {
   VectorXd joint_acceleration(const VectorXd &a, const CRef &q, const CRef &dq, double t) const;
   VectorXd voltage(const VectorXd &tau) const;
   double dt(double t) const;
+  // ĥ(q, q̇, t) of the estimated model, Robot.h: RNEA(q, q̇, 0) + B q̇ + F_s(q̇) + T_d(t)
+  VectorXd estimated_h(const CRef &q, const CRef &dq, double t);
 };
 
 // Builds the task-space law of that name (task_laws.cpp): "tdc", "tde_asmc", "adrc",
-// "stsmc".
+// "stsmc", or a baseline of make_baseline.
 std::unique_ptr<TaskLaw> make_task_law(const std::string &kind, const ArmDescription &arm,
+                                       const TaskSettings &settings);
+// The baseline of that name (baselines.cpp): "computed_torque", "jacobian_transpose_pd",
+// "joint_pid"; nullptr for another name.
+std::unique_ptr<TaskLaw> make_baseline(const std::string &kind, const ArmDescription &arm,
                                        const TaskSettings &settings);
 
 // The RK4 plant of tdbs.sim.Plant (plant.cpp).

@@ -1,6 +1,7 @@
 // The estimated model's terms a controller step needs: D̂(q) by CRBA, (Ĵ, dĴ/dt·q̇) from one
-// forward-kinematics pass, the pose error, and (X, Ẋ) of a position task (tdbs.model.Robot.inertia,
-// jacobian_and_drift, task_error, measure).
+// forward-kinematics pass, the pose error, (X, Ẋ) of a position task, and X(q) and J(q) alone
+// for the inverse kinematics (tdbs.model.Robot.inertia, jacobian_and_drift, task_error,
+// measure, task_position, jacobian).
 
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
@@ -32,6 +33,28 @@ void Arm::jacobian_and_drift(const CRef &q, const CRef &dq, MatrixXd &J, VectorX
     J.row(i) = a.J6.row(a.rows[i]);
     drift[i] = vec[a.rows[i]];
   }
+}
+
+void Arm::task_position(const CRef &q, VectorXd &x) {
+  Impl &a = *impl;
+  pin::forwardKinematics(a.model, a.data, q);
+  const pin::SE3 &placement = pin::updateFramePlacement(a.model, a.data, a.frame);
+  if (pose) {
+    x.resize(7);
+    x.head<3>() = placement.translation();
+    x.tail<4>() = Eigen::Quaterniond(placement.rotation()).coeffs();  // (x, y, z, w)
+    return;
+  }
+  x.resize(m);
+  for (int i = 0; i < m; ++i) x[i] = placement.translation()[a.rows[i]];
+}
+
+void Arm::jacobian(const CRef &q, MatrixXd &J) {
+  Impl &a = *impl;
+  a.J6.setZero();
+  pin::computeFrameJacobian(a.model, a.data, q, a.frame, pin::LOCAL_WORLD_ALIGNED, a.J6);
+  J.resize(m, n);
+  for (int i = 0; i < m; ++i) J.row(i) = a.J6.row(a.rows[i]);
 }
 
 void Arm::measure(const CRef &q, const CRef &dq, Eigen::Ref<VectorXd> x,

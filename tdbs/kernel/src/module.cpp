@@ -125,11 +125,12 @@ TaskSettings task_of(const py::dict &d) {
 }
 
 // The memory of a task law as the Python law's state() gives it (arrays, floats or None, a
-// flag as a bool), and back
+// flag as a bool; a vector of no values is None), and back
 py::dict task_state(TaskLaw &law) {
   const TaskMemory memory = law.memory();
   py::dict out;
-  for (const auto &[name, v] : memory.vectors) out[py::str(name)] = v;
+  for (const auto &[name, v] : memory.vectors)
+    out[py::str(name)] = v.size() ? py::object(py::cast(v)) : py::object(py::none());
   for (const auto &[name, a] : memory.matrices) out[py::str(name)] = a;
   for (const auto &[name, v] : memory.scalars) {
     if (name == "started") out[py::str(name)] = py::bool_(v != 0.0);
@@ -140,7 +141,10 @@ py::dict task_state(TaskLaw &law) {
 
 void task_restore(TaskLaw &law, const py::dict &state) {
   TaskMemory memory = law.memory();  // its keys
-  for (auto &[name, v] : memory.vectors) v = state[py::str(name)].cast<VectorXd>();
+  for (auto &[name, v] : memory.vectors) {
+    py::object given = state[py::str(name)];
+    v = given.is_none() ? VectorXd() : given.cast<VectorXd>();
+  }
   for (auto &[name, a] : memory.matrices) a = state[py::str(name)].cast<MatrixXd>();
   for (auto &[name, v] : memory.scalars) {
     py::object given = state[py::str(name)];

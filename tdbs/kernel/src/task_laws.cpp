@@ -60,6 +60,21 @@ VectorXd TaskLaw::voltage(const VectorXd &tau) const {
   return out;
 }
 
+VectorXd TaskLaw::estimated_h(const CRef &q, const CRef &dq, double t) {
+  const PlantSettings &d = s.drives;
+  VectorXd out;
+  arm.coriolis_gravity(q, dq, out);
+  VectorXd friction;
+  if (d.friction == 1) friction = d.Fs.cwiseProduct((dq.array() / d.vs).tanh().matrix());
+  else if (d.friction == 2) friction = d.Fs.cwiseProduct(sign_of(dq));
+  else friction = d.Fs;
+  VectorXd passive = d.damping.cwiseProduct(dq) + friction;
+  if (d.Td_constant.any() || d.Td_amplitude.any())
+    passive += d.Td_constant + d.Td_amplitude.cwiseProduct(
+                                   (d.Td_omega * t + d.Td_phase).array().sin().matrix());
+  return out + passive;
+}
+
 double TaskLaw::dt(double t) const {
   return std::isnan(t_prev) || t <= t_prev ? s.period : t - t_prev;
 }
@@ -281,7 +296,7 @@ class STSMCLaw : public TaskLaw {
     const VectorXd ddq_cmd = joint_acceleration(a, q, dq, t);
     MatrixXd D(n, n);
     arm.inertia(q, D);
-    u = voltage(D * ddq_cmd + h(q, dq, t));
+    u = voltage(D * ddq_cmd + estimated_h(q, dq, t));
     t_prev = t;
     return u;
   }
@@ -291,21 +306,6 @@ class STSMCLaw : public TaskLaw {
 
  private:
   VectorXd v, sliding;
-  // ĥ(q, q̇, t) of the estimated model, Robot.h: RNEA(q, q̇, 0) + B q̇ + F_s(q̇) + T_d(t)
-  VectorXd h(const CRef &q, const CRef &dq, double t) {
-    const PlantSettings &d = s.drives;
-    VectorXd out;
-    arm.coriolis_gravity(q, dq, out);
-    VectorXd friction;
-    if (d.friction == 1) friction = d.Fs.cwiseProduct((dq.array() / d.vs).tanh().matrix());
-    else if (d.friction == 2) friction = d.Fs.cwiseProduct(sign_of(dq));
-    else friction = d.Fs;
-    VectorXd passive = d.damping.cwiseProduct(dq) + friction;
-    if (d.Td_constant.any() || d.Td_amplitude.any())
-      passive += d.Td_constant + d.Td_amplitude.cwiseProduct(
-                                     (d.Td_omega * t + d.Td_phase).array().sin().matrix());
-    return out + passive;
-  }
 };
 
 }  // namespace
@@ -316,6 +316,7 @@ std::unique_ptr<TaskLaw> make_task_law(const std::string &kind, const ArmDescrip
   if (kind == "tde_asmc") return std::make_unique<TDEASMC>(arm, settings);
   if (kind == "adrc") return std::make_unique<ADRCLaw>(arm, settings);
   if (kind == "stsmc") return std::make_unique<STSMCLaw>(arm, settings);
+  if (auto baseline = make_baseline(kind, arm, settings)) return baseline;
   throw std::invalid_argument("the task-space law " + kind + " is not in the compiled kernel");
 }
 
