@@ -280,7 +280,8 @@ class Controller(ABC):
             owner, _, attr = name.rpartition(".")
             obj = _get(self, owner) if owner else self
             value, current = state[name], getattr(obj, attr)
-            if isinstance(current, np.ndarray) or isinstance(value, list):
+            if value is not None and (isinstance(current, np.ndarray)
+                                      or isinstance(value, list)):
                 value = np.array(value, dtype=float)
                 if isinstance(current, np.ndarray) and current.shape == value.shape:
                     current[...] = value          # buffers other objects may hold views of

@@ -1,6 +1,7 @@
 """The task-space competitors compiled (issue 32): tdc, tde_asmc, adrc and stsmc in C++
-(``src/task_laws.cpp``), chosen through the one backend registry, give what their Python steps
-give (the reference), period by period and over whole closed loops.
+(``src/task_laws.cpp``) and the baselines computed_torque, jacobian_transpose_pd and
+joint_pid (``src/baselines.cpp``), chosen through the one backend registry, give what their
+Python steps give (the reference), period by period and over whole closed loops.
 
 - one law at a time: 150 periods on seeded measurements around a posture, the commands and
   the time-delay estimate of the compiled step equal the Python step's to 1e-12 of their size
@@ -9,13 +10,17 @@ give (the reference), period by period and over whole closed loops.
   pose task, each strategy a law takes by default, and with ``u_applied`` told or not;
 - the memory (``state()``) has the same keys on both backends and moves between them: a run
   continued on the other backend gives the same commands;
+- the joint PID's inverse kinematics: its q_d equals the Python solver's to 1e-12 rad every
+  period, and its commands to k_p × 1e-12 rad (u = k_p (q_d − q) + ...: the solvers' last-bit
+  differences of q_d, 1e-15 rad measured, times k_p = 3e4 V/rad, reach 4e-11 V on planar3);
 - the closed loop: 0.3 s of the elbow and of planar3 with each law, the whole loop compiled,
   every logged array within 1e-8 of its size of the Python loop's. Measured: 2e-15 to 7e-14
   for tdc, adrc and stsmc, 1.9e-10 for tde_asmc on planar3 (its sgn(s) switches the gain's
   sign where s crosses zero, and a last-bit difference there grows); 1e-8 leaves room for
   that and still catches an error of the law, which shows at 1e-3 or more;
 - the choice: ``auto`` picks the compiled law where ``FEATURES`` lists it, else Python with
-  one notice that names the controller (``SlotineLiAdaptive`` stays in Python, said so).
+  one notice that names the controller (``SlotineLiAdaptive`` stays in Python, said so), or
+  what it needs (the joint PID on a joint-space reference, a Python callable).
 """
 
 import copy
@@ -31,20 +36,35 @@ from tdbs import build, kernel, load_config, load_robot
 from tdbs.control import BackendNotice
 from tdbs.control.adaptive import SlotineLiAdaptive
 from tdbs.control.adrc import ActiveDisturbanceRejection
+from tdbs.control.computed_torque import ComputedTorque
+from tdbs.control.joint_pid import JointPID
 from tdbs.control.stsmc import SuperTwistingSlidingMode
 from tdbs.control.tdc import TimeDelayControl
 from tdbs.control.tde_asmc import TDEAdaptiveSlidingMode
+from tdbs.control.transpose_pd import JacobianTransposePD
+from tdbs.errors import KernelError
 from tdbs.model import Uncertainty, estimate
 
 pytestmark = pytest.mark.skipif(not kernel.available(), reason="the compiled backend is not "
                                 "built ('tdbs kernel build')")
 
 LAWS = {"tdc": TimeDelayControl, "tde_asmc": TDEAdaptiveSlidingMode,
-        "adrc": ActiveDisturbanceRejection, "stsmc": SuperTwistingSlidingMode}
-#: the arms: (robot, q₀ [rad], the laws' extra settings there)
+        "adrc": ActiveDisturbanceRejection, "stsmc": SuperTwistingSlidingMode,
+        "computed_torque": ComputedTorque, "jacobian_transpose_pd": JacobianTransposePD,
+        "joint_pid": JointPID}
+#: the laws that publish no time-delay estimate (h_hat None, logged as NaN)
+NO_ESTIMATE = ("adrc", "stsmc", "computed_torque", "jacobian_transpose_pd", "joint_pid")
+#: the arms: (robot, q₀ [rad], the laws' extra settings there, where a law takes them)
 ARMS = {"elbow": ("elbow", [1.62, -1.62], {"jacobian": "inverse"}),
-        "planar3": ("planar3", [0.4, 0.9, -0.8], {"posture_gain": 25.0}),
+        "planar3": ("planar3", [0.4, 0.9, -0.8], {"jacobian": "pinv", "posture_gain": 25.0}),
         "ur5_pose": ("ur5", [0.0, -1.2, 1.4, -1.8, -1.57, 0.3], {"jacobian": "dls"})}
+
+
+def _taken(make, settings):
+    """The settings of ``settings`` the law ``make`` takes (``TaskSpaceLaw.shared``; the
+    strategy as ``jacobian``)."""
+    return {k: v for k, v in settings.items()
+            if ("strategy" if k == "jacobian" else k) in make.shared}
 
 
 def _estimated(robot):
@@ -56,10 +76,11 @@ def models():
     return {name: _estimated(robot) for name, (robot, _, _) in ARMS.items()}
 
 
-def _drive(controller, model, q0, steps=150, told=False, start=0, seed=3):
+def _drive(controller, model, q0, steps=150, told=False, start=0, seed=3, after=None):
     """(commands, time-delay estimates) of ``steps`` periods on seeded measurements near
     ``q0``, the reference a few mm and mm/s off; ``told``: the amplifier's own clip of the
-    command is passed as ``u_applied``."""
+    command is passed as ``u_applied``; ``after``: called with the controller after each
+    period."""
     rng = np.random.default_rng(seed)
     n, lam = model.n, controller.period
     if start == 0:
@@ -79,21 +100,30 @@ def _drive(controller, model, q0, steps=150, told=False, start=0, seed=3):
         applied = None if not told or u_prev is None else np.clip(u_prev, -20.0, 20.0)
         u = controller.step(t, q, dq, x, x_des, dx_des, ddx_des, dx, applied)
         u_prev = u.copy()
+        if after is not None:
+            after(controller)
         out.append(u_prev)
         h.append(np.full(n, np.nan) if controller.h_hat is None else controller.h_hat.copy())
     return np.array(out), np.array(h)
 
 
-def _close(compiled, python, what):
-    scale = max([1.0, *np.abs(python[np.isfinite(python)])])
+def _close(compiled, python, what, scale=1.0):
+    """Within 1e-12 of the values' size (at least ``scale``)."""
+    scale = max([scale, *np.abs(python[np.isfinite(python)])])
     np.testing.assert_allclose(compiled, python, rtol=0, atol=1e-12 * scale, err_msg=what)
+
+
+def _command_scale(controller) -> float:
+    """The size a command's last bits are judged against: 1 V, or for the joint PID its k_p
+    times 1 rad (a 1e-12-rad difference of the inverse kinematics' q_d moves u by k_p·1e-12)."""
+    return controller.kp if isinstance(controller, JointPID) else 1.0
 
 
 def _pair(law, arm, models, **kw):
     robot, q0, settings = ARMS[arm]
     model = models[arm]
     make = LAWS[law]
-    settings = {**settings, **kw}
+    settings = _taken(make, {**settings, **kw})
     return model, np.array(q0), make(model, backend="python", **settings), \
         make(model, backend="compiled", **settings)
 
@@ -107,9 +137,9 @@ def test_each_compiled_law_gives_its_python_step(law, arm, told, models):
     u_py, h_py = _drive(python, model, q0, told=told)
     u_c, h_c = _drive(compiled, model, q0, told=told)
     assert np.abs(u_py).max() > 1.0                  # real commands, not zeros
-    _close(u_c, u_py, "u")
+    _close(u_c, u_py, "u", _command_scale(python))
     _close(h_c, h_py, "h_hat")
-    assert np.isnan(h_py).all() == (law in ("adrc", "stsmc"))   # those estimate no ĥ
+    assert np.isnan(h_py).all() == (law in NO_ESTIMATE)   # those estimate no ĥ
     a, b = python.state(), compiled.state()
     assert sorted(a) == sorted(b) == sorted(python.state_attributes)
     for key in a:
@@ -124,7 +154,8 @@ def test_the_voltage_limit_and_its_lifting_are_the_same(law, models):
     """With the limit lifted the commands are those of the law alone; with it on (the
     default above) they are clipped at ±û_max on both backends."""
     model, q0, python, compiled = _pair(law, "elbow", models, voltage_limit=False)
-    _close(_drive(compiled, model, q0)[0], _drive(python, model, q0)[0], "u")
+    _close(_drive(compiled, model, q0)[0], _drive(python, model, q0)[0], "u",
+           _command_scale(python))
 
 
 @pytest.mark.parametrize("law", sorted(LAWS))
@@ -133,17 +164,18 @@ def test_the_memory_moves_between_the_backends(law, models):
     other, 50 more: the commands of one Python controller that ran all 100."""
     model, q0 = models["planar3"], np.array(ARMS["planar3"][1])
     make = LAWS[law]
-    reference = make(model, backend="python", posture_gain=25.0)
+    settings = _taken(make, ARMS["planar3"][2])
+    reference = make(model, backend="python", **settings)
     _drive(reference, model, q0, steps=50)
     expected = _drive(reference, model, q0, steps=50, start=50, seed=4)[0]
     for first, second in (("python", "compiled"), ("compiled", "python")):
-        before = make(model, backend=first, posture_gain=25.0)
+        before = make(model, backend=first, **settings)
         _drive(before, model, q0, steps=50)
-        after = make(model, backend=second, posture_gain=25.0)
+        after = make(model, backend=second, **settings)
         after.reset(0.0, q0, np.zeros(model.n))
         after.restore(json.loads(json.dumps(before.state())))
         _close(_drive(after, model, q0, steps=50, start=50, seed=4)[0], expected,
-               f"{first} → {second}")
+               f"{first} → {second}", _command_scale(reference))
 
 
 @pytest.mark.parametrize("law", sorted(LAWS))
@@ -156,21 +188,49 @@ def test_a_compiled_law_copies_with_its_memory(law, models):
                _drive(copy.deepcopy(compiled), model, q0, steps=20, start=30, seed=9)[0], "u")
 
 
+@pytest.mark.parametrize("arm", sorted(ARMS))
+def test_the_joint_pid_solves_the_inverse_kinematics_as_in_python(arm, models):
+    """q_d, the compiled solver's answer, every period within 1e-12 rad of the Python
+    solver's (tdbs.model.ik), from the same warm start; and q̇_d to 1e-12 of its size."""
+    model, q0, python, compiled = _pair("joint_pid", arm, models)
+    traces = []
+    for controller in (python, compiled):
+        trace = []
+        _drive(controller, model, q0, steps=60, after=lambda c, trace=trace: trace.append(
+            (c.state()["q_des"], c.state()["dq_des"])))
+        traces.append(np.array(trace))
+    (q_py, dq_py), (q_c, dq_c) = ((t[:, 0], t[:, 1]) for t in traces)
+    assert np.abs(q_py - q0).max() > 1e-3            # the reference moves: a real solve
+    np.testing.assert_allclose(q_c, q_py, rtol=0, atol=1e-12)
+    _close(dq_c, dq_py, "dq_des")
+
+
+def _config_keys(law, arm):
+    """The controller keys of a closed-loop run on ``arm`` (the planar3's strategy and
+    posture, where the section has them)."""
+    if arm != "planar3" or law in ("jacobian_transpose_pd", "joint_pid"):
+        return {}
+    return {"jacobian": "pinv"} if law == "computed_torque" else {"posture_gain": 25.0}
+
+
 @pytest.mark.parametrize("arm", ["elbow", "planar3"])
 @pytest.mark.parametrize("law", sorted(LAWS))
 def test_the_closed_loop_runs_compiled_as_in_python(law, arm):
     config = load_config(CONFIGS / f"{arm}.yaml", [
-        ("simulation.duration", 0.3),
-        ("controller", {"type": law, **({"posture_gain": 25.0} if arm == "planar3" else {})})])
+        ("simulation.duration", 0.3), ("controller", {"type": law, **_config_keys(law, arm)})])
     runs = {b: build(config, backend=b).simulate() for b in ("python", "compiled")}
     python, compiled = runs["python"], runs["compiled"]
     assert python.summary["backend"]["loop"] == "python"
     assert compiled.summary["backend"] == {**compiled.summary["backend"],
                                            "controller": "compiled", "loop": "compiled"}
-    assert python.status == compiled.status == "ok"
+    # the whole run on both; its verdict 'off_track' for computed torque and the joint PID
+    # (their errors of the uncertain model exceed simulation.tolerance), the same on both
+    assert python.status == compiled.status
+    assert python.status == "ok" or law in ("computed_torque", "joint_pid")
+    assert python.arrays["u"].shape == compiled.arrays["u"].shape
     for key in ("q", "dq", "x", "dx", "x_des", "u", "h_hat"):
         a, b = python.arrays[key], compiled.arrays[key]
-        if key == "h_hat" and law in ("adrc", "stsmc"):
+        if key == "h_hat" and law in NO_ESTIMATE:
             assert np.isnan(a).all() and np.isnan(b).all()
             continue
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-8 * max(1.0, np.abs(a).max()),
@@ -193,3 +253,16 @@ def test_a_law_the_kernel_does_not_list_runs_in_python_with_one_notice(models, m
     with pytest.warns(BackendNotice, match="lacks the controller TimeDelayControl"):
         assert TimeDelayControl(model, jacobian="inverse").backend == "python"
     assert TDEAdaptiveSlidingMode(model, jacobian="inverse").backend == "compiled"
+
+
+def test_the_joint_pid_on_a_joint_space_reference_runs_in_python_with_one_notice(models):
+    """Its reference is a Python callable (tdbs excite's joint path): the compiled backend
+    lacks it and says so; asked for by name, it refuses."""
+    model = models["elbow"]
+    path = lambda t: (np.array([1.6, -1.6]), np.zeros(2), np.zeros(2))   # noqa: E731
+    with pytest.warns(BackendNotice, match=r"lacks a joint-space reference \(a Python "
+                      r"callable\): this controller runs in Python"):
+        assert JointPID(model, reference=path).backend == "python"
+    assert JointPID(model).backend == "compiled"
+    with pytest.raises(KernelError, match="lacks a joint-space reference"):
+        JointPID(model, reference=path, backend="compiled")
