@@ -132,6 +132,11 @@ class SlotineLiAdaptive(TaskSpaceLaw):
         self._zero = np.zeros(self.n)
         self._attach_backend(backend)
 
+    def _values(self) -> dict:
+        return {"surface_gain": self.surface_gain, "k_s": self.k_s,
+                "adaptation": self.adaptation, "gamma": self.gamma,
+                "initial_estimate": self.initial_estimate}
+
     def _metric(self) -> np.ndarray:
         """W (module docstring): link blocks ‖J(π)‖²_F / ‖J(π̂₀)‖²_F, drive 1/scale²."""
         lay, a0, n = self.layout, self.initial_estimate, self.n

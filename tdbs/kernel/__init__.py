@@ -41,11 +41,10 @@ JOINTS = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUna
 #: what the compiled backend supports; anything else runs in Python, with one notice
 FEATURES = {
     # the laws: TDC-backstepping (34)/(36), the task-space competitors and baselines of
-    # tdbs/control/task_law.py by class name (not SlotineLiAdaptive: its regressor and
-    # projection stay in Python)
+    # tdbs/control/task_law.py by class name
     "controllers": ("TDCBackstepping", "TimeDelayControl", "TDEAdaptiveSlidingMode",
                     "ActiveDisturbanceRejection", "SuperTwistingSlidingMode",
-                    "ComputedTorque", "JacobianTransposePD", "JointPID"),
+                    "SlotineLiAdaptive", "ComputedTorque", "JacobianTransposePD", "JointPID"),
     # what a task law's settings may need beyond numbers (ResolvedTaskLaw.needs): none (the
     # joint PID's joint-space reference, a Python callable, runs in Python)
     "law needs": (),

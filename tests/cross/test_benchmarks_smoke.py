@@ -14,6 +14,7 @@ from conftest import REPO
 BENCHMARKS = {
     "bench_controller.py": ("controller", ["--robots", "elbow", "panda"]),
     "bench_simulation.py": ("simulation", []),
+    "bench_controller_loops.py": ("controller_loops", ["--controllers", "joint_pid"]),
     "bench_sweep.py": ("sweep", []),
     "bench_studies.py": ("studies", []),
     "bench_memory.py": ("memory", []),
@@ -45,6 +46,9 @@ def test_benchmark_runs_quick_and_writes_its_results(script, tmp_path):
     elif name == "simulation":
         assert all(c["status"] == "ok" and c["real_time_factor"] > 0 for c in data["configs"])
         assert data["command"]["wall_s"] > 0
+    elif name == "controller_loops":
+        assert [c["backend"] for c in data["cases"]] == ["python", "compiled"]
+        assert all(c["periods"] > 0 and c["cpu_us_per_period"] > 0 for c in data["cases"])
     elif name == "realtime":
         rt = data["scenarios"][0]["realtime"]
         assert rt["periods"] == 51 and 0 <= rt["missed"] <= rt["periods"]

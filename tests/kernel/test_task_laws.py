@@ -3,7 +3,8 @@
 joint_pid (``src/baselines.cpp``), chosen through the one backend registry, give what their
 Python steps give (the reference), period by period and over whole closed loops.
 
-- one law at a time: 150 periods on seeded measurements around a posture, the commands and
+- one law at a time (the adaptive one with its estimate, projection and all): 150 periods on
+  seeded measurements around a posture, the commands and
   the time-delay estimate of the compiled step equal the Python step's to 1e-12 of their size
   (relative; the two sum matrix products in different orders, so the last bits differ), on
   the elbow, planar3 with the null-space posture term (3 joints, 2 task axes) and the UR5's
@@ -18,9 +19,11 @@ Python steps give (the reference), period by period and over whole closed loops.
   for tdc, adrc and stsmc, 1.9e-10 for tde_asmc on planar3 (its sgn(s) switches the gain's
   sign where s crosses zero, and a last-bit difference there grows); 1e-8 leaves room for
   that and still catches an error of the law, which shows at 1e-3 or more;
+- the adaptive law's regressor: the compiled Y equals the Python one, and Y â₀ the
+  estimated model's dynamics by CRBA, the Coriolis matrix and the gravity (not the regressor);
 - the choice: ``auto`` picks the compiled law where ``FEATURES`` lists it, else Python with
-  one notice that names the controller (``SlotineLiAdaptive`` stays in Python, said so), or
-  what it needs (the joint PID on a joint-space reference, a Python callable).
+  one notice that names the controller, or what it needs (the joint PID on a joint-space
+  reference, a Python callable).
 """
 
 import copy
@@ -50,10 +53,11 @@ pytestmark = pytest.mark.skipif(not kernel.available(), reason="the compiled bac
 
 LAWS = {"tdc": TimeDelayControl, "tde_asmc": TDEAdaptiveSlidingMode,
         "adrc": ActiveDisturbanceRejection, "stsmc": SuperTwistingSlidingMode,
-        "computed_torque": ComputedTorque, "jacobian_transpose_pd": JacobianTransposePD,
-        "joint_pid": JointPID}
+        "adaptive": SlotineLiAdaptive, "computed_torque": ComputedTorque,
+        "jacobian_transpose_pd": JacobianTransposePD, "joint_pid": JointPID}
 #: the laws that publish no time-delay estimate (h_hat None, logged as NaN)
-NO_ESTIMATE = ("adrc", "stsmc", "computed_torque", "jacobian_transpose_pd", "joint_pid")
+NO_ESTIMATE = ("adrc", "stsmc", "adaptive", "computed_torque", "jacobian_transpose_pd",
+               "joint_pid")
 #: the arms: (robot, q₀ [rad], the laws' extra settings there, where a law takes them)
 ARMS = {"elbow": ("elbow", [1.62, -1.62], {"jacobian": "inverse"}),
         "planar3": ("planar3", [0.4, 0.9, -0.8], {"jacobian": "pinv", "posture_gain": 25.0}),
@@ -205,6 +209,31 @@ def test_the_joint_pid_solves_the_inverse_kinematics_as_in_python(arm, models):
     _close(dq_c, dq_py, "dq_des")
 
 
+@pytest.mark.parametrize("arm", sorted(ARMS))
+def test_the_compiled_regressor_is_the_python_one_and_gives_the_dynamics(arm, models):
+    """Y(q, q̇, q̇_r, q̈_r) of the compiled adaptive law equals the Python one (1e-12 of its
+    size) on random states, and Y â₀ (the estimated model's own parameters) equals
+    D̂ q̈_r + Ĉ(q, q̇) q̇_r + Ĝ + B̂ q̇_r + F̂_s s(q̇), with D̂ by CRBA, Ĉ Pinocchio's Christoffel
+    Coriolis matrix and Ĝ, not the regressor (the drives' disturbance is zero here)."""
+    import pinocchio as pin
+
+    model, q0, python, compiled = _pair("adaptive", arm, models)
+    drives, n = model.drives, model.n
+    assert not np.any(drives.Td_constant) and not np.any(drives.Td_amplitude)
+    data = model.model.createData()
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        q = q0 + rng.normal(scale=0.3, size=n)
+        dq, dq_r, ddq_r = (rng.normal(size=n) for _ in range(3))
+        Y = compiled.law_backend.native.regressor(q, dq, dq_r, ddq_r)
+        _close(Y, python.regressor(q, dq, dq_r, ddq_r), "Y")
+        C = pin.computeCoriolisMatrix(model.model, data, q, dq)
+        expected = (model.inertia(q) @ ddq_r + C @ dq_r + model.gravity_torque(q)
+                    + drives.damping * dq_r + drives.passive_torque(dq, 0.0)
+                    - drives.damping * dq)
+        _close(Y @ compiled.initial_estimate, expected, "Y a0")
+
+
 def _config_keys(law, arm):
     """The controller keys of a closed-loop run on ``arm`` (the planar3's strategy and
     posture, where the section has them)."""
@@ -239,13 +268,6 @@ def test_the_closed_loop_runs_compiled_as_in_python(law, arm):
 
 def test_a_law_the_kernel_does_not_list_runs_in_python_with_one_notice(models, monkeypatch):
     model = models["elbow"]
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        adaptive = SlotineLiAdaptive(model, jacobian="inverse")
-    notices = [str(w.message) for w in caught if issubclass(w.category, BackendNotice)]
-    assert adaptive.backend == "python"
-    assert notices == ["the compiled backend lacks the controller SlotineLiAdaptive: this "
-                       "controller runs in Python (same results, slower)"]
     features = dict(kernel.FEATURES)
     features["controllers"] = tuple(c for c in features["controllers"]
                                     if c != "TimeDelayControl")

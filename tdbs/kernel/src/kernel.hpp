@@ -12,6 +12,8 @@
 //                adrc, stsmc), Eigen only
 //   baselines.cpp the paper's baselines as task laws (computed_torque,
 //                jacobian_transpose_pd, joint_pid with its inverse kinematics), Eigen only
+//   adaptive.cpp the Slotine–Li adaptive law (adaptive), Eigen only; regressor.cpp its
+//                Pinocchio terms (the torque regressor, J̇ w)
 //   plant.cpp    the RK4 plant, Eigen only
 //   module.cpp   the pybind11 bindings (settings read from the Python side's dicts)
 // This header holds no Pinocchio and no pybind11, so that each unit parses only what it uses
@@ -79,6 +81,11 @@ class Arm {
   void task_position(const CRef &q, VectorXd &x);
   // J(q) of Robot.jacobian: computeFrameJacobian, the task's rows (model_terms.cpp)
   void jacobian(const CRef &q, MatrixXd &J);
+  // the joint torque regressor R(q, v, a) (n × 10n) of the links' inertial parameters,
+  // R π = D a + c(v) + G (regressor.cpp)
+  void torque_regressor(const CRef &q, const CRef &v, const CRef &a, MatrixXd &R);
+  // J̇(q, q̇) w of the task's rows (regressor.cpp)
+  void drift_along(const CRef &q, const CRef &dq, const VectorXd &w, VectorXd &out);
   // V_m(q, q̇) q̇ + G(q) = RNEA(q, q̇, 0) of Robot.coriolis_gravity (dynamics.cpp)
   void coriolis_gravity(const CRef &q, const CRef &dq, VectorXd &out);
   // q̈ = ABA(q, q̇, τ) (dynamics.cpp)
@@ -250,6 +257,12 @@ std::unique_ptr<TaskLaw> make_task_law(const std::string &kind, const ArmDescrip
 // "joint_pid"; nullptr for another name.
 std::unique_ptr<TaskLaw> make_baseline(const std::string &kind, const ArmDescription &arm,
                                        const TaskSettings &settings);
+// The Slotine–Li adaptive law (adaptive.cpp)
+std::unique_ptr<TaskLaw> make_adaptive(const ArmDescription &arm, const TaskSettings &settings);
+// Its regressor Y(q, q̇, q̇_r, q̈_r) (n × the parameters), for the tests; invalid_argument for
+// another law (adaptive.cpp)
+MatrixXd adaptive_regressor(TaskLaw &law, const CRef &q, const CRef &dq, const CRef &dq_r,
+                            const CRef &ddq_r);
 
 // The RK4 plant of tdbs.sim.Plant (plant.cpp).
 class Plant {

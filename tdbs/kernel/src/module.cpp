@@ -259,6 +259,7 @@ PYBIND11_MODULE(_tdbs_kernel, mod) {
       .def("step", &step_from_python<TaskLaw>)
       .def("state", &task_state)
       .def("restore", &task_restore)
+      .def("regressor", &adaptive_regressor)
       .def_property_readonly("u", [](const TaskLaw &c) { return VectorXd(c.u); })
       .def_property_readonly("h_hat", [](const TaskLaw &c) {
         return c.has_estimate ? py::object(py::cast(VectorXd(c.h_hat))) : py::object(py::none());

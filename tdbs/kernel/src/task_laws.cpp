@@ -316,6 +316,7 @@ std::unique_ptr<TaskLaw> make_task_law(const std::string &kind, const ArmDescrip
   if (kind == "tde_asmc") return std::make_unique<TDEASMC>(arm, settings);
   if (kind == "adrc") return std::make_unique<ADRCLaw>(arm, settings);
   if (kind == "stsmc") return std::make_unique<STSMCLaw>(arm, settings);
+  if (kind == "adaptive") return make_adaptive(arm, settings);
   if (auto baseline = make_baseline(kind, arm, settings)) return baseline;
   throw std::invalid_argument("the task-space law " + kind + " is not in the compiled kernel");
 }
