@@ -17,11 +17,27 @@ namespace tdbs {
 
 namespace {
 
-// ComputedTorque._step: K̂ u = D̂ 𝒥(Ĵ)(Ẍ_d − k_d ė − k_p e − J̇̂ q̇) + ĥ(q, q̇, t)
-class ComputedTorqueLaw : public TaskLaw {
+// What the baselines share: Ĝ(q), and a memory that is the last command alone (the joint
+// PID, which has more, overrides reset and memory_fields)
+class BaselineLaw : public TaskLaw {
  public:
   using TaskLaw::TaskLaw;
   void reset(const CRef &q, const CRef &dq, const CRef &u0) override { u = u0; }
+  MemoryFields memory_fields() override { return {{{"u", &u}}, {}, {}}; }
+
+ protected:
+  // Ĝ(q) = RNEA(q, 0, 0) of the estimated model (Robot.gravity_torque) [N·m]
+  VectorXd gravity(const CRef &q) {
+    VectorXd G;
+    arm.coriolis_gravity(q, VectorXd::Zero(n), G);
+    return G;
+  }
+};
+
+// ComputedTorque._step: K̂ u = D̂ 𝒥(Ĵ)(Ẍ_d − k_d ė − k_p e − J̇̂ q̇) + ĥ(q, q̇, t)
+class ComputedTorqueLaw : public BaselineLaw {
+ public:
+  using BaselineLaw::BaselineLaw;
   VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
                 const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
                 bool has_applied) override {
@@ -33,35 +49,28 @@ class ComputedTorqueLaw : public TaskLaw {
     u = voltage(D * ddq_cmd + estimated_h(q, dq, t));
     return u;
   }
-  MemoryFields memory_fields() override { return {{{"u", &u}}, {}, {}}; }
 };
 
 // JacobianTransposePD._step: K̂ u = Ĵᵀ (−k_p e − k_d ė) [+ Ĝ(q)]
-class TransposePDLaw : public TaskLaw {
+class TransposePDLaw : public BaselineLaw {
  public:
-  using TaskLaw::TaskLaw;
-  void reset(const CRef &q, const CRef &dq, const CRef &u0) override { u = u0; }
+  using BaselineLaw::BaselineLaw;
   VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
                 const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
                 bool has_applied) override {
     errors(q, dq, x, x_des, dx_des, dx);
     VectorXd tau = J.transpose() * (-s.value("kp") * e - s.value("kd") * de);
-    if (s.value("gravity") != 0.0) {
-      VectorXd G;
-      arm.coriolis_gravity(q, VectorXd::Zero(n), G);  // RNEA(q, 0, 0) = G(q)
-      tau += G;
-    }
+    if (s.value("gravity") != 0.0) tau += gravity(q);
     u = voltage(tau);
     return u;
   }
-  MemoryFields memory_fields() override { return {{{"u", &u}}, {}, {}}; }
 };
 
 // JointPID._step on the inverse kinematics of the task path (joint_reference)
-class JointPIDLaw : public TaskLaw {
+class JointPIDLaw : public BaselineLaw {
  public:
   JointPIDLaw(const ArmDescription &a, const TaskSettings &settings)
-      : TaskLaw(a, settings), lower(s.values.at("lower")), upper(s.values.at("upper")) {
+      : BaselineLaw(a, settings), lower(s.values.at("lower")), upper(s.values.at("upper")) {
     integral = q_des = dq_des = VectorXd::Zero(n);
     // q̇_d = Ĵ(q_d)⁺ Ẋ_d with numpy.linalg.lstsq's cut-off (rcond=None: ε max(m, n))
     least_squares.strategy = Strategy::pinv;
@@ -81,11 +90,7 @@ class JointPIDLaw : public TaskLaw {
     guess.resize(0);
     const VectorXd err = q_des - q;
     VectorXd out = s.value("kp") * err + s.value("ki") * integral + s.value("kd") * (dq_des - dq);
-    if (s.value("gravity") != 0.0) {
-      VectorXd G;
-      arm.coriolis_gravity(q, VectorXd::Zero(n), G);
-      out += G.cwiseQuotient(s.K);
-    }
+    if (s.value("gravity") != 0.0) out += gravity(q).cwiseQuotient(s.K);
     for (int i = 0; i < n; ++i) {  // conditional integration, against wind-up
       const bool winding_up = std::abs(out[i]) >= s.u_max[i] &&
                               (err[i] > 0) - (err[i] < 0) == (out[i] > 0) - (out[i] < 0);
