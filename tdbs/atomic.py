@@ -20,8 +20,9 @@ A replacement killed at any point leaves ``.tdbs-previous/``: the last whole set
 readers read (:func:`readable`) until a later replacement, under the folder's lock
 (:mod:`tdbs.run_folder`), completes. One killed after its journal said ``done`` (between the
 last two steps) leaves ``.tdbs-previous/`` beside a whole new set: readers ignore it and read
-the folder, and the next replacement removes it before it keeps the set it replaces. Only the files of the two sets (the earlier one and the
-one written) are ever removed or replaced; the caller says which they are.
+the folder, and the next replacement removes it before it keeps the set it replaces.
+Only the files of the two sets (the earlier one and the one written) are ever removed or
+replaced; the caller says which they are.
 
 Nothing else in tdbs renames or removes files of an output folder (``tests/cross/
 test_structure.py`` checks it).

@@ -49,7 +49,7 @@ __all__ = [
 QUOTE_LIMIT, QUOTE_KEPT = 80, 60
 #: a quoted name or value: no blank (prose's apostrophes are not quotes) and no '/' (a path
 #: is kept whole: it says where the file is)
-_QUOTED = re.compile(r"""(['"])([^'"\s/]{%d,})\1""" % (QUOTE_LIMIT + 1))
+_QUOTED = re.compile(r"""(['"])([^'"\s/]{""" + str(QUOTE_LIMIT + 1) + r""",})\1""")
 
 
 def clip_quotes(text):

@@ -34,8 +34,8 @@ replacement. Every reader of a run or case folder finds its files through one fu
 file's name to a folder). A reader that finds the manifest incomplete (a first save cut
 short: no earlier run to read), a file of another size or hash, a run file missing or one
 not listed raises :class:`~tdbs.errors.IncompleteRun` (exit 19): a folder is read as one run
-or not at all, never as a mix of two. A run folder without ``manifest.json`` (written by an older tdbs,
-before run manifests) is read as before, with a one-line note.
+or not at all, never as a mix of two. A run folder without ``manifest.json`` (written by an
+older tdbs, before run manifests) is read as before, with a one-line note.
 
 Files written into a run folder later (``tdbs run --html``, ``tdbs export``) are added to its
 manifest by :func:`attach`, so the next run in the folder removes them with the rest.

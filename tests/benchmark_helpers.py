@@ -1,7 +1,7 @@
-"""The tiny suite of the benchmark's tests (tests/benchmark/, tests/commands/test_benchmark_command.py,
-tests/report/test_report_benchmark.py): 2 controllers × 2 scenarios × 3 samples of 0.3 s runs; and
-one benchmark of it, run once a session for the tests that read its folder (fixtures a test
-module imports)."""
+"""The tiny suite of the benchmark's tests (tests/benchmark/,
+tests/commands/test_benchmark_command.py, tests/report/test_report_benchmark.py): 2 controllers
+× 2 scenarios × 3 samples of 0.3 s runs; and one benchmark of it, run once a session for the
+tests that read its folder (fixtures a test module imports)."""
 
 import shutil
 from pathlib import Path

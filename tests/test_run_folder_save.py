@@ -292,8 +292,8 @@ def test_a_killed_replacement_leaves_every_reader_of_a_case_reading_the_earlier_
     """The class of round 5: every reader of a run or case folder reads through
     tdbs.run_folder.run_files. A case of a compare study replaced by another run and killed
     after each file operation of its save: the study's page (its error curves), compare's
-    resume (a row per case, from its folder) and continue read the earlier run whole until the new one is in
-    place, never the new result.npz beside the earlier summary."""
+    resume (a row per case, from its folder) and continue read the earlier run whole until the new
+    one is in place, never the new result.npz beside the earlier summary."""
     from tdbs.report.studies.common import error_curve
     from tdbs.report.study import study_view
     from tdbs.sweep import write_table

@@ -8,9 +8,9 @@
 - A **benchmark page** (:mod:`tdbs.report.benchmark`) of a ``tdbs benchmark`` folder: the
   matrix of controllers × scenarios coloured by rank, each scenario's error envelopes and
   paired verdicts; a click on a cell opens its worst sample's run page.
-- A **study page** (:func:`study_page`, :mod:`tdbs.report.study`) of a sweep, compare, Monte Carlo or
-  tune folder: the error envelopes or overlays, the influence plot or the Pareto front, and
-  the table; a click on a case, sample or trial opens its run page.
+- A **study page** (:func:`study_page`, :mod:`tdbs.report.study`) of a sweep, compare,
+  Monte Carlo or tune folder: the error envelopes or overlays, the influence plot or the
+  Pareto front, and the table; a click on a case, sample or trial opens its run page.
 
 :func:`write_report` writes either, by what the folder holds; ``tdbs run --report`` calls it
 on the new run folder. :func:`inline` shows a page in a notebook cell. The plots are drawn by
@@ -40,7 +40,8 @@ def study_kind(folder) -> str | None:
 
 
 def study_page(folder, **options) -> str:
-    """The study page of a sweep, compare, Monte Carlo or tune folder (see :mod:`tdbs.report.study`)."""
+    """The study page of a sweep, compare, Monte Carlo or tune folder (see
+    :mod:`tdbs.report.study`)."""
     from .study import study_page as page
 
     return page(folder, **options)
