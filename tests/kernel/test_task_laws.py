@@ -29,13 +29,12 @@ Python steps give (the reference), period by period and over whole closed loops.
 import copy
 import json
 import pickle
-import warnings
 
 import numpy as np
 import pytest
 from conftest import CONFIGS
 
-from tdbs import build, kernel, load_config, load_robot
+from tdbs import Result, build, kernel, load_config, load_robot
 from tdbs.control import BackendNotice
 from tdbs.control.adaptive import SlotineLiAdaptive
 from tdbs.control.adrc import ActiveDisturbanceRejection
@@ -288,3 +287,28 @@ def test_the_joint_pid_on_a_joint_space_reference_runs_in_python_with_one_notice
     assert JointPID(model).backend == "compiled"
     with pytest.raises(KernelError, match="lacks a joint-space reference"):
         JointPID(model, reference=path, backend="compiled")
+
+
+@pytest.mark.parametrize("law", ["adaptive", "computed_torque", "jacobian_transpose_pd",
+                                 "joint_pid"])
+def test_a_checkpoint_of_one_backend_continues_on_the_other(law):
+    """A run's checkpoint at t = 0.123 s (through JSON, as through a run folder) continued
+    to 0.3 s on the other backend (the compiled loop, or the Python loop) gives the one run
+    of the first backend, every logged array within 1e-8 of its size (the closed loop's
+    bound above)."""
+    def experiment(backend, end):
+        return build(load_config(CONFIGS / "elbow.yaml", [
+            ("simulation.duration", end), ("controller", {"type": law})]), backend=backend)
+
+    for first, second in (("python", "compiled"), ("compiled", "python")):
+        whole = experiment(first, 0.3).simulate()
+        piece = experiment(first, 0.123).simulate()
+        start = json.loads(json.dumps(piece.checkpoint))
+        rest = experiment(second, 0.3).simulate(start=start)
+        joined = Result.concatenate(piece, rest)
+        assert joined.arrays["u"].shape == whole.arrays["u"].shape
+        for key in ("q", "dq", "x", "u"):
+            a = whole.arrays[key]
+            np.testing.assert_allclose(joined.arrays[key], a, rtol=0,
+                                       atol=1e-8 * max(1.0, np.abs(a).max()),
+                                       err_msg=f"{first} → {second}: {key}")

@@ -56,10 +56,8 @@ class AdaptiveLaw : public TaskLaw {
     sliding.setZero();
     t_prev = NaN;
   }
-  VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
-                const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
-                bool has_applied) override {
-    errors(q, dq, x, x_des, dx_des, dx);
+  VectorXd command(const Period &p) override {
+    const auto &[t, q, dq, x_des, dx_des, ddx_des, u_applied, has_applied] = p;
     const double lam = s.value("surface_gain");
     const VectorXd v = dx_des - lam * e;
     const VectorXd dq_r = s.posture ? s.map.with_posture(J, v, s.kp_post * (s.q_rest - q), t)

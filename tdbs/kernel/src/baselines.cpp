@@ -38,10 +38,8 @@ class BaselineLaw : public TaskLaw {
 class ComputedTorqueLaw : public BaselineLaw {
  public:
   using BaselineLaw::BaselineLaw;
-  VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
-                const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
-                bool has_applied) override {
-    errors(q, dq, x, x_des, dx_des, dx);
+  VectorXd command(const Period &p) override {
+    const auto &[t, q, dq, x_des, dx_des, ddx_des, u_applied, has_applied] = p;
     const VectorXd a = ddx_des - s.value("kd") * de - s.value("kp") * e - drift;
     const VectorXd ddq_cmd = joint_acceleration(a, q, dq, t);
     MatrixXd D(n, n);
@@ -55,10 +53,8 @@ class ComputedTorqueLaw : public BaselineLaw {
 class TransposePDLaw : public BaselineLaw {
  public:
   using BaselineLaw::BaselineLaw;
-  VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
-                const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
-                bool has_applied) override {
-    errors(q, dq, x, x_des, dx_des, dx);
+  VectorXd command(const Period &p) override {
+    const auto &[t, q, dq, x_des, dx_des, ddx_des, u_applied, has_applied] = p;
     VectorXd tau = J.transpose() * (-s.value("kp") * e - s.value("kd") * de);
     if (s.value("gravity") != 0.0) tau += gravity(q);
     u = voltage(tau);
@@ -75,15 +71,15 @@ class JointPIDLaw : public BaselineLaw {
     // q̇_d = Ĵ(q_d)⁺ Ẋ_d with numpy.linalg.lstsq's cut-off (rcond=None: ε max(m, n))
     least_squares.strategy = Strategy::pinv;
     least_squares.rcond = std::numeric_limits<double>::epsilon() * std::max(m, n);
+    uses_errors = false;  // the inverse kinematics of X_d, not the task errors
   }
   void reset(const CRef &q, const CRef &dq, const CRef &u0) override {
     u = u0;
     integral.setZero();
     guess = q;
   }
-  VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
-                const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
-                bool has_applied) override {
+  VectorXd command(const Period &p) override {
+    const auto &[t, q, dq, x_des, dx_des, ddx_des, u_applied, has_applied] = p;
     q_des = inverse_kinematics(x_des, guess.size() ? guess : q_des);
     arm.jacobian(q_des, Jd);
     dq_des = least_squares.command(Jd, dx_des, t);

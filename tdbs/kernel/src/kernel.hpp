@@ -216,11 +216,25 @@ struct TaskMemory {
   std::map<std::string, double> scalars;
 };
 
+// One period's inputs of a task law, after TaskLaw::errors (e, ė, Ĵ, J̇̂ q̇ are its members).
+struct Period {
+  double t;
+  const CRef &q, &dq, &x_des, &dx_des, &ddx_des, &u_applied;
+  bool has_applied;
+};
+
 // The plumbing of TaskSpaceLaw (tdbs/control/task_law.py): the errors, the joint
-// acceleration command with the posture term, the voltage and the period's dt.
+// acceleration command with the posture term, the voltage and the period's dt. Its step
+// computes the errors (where the law uses them) and calls the law's command.
 class TaskLaw : public Law {
  public:
   TaskLaw(const ArmDescription &arm_description, const TaskSettings &settings);
+  VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
+                const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
+                bool has_applied) final {
+    if (uses_errors) errors(q, dq, x, x_des, dx_des, dx);
+    return command({t, q, dq, x_des, dx_des, ddx_des, u_applied, has_applied});
+  }
   Arm arm;
   TaskSettings s;
   int n, m;
@@ -240,6 +254,9 @@ class TaskLaw : public Law {
     std::vector<std::pair<std::string, double *>> scalars;  // NaN: None
   };
   virtual MemoryFields memory_fields() = 0;
+  // the law's step, its errors computed (unless uses_errors is false)
+  virtual VectorXd command(const Period &p) = 0;
+  bool uses_errors = true;
   void errors(const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
               const CRef &dx_des, const CRef &dx);
   VectorXd joint_acceleration(const VectorXd &a, const CRef &q, const CRef &dq, double t) const;

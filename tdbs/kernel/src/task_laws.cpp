@@ -145,11 +145,9 @@ class TimeDelayLaw : public TaskLaw {
 class TDCLaw : public TimeDelayLaw {
  public:
   using TimeDelayLaw::TimeDelayLaw;
-  VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
-                const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
-                bool has_applied) override {
+  VectorXd command(const Period &p) override {
+    const auto &[t, q, dq, x_des, dx_des, ddx_des, u_applied, has_applied] = p;
     if (has_applied) tau_prev = s.K.cwiseProduct(u_applied);
-    errors(q, dq, x, x_des, dx_des, dx);
     const VectorXd a = ddx_des - s.value("kd") * de - s.value("kp") * e - drift;
     const VectorXd ddq_cmd = joint_acceleration(a, q, dq, t);
     u = estimate_and_command(dq, ddq_cmd, dt(t));
@@ -171,11 +169,9 @@ class TDEASMC : public TimeDelayLaw {
     integral.setZero();
     sliding.setZero();
   }
-  VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
-                const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
-                bool has_applied) override {
+  VectorXd command(const Period &p) override {
+    const auto &[t, q, dq, x_des, dx_des, ddx_des, u_applied, has_applied] = p;
     if (has_applied) tau_prev = s.K.cwiseProduct(u_applied);
-    errors(q, dq, x, x_des, dx_des, dx);
     const double step = dt(t), kp = s.value("kp"), kd = s.value("kd");
     const bool first = std::isnan(t_prev);
     if (!first) integral = integral + e * step;  // ∫e dt, the rectangle rule
@@ -220,10 +216,8 @@ class ADRCLaw : public TaskLaw {
     u = u0;
     clear();
   }
-  VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
-                const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
-                bool has_applied) override {
-    errors(q, dq, x, x_des, dx_des, dx);
+  VectorXd command(const Period &p) override {
+    const auto &[t, q, dq, x_des, dx_des, ddx_des, u_applied, has_applied] = p;
     if (started == 0.0) {  // z = (e, ė, 0)
       z.row(0) = e.transpose();
       z.row(1) = de.transpose();
@@ -282,10 +276,8 @@ class STSMCLaw : public TaskLaw {
     sliding.setZero();
     t_prev = NaN;
   }
-  VectorXd step(double t, const CRef &q, const CRef &dq, const CRef &x, const CRef &x_des,
-                const CRef &dx_des, const CRef &ddx_des, const CRef &dx, const CRef &u_applied,
-                bool has_applied) override {
-    errors(q, dq, x, x_des, dx_des, dx);
+  VectorXd command(const Period &p) override {
+    const auto &[t, q, dq, x_des, dx_des, ddx_des, u_applied, has_applied] = p;
     const double c = s.value("c");
     sliding = de + c * e;
     const double step = dt(t);
