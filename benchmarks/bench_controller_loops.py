@@ -1,6 +1,7 @@
 """Each controller's cost per period in a whole run, Python against compiled: the elbow
 config (configs/elbow.yaml, the paper's Simulation 1) with each ``controller.type`` at its
-default gains, 10 s at 1 kHz, on each backend.
+default gains, 10 s at 1 kHz, on each backend (Python alone where the compiled one is not
+built).
 
 A period's cost is the loop's wall time (the simulator's own ``summary["wall_time_s"]``:
 controller, sensors, log and RK4, not the build) over the periods run, and its CPU time
@@ -58,11 +59,16 @@ def main(argv=None) -> None:
     args = p.parse_args(argv)
     if args.quick:
         args.duration, args.repeats = 0.05, 1
+    from tdbs import kernel
+
     info = machine()
     print_machine(info)
+    backends = ("python", "compiled") if kernel.available() else ("python",)
+    if len(backends) == 1:
+        print(f"  the compiled backend: {kernel.status()}; Python only")
     rows = []
     for kind in args.controllers:
-        for backend in ("python", "compiled"):
+        for backend in backends:
             row = time_controller(kind, backend, args.duration, args.repeats)
             rows.append(row)
             print(f"  {kind:<22} {backend:<8} (ran: controller {row['ran']['controller']}, "

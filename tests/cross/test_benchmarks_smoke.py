@@ -47,7 +47,10 @@ def test_benchmark_runs_quick_and_writes_its_results(script, tmp_path):
         assert all(c["status"] == "ok" and c["real_time_factor"] > 0 for c in data["configs"])
         assert data["command"]["wall_s"] > 0
     elif name == "controller_loops":
-        assert [c["backend"] for c in data["cases"]] == ["python", "compiled"]
+        from tdbs import kernel
+
+        assert [c["backend"] for c in data["cases"]] == (["python", "compiled"]
+                                                         if kernel.available() else ["python"])
         assert all(c["periods"] > 0 and c["cpu_us_per_period"] > 0 for c in data["cases"])
     elif name == "realtime":
         rt = data["scenarios"][0]["realtime"]
