@@ -54,11 +54,20 @@ FEATURES = {
     # the plant's states beyond (q̇, q) (issue 31): the armature current ("current":
     # inductance, current_limit; not the compliant gear's "rotor")
     "plant states": ("current",),
+    # what may change in the plant during a run: a payload picked up (payload.pickup_time:
+    # the task frame's body's inertia set at the pick-up)
+    "plant changes": ("payload pickup",),
     # the plant states the whole loop carries and logs (not the rotor)
     "loop plant states": ("current",),
-    # the whole closed loop (tdbs.kernel.loop): the path types and task kinds it runs
-    "loop references": ("circle", "line", "min_jerk"),
-    "loop task kinds": ("position",),
+    # the whole closed loop (tdbs.kernel.loop): the path types (a pose around one of the
+    # others) and task kinds it runs
+    "loop references": ("circle", "line", "min_jerk", "pose"),
+    "loop task kinds": ("position", "pose"),
+    # the measurement models of tdbs.sim.sensors it reads (tdbs.kernel.sensors: every one)
+    "loop sensors": ("encoder", "velocity difference", "velocity register", "vision",
+                     "task from the encoders"),
+    # the plant's changes during a run it carries
+    "loop plant changes": ("payload pickup",),
     # the amplifier the loop applies: the clip to ±u_max and the delay (not "pwm")
     "loop amplifier": ("clip", "delay"),
 }
@@ -183,7 +192,7 @@ def unsupported_plant(plant) -> str | None:
 def lacking_plant(plant) -> str | None:
     """The capability of :data:`FEATURES` the RK4 of ``plant`` needs and the backend lacks
     (one phrase), or None; whether the module is there is not asked."""
-    if getattr(plant, "pickup", False):   # its inertias are the arm's, fixed when built
+    if getattr(plant, "pickup", False) and "payload pickup" not in FEATURES["plant changes"]:
         return "cannot change a body's inertia during the run (payload.pickup_time)"
     friction = plant.static_friction
     if friction is not None and friction not in FEATURES["static friction"]:

@@ -147,6 +147,12 @@ class CompiledRK4(_Compiled):
         self.step = (functools.partial(self._rk4.step_electrical, self.state, self.current)
                      if electrical else functools.partial(self._rk4.step, self.state))
 
+    def set_body_inertia(self, joint: int, inertia) -> None:
+        """Body ``joint``'s inertia (a ``pinocchio.Inertia``) from the next step on (a
+        payload picked up: :class:`~tdbs.sim.plant.Plant`'s pick-up)."""
+        self._rk4.set_body_inertia(int(joint), float(inertia.mass), np.array(inertia.lever),
+                                   np.array(inertia.inertia))
+
     def memory(self) -> np.ndarray:
         """Everything the next step depends on: (q̇, q, the currents), a copy (the layout of
         ``ActuatedRK4.memory``, whose rotors a rigid arm has none of)."""

@@ -1,18 +1,21 @@
 """The whole closed loop compiled, where the run allows: :func:`compiled_loop`.
 
 :func:`tdbs.sim.simulate` asks for it once; when the controller and the plant both run on
-the compiled backend, there are no sensors, the task is a position and the reference one of
-the shipped path types (``loop references`` and ``loop task kinds`` of
-:data:`tdbs.kernel.FEATURES`), the periods run in C++
-(``run_loop`` of ``src/loop.cpp``): the reference, the true plant's measurement, the law,
-the amplifier (clip to ±u_max, and its delay: the commands on their way), the log into the
-simulator's preallocated arrays (the armature currents and the pending commands too, where
-the plant has them) and the RK4,
-in the Python loop's order, so the log equals the Python loop's to 1e-12
-(tests/cross/test_backends.py). The loop returns to Python every 1 % of the run (progress, the
-``stop`` callable, Ctrl-C) and at any period out of the ordinary (a state that is not finite,
-an error beyond ``max_error``, a singular Jacobian): the Python loop then does that period
-and says why, as without the compiled loop.
+the compiled backend and the loop has what the run needs (:data:`tdbs.kernel.FEATURES`'
+``loop …`` entries: the sensors' models, the plant's states and changes, the amplifier, the
+task kind, the path type), the periods run in C++ (``run_loop`` of ``src/loop.cpp``): the
+reference (a circle, line or minimum-jerk path, or a pose around one), the true plant's
+measurement, the sensors (``src/sensors.cpp``, their state and random numbers the Python
+sensors': :mod:`tdbs.kernel.sensors`), the law, the amplifier (clip to ±u_max, and its delay:
+the commands on their way), the log into the simulator's preallocated arrays (the readings,
+the armature currents and the pending commands too, where the run has them) and the RK4, in
+the Python loop's order, so the log equals the Python loop's to 1e-12
+(tests/cross/test_backends.py). A payload picked up during the run is the plant's own
+(:meth:`tdbs.sim.plant.Plant.pick_up`, called before each call of ``run_loop``, one of which
+starts at the pick-up period). The loop returns to Python every 1 % of the run (progress,
+the ``stop`` callable, Ctrl-C) and at any period out of the ordinary (a state that is not
+finite, an error beyond ``max_error``, a singular Jacobian): the Python loop then does that
+period and says why, as without the compiled loop.
 
 Nothing here imports :mod:`tdbs.control` or :mod:`tdbs.sim`: the controller and the plant
 are asked for their backends (``law_backend``, ``rk4_backend``).
@@ -27,6 +30,7 @@ import numpy as np
 from ..errors import BackendNotice
 from . import available
 from .backends import CompiledLaw, CompiledRK4
+from .sensors import SensorLink, sensor_features
 
 __all__ = ["compiled_loop", "unsupported_loop", "lacking_loop", "CompiledLoop"]
 
@@ -39,8 +43,18 @@ def _features() -> dict:
 
 def _reference(trajectory) -> dict | None:
     """The public values of a shipped path type, for ``Reference``; None for another."""
-    from ..trajectories import Circle, Line, MinimumJerk
+    from ..trajectories import Circle, Line, MinimumJerk, Pose
 
+    if type(trajectory) is Pose:
+        position = _reference(trajectory.position)
+        if position is None or "pose" not in _features()["loop references"]:
+            return None
+        timing = trajectory.timing
+        return {"kind": "pose", "position": position, "R0": np.array(trajectory.R0),
+                "w": np.array(trajectory.w), "axis_world": np.array(trajectory.axis_world),
+                "slerp": timing is not None,
+                "duration": 1.0 if timing is None else float(timing.duration),
+                "t0": 0.0 if timing is None else float(timing.t0)}
     kind = {Circle: "circle", Line: "line", MinimumJerk: "min_jerk"}.get(type(trajectory))
     if kind is None or kind not in _features()["loop references"]:
         return None
@@ -76,12 +90,17 @@ def _not_compiled(plant, controller) -> str | None:
 
 
 def lacking_loop(plant, controller, trajectory, sensors) -> str | None:
-    """The capability of the loop's :data:`FEATURES` (``loop amplifier``, ``loop task
-    kinds``, ``loop references``; sensors: none) this run needs and the compiled loop lacks
-    (one phrase, "the loop lacks ..."), or None; the backends are not asked (the plant's
-    states: ``loop plant states``)."""
+    """The capability of the loop's :data:`FEATURES` (``loop sensors``, ``loop plant
+    states``, ``loop plant changes``, ``loop amplifier``, ``loop task kinds``, ``loop
+    references``) this run needs and the compiled loop lacks (one phrase, "the loop lacks
+    ..."), or None; the backends are not asked."""
     if sensors is not None:
-        return "the loop lacks the sensors"
+        lacking = [s for s in sensor_features(sensors) if s not in _features()["loop sensors"]]
+        if lacking:
+            return f"the loop lacks the sensors' {' and '.join(lacking)}"
+    if (getattr(plant, "payload", None) is not None
+            and "payload pickup" not in _features()["loop plant changes"]):
+        return "the loop lacks the payload's pick-up"
     states = [s for s in plant.rk4_backend.plant.states
               if s not in _features()["loop plant states"]]
     if states:
@@ -102,8 +121,7 @@ def compiled_loop(plant, controller, trajectory, sensors):
     """A :class:`CompiledLoop` for this run, or None when the Python loop must run it.
 
     Where the controller and the plant both run compiled but the loop lacks what the run
-    needs (the sensors, the plant's current, the amplifier's PWM or delay, a pose task,
-    another path), one
+    needs (a sensor model, a plant state, the amplifier's PWM, another path), one
     :class:`~tdbs.errors.BackendNotice` says why; where the controller or the plant runs in
     Python, its own notice (given when it was built) said so already."""
     if _not_compiled(plant, controller) is not None:
@@ -116,15 +134,18 @@ def compiled_loop(plant, controller, trajectory, sensors):
         return None
     from . import load
 
-    return CompiledLoop(load(), plant, controller, load().Reference(_reference(trajectory)))
+    module = load()
+    return CompiledLoop(module, plant, controller, module.Reference(_reference(trajectory)),
+                        None if sensors is None else SensorLink(module, sensors))
 
 
 class CompiledLoop:
     """Runs periods of :func:`tdbs.sim.simulate`'s loop in C++ (see the module docstring)."""
 
-    def __init__(self, module, plant, controller, reference):
+    def __init__(self, module, plant, controller, reference, sensors=None):
         self._run = module.run_loop
         self._plant, self._controller, self.reference = plant, controller, reference
+        self._sensors = sensors
 
     def run(self, k0, N, period, substeps, max_error, state_log, log, u_applied, tell_applied,
             progress=None, stop=None, between=None, between_every=256):
@@ -139,7 +160,12 @@ class CompiledLoop:
         pending, delays = getattr(plant, "pending_buffer", (_NO_LOG, np.zeros(0, int)))
         delays = np.asarray(delays, dtype=np.int32)
         arrays = (state_log, log["x"], log["dx"], log["x_des"], log["dx_des"], log["u"],
-                  log["h_hat"], log.get("current", _NO_LOG), log.get("u_pending", _NO_LOG))
+                  log["h_hat"], log.get("current", _NO_LOG), log.get("u_pending", _NO_LOG),
+                  *(log.get(name, _NO_LOG) for name in ("q_meas", "dq_meas", "x_meas",
+                                                        "dx_meas")))
+        link = self._sensors
+        native_sensors = None if link is None else link.native
+        pickup = _pickup_period(plant, k0, N, period)
         every = max(N // 100, 1)
         k, ended = k0, None
         try:
@@ -147,10 +173,22 @@ class CompiledLoop:
                 end = min(N, (k // every + 1) * every)
                 if between is not None:     # and where the simulator may save
                     end = min(end, k0 + ((k - k0) // between_every + 1) * between_every)
-                done, u_applied = self._run(law, rk4, self.reference, plant.state, current,
-                                            pending, delays, *arrays,
-                                            k0, k, end, N, period, substeps, plant.dt,
-                                            max_error, plant.u_max, tell_applied, u_applied)
+                if pickup is not None:      # the periods of a call carry the payload or not
+                    if k < pickup:
+                        end = min(end, pickup)
+                    plant.t = k * period
+                    plant.pick_up()
+                if link is not None:
+                    link.before(k, end)
+                try:
+                    done, u_applied = self._run(law, rk4, self.reference, native_sensors,
+                                                plant.state, current, pending, delays,
+                                                *arrays, k0, k, end, N, period, substeps,
+                                                plant.dt, max_error, plant.u_max,
+                                                tell_applied, u_applied)
+                finally:
+                    if link is not None:
+                        link.after()
                 if done > k:
                     plant.t = _advanced((done - 1) * period, plant.dt, substeps)
                 k = done
@@ -170,6 +208,16 @@ class CompiledLoop:
 
 #: the log of a state the plant does not have
 _NO_LOG = np.zeros((0, 0))
+
+
+def _pickup_period(plant, k0: int, N: int, period: float) -> int | None:
+    """The first period k0 ≤ k < N whose step carries the plant's payload when it is picked
+    up during the run (``Payload.held`` at t = k λ, as the Python loop asks it), else None."""
+    payload = getattr(plant, "payload", None)
+    if payload is None:
+        return None
+    held = [k for k in range(k0, N) if payload.held(k * period, plant.dt)]
+    return held[0] if held else None
 
 
 def _advanced(t: float, h: float, steps: int) -> float:

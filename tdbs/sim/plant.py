@@ -273,6 +273,13 @@ class Plant(RebuiltOnCopy, Amplifier):
                 rk4.rotor[len(c):] = self._state[self._n:][c] + spring_deflection(
                     G, rk4._k, rk4._half)
 
+    def pick_up(self) -> None:
+        """Give the RK4 the dynamics of the step that starts at :attr:`t` (the payload held
+        from its time on, :meth:`Payload.pick_up_in <tdbs.sim.payload.Payload.pick_up_in>`),
+        as :meth:`step` does: the compiled loop calls it before the periods it runs."""
+        if self.payload is not None:
+            self.payload.pick_up_in(self, self._hold)
+
     def step(self, u, steps: int = 1) -> None:
         """Advance ``steps`` RK4 steps of ``dt`` with the command ``u`` [V] held constant
         (applied now, or after the amplifier's delay: one call is one control period)."""

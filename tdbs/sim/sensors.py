@@ -194,6 +194,20 @@ class Sensors:
         _, x_m, dx_m = self._current
         return q_m, dq_m, x_m.copy(), dx_m.copy()
 
+    @property
+    def frame_width(self) -> int:
+        """How many random numbers a vision frame draws: the position's, the orientation's
+        (3, pose tasks) and the velocity's, in that order (:meth:`_frame`)."""
+        return (3 if self._pose else self.m) + (3 if self._pose else 0) + self.m
+
+    def frame_draws(self, count: int) -> np.ndarray:
+        """The random numbers of the next ``count`` frames, shape (count,
+        :attr:`frame_width`), a frame a row, drawn from the sensors' generator (which moves
+        on as :meth:`_frame` would move it for those frames: numpy's ``Generator`` draws a
+        block of normals as the same numbers one by one), for a reader that makes the
+        frames itself (the compiled loop, :mod:`tdbs.kernel.sensors`)."""
+        return self._rng.standard_normal((count, self.frame_width))
+
     def _quantise(self, q):
         if self.resolution is None:
             return np.array(q, dtype=float)

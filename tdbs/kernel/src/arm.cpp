@@ -46,6 +46,11 @@ Arm::Arm(const ArmDescription &d) : impl(new Impl) {
   m = int(d.rows.size());
 }
 
+void Arm::set_body_inertia(int joint, double mass, const Eigen::Vector3d &lever,
+                           const Eigen::Matrix3d &inertia) {
+  impl->model.inertias.at(joint) = pin::Inertia(mass, lever, inertia);
+}
+
 Arm::~Arm() = default;
 Arm::Arm(Arm &&) noexcept = default;
 

@@ -11,6 +11,8 @@
 //   task_laws.cpp the task-space competitors of tdbs/control/task_law.py (tdc, tde_asmc,
 //                adrc, stsmc), Eigen only
 //   plant.cpp    the RK4 plant, Eigen only
+//   loop.cpp     the compiled closed loop and its reference, Eigen only
+//   sensors.cpp  the measurement model of tdbs.sim.sensors for the loop, Eigen only
 //   module.cpp   the pybind11 bindings (settings read from the Python side's dicts)
 // This header holds no Pinocchio and no pybind11, so that each unit parses only what it uses
 // (a compiler's memory is mostly headers and their instantiations). Inputs reach the backend
@@ -20,6 +22,7 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <deque>
 #include <limits>
 #include <map>
 #include <memory>
@@ -69,9 +72,13 @@ class Arm {
   void jacobian_and_drift(const CRef &q, const CRef &dq, MatrixXd &J, VectorXd &drift);
   // e = (p − p_d, log₃ of q ⊗ q̄_d) of a pose task, Robot.task_error (model_terms.cpp)
   void pose_error(const CRef &x, const CRef &x_des, VectorXd &e) const;
-  // (X, Ẋ) of Robot.measure for a position task: one forward-kinematics pass
-  // (model_terms.cpp)
+  // (X, Ẋ) of Robot.measure: one forward-kinematics pass; a pose task's X is (p, the
+  // quaternion x, y, z, w), its Ẋ the twist (v, ω) (model_terms.cpp)
   void measure(const CRef &q, const CRef &dq, Eigen::Ref<VectorXd> x, Eigen::Ref<VectorXd> dx);
+  // body `joint`'s inertia from now on (a payload picked up, PythonRK4.set_body_inertia;
+  // arm.cpp)
+  void set_body_inertia(int joint, double mass, const Eigen::Vector3d &lever,
+                        const Eigen::Matrix3d &inertia);
   // V_m(q, q̇) q̇ + G(q) = RNEA(q, q̇, 0) of Robot.coriolis_gravity (dynamics.cpp)
   void coriolis_gravity(const CRef &q, const CRef &dq, VectorXd &out);
   // q̈ = ABA(q, q̇, τ) (dynamics.cpp)
@@ -269,12 +276,68 @@ class Plant {
 // (loop.cpp).
 struct Reference {
   int kind = 0;  // 1 circle, 2 line, 3 minimum jerk
-  int m = 0;
+  int m = 0;     // the task's dimension (6 for a pose)
+  int pm = 0;    // the position path's dimension (m, or 3 in a pose)
   double omega = 0, phase = 0;  // circle: (cos a, sin a, 1) · W, a = ω t + φ
   MatrixXd W;                   // (3, 3m): (X_d | Ẋ_d | Ẍ_d) side by side
   VectorXd start, velocity, goal;
   double duration = 1, t0 = 0;
+  // tdbs.trajectories.Pose around the path above: R(s) = R₀ Exp(s w), s the minimum-jerk
+  // timing over slerp_duration from slerp_t0 (slerp false: s = 0), ω = ṡ R₀ w, α = s̈ R₀ w
+  bool pose = false, slerp = false;
+  Eigen::Matrix3d R0 = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d w = Eigen::Vector3d::Zero(), axis_world = Eigen::Vector3d::Zero();
+  double slerp_duration = 1, slerp_t0 = 0;
+  Eigen::Vector4d quat0, quat1;  // (x, y, z, w) at s = 0 and s = 1, computed once
+  void set_pose();               // quat0, quat1 from R0 and w
   void operator()(double t, VectorXd &x, VectorXd &dx, VectorXd &ddx) const;
+
+ private:
+  void position(double t, VectorXd &x, VectorXd &dx, VectorXd &ddx) const;
+  Eigen::Vector4d orientation(double s) const;  // Pose._orientation
+};
+
+// pin.exp3 and pin.log3 (model_terms.cpp: Pinocchio's own)
+Eigen::Matrix3d exp3(const Eigen::Vector3d &v);
+Eigen::Vector3d log3(const Eigen::Matrix3d &R);
+
+// The measurement model of tdbs.sim.sensors.Sensors (sensors.cpp), read once a period by the
+// compiled loop: its settings, and its state by the keys of Sensors.state() (the random
+// numbers are not drawn here: tdbs/kernel/sensors.py hands over the block of the frames a
+// call of run_loop may take, drawn from the Sensors' own generator in its order).
+struct SensorFrame {
+  int k = 0;
+  VectorXd x, dx;
+};
+
+struct SensorState {
+  VectorXd q_prev, dq0;
+  bool first = true;
+  std::deque<SensorFrame> frames;
+  bool has_current = false, has_prev = false;
+  SensorFrame current;
+  VectorXd frame_prev;
+  int k = -1;     // the last sample read
+  int drawn = 0;  // the rows of `draws` taken
+};
+
+struct Sensors {
+  bool quantised = false, difference = false, rounded = false, encoders = false;
+  bool task_difference = false, pose = false;
+  VectorXd resolution;             // Δ at the joint [rad]
+  double velocity_resolution = 0;  // Δ_v [rad/s]
+  int every = 1, delay = 0, m = 0, p = 0;
+  double period = 0, noise = 0, orientation_noise = 0, velocity_noise = 0;
+  SensorState state;
+  MatrixXd draws;  // a row of N(0, 1) a frame: p position, 3 orientation (pose), m velocity
+  // Sensors.__call__ at sample k from the true q, q̇, X, Ẋ (the task from the encoders on
+  // `arm`, the true plant's kinematics)
+  void read(int k, const CRef &q, const CRef &dq, const CRef &x, const CRef &dx, Arm &arm,
+            VectorXd &q_m, VectorXd &dq_m, VectorXd &x_m, VectorXd &dx_m);
+
+ private:
+  void frame(const CRef &x, const CRef &dx, VectorXd &x_m, VectorXd &dx_m);
+  VectorXd quantise(const CRef &q) const;
 };
 
 using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
@@ -285,6 +348,7 @@ struct LoopLog {
   LogRef state, x, dx, x_des, dx_des, u, h_hat;
   LogRef current;    // the plant's armature currents (no columns without the state)
   LogRef u_pending;  // the commands on their way, flattened (no columns without a delay)
+  LogRef q_meas, dq_meas, x_meas, dx_meas;  // the sensors' readings (no columns without)
 };
 
 // The amplifier's delay of tdbs.sim.plant.Plant (_delayed): the live buffer of the commands
@@ -294,13 +358,14 @@ struct Delay {
   Eigen::VectorXi periods;
 };
 
-// The closed loop of tdbs.sim.simulate for periods k_from ≤ k < k_to (no sensors, a position
-// task): measure, reference, law, amplifier, log, RK4. Returns the first period it did not
+// The closed loop of tdbs.sim.simulate for periods k_from ≤ k < k_to: measure, reference,
+// the sensors (none: nullptr), law, amplifier, log, RK4. Returns the first period it did not
 // do: k_to, or the period where the state is not finite, the error exceeds max_error or the
 // law meets a singular Jacobian (the Python loop then does that period and says why).
 // y: the plant's live state (q̇, q); u_applied / has_applied: carried between calls.
 // current: the plant's live currents (Plant.step_electrical), empty without the state.
-int run_loop(Law &law, Plant &plant, const Reference &reference, Eigen::Ref<VectorXd> y,
+int run_loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensors,
+             Eigen::Ref<VectorXd> y,
              Eigen::Ref<VectorXd> current, Delay &delay, LoopLog &log, int k0, int k_from,
              int k_to, int N,
              double period, int substeps,

@@ -1,6 +1,6 @@
 // The estimated model's terms a controller step needs: D̂(q) by CRBA, (Ĵ, dĴ/dt·q̇) from one
-// forward-kinematics pass, the pose error, and (X, Ẋ) of a position task (tdbs.model.Robot.inertia,
-// jacobian_and_drift, task_error, measure).
+// forward-kinematics pass, the pose error, and (X, Ẋ) of the task (tdbs.model.Robot.inertia,
+// jacobian_and_drift, task_error, measure), and pin.exp3 / pin.log3 for the compiled loop.
 
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
@@ -41,6 +41,12 @@ void Arm::measure(const CRef &q, const CRef &dq, Eigen::Ref<VectorXd> x,
   const pin::SE3 &placement = pin::updateFramePlacement(a.model, a.data, a.frame);
   const pin::Motion twist =
       pin::getFrameVelocity(a.model, a.data, a.frame, pin::LOCAL_WORLD_ALIGNED);
+  if (pose) {  // (p, pin.Quaternion(R).coeffs()), twist.vector
+    x.head<3>() = placement.translation();
+    x.tail<4>() = Eigen::Quaterniond(placement.rotation()).coeffs();
+    dx = twist.toVector();
+    return;
+  }
   for (int i = 0; i < m; ++i) {
     x[i] = placement.translation()[a.rows[i]];
     dx[i] = twist.linear()[a.rows[i]];
@@ -57,5 +63,9 @@ void Arm::pose_error(const CRef &x, const CRef &x_des, VectorXd &e) const {
                          bw * az - aw * bz - (ax * by - ay * bx));
   e.tail<3>() = pin::quaternion::log3(rel);
 }
+
+Eigen::Matrix3d exp3(const Eigen::Vector3d &v) { return pin::exp3(v); }
+
+Eigen::Vector3d log3(const Eigen::Matrix3d &R) { return pin::log3(R); }
 
 }  // namespace tdbs

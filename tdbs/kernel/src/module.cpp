@@ -161,11 +161,15 @@ VectorXd step_from_python(L &law, double t, const CRef &q, const CRef &dq, const
                   applied ? u_applied.cast<VectorXd>() : empty, applied);
 }
 
-Reference reference_of(const py::dict &d) {
+Reference reference_of(const py::dict &given) {
   Reference r;
+  py::dict d = given;
+  const bool pose = given["kind"].cast<std::string>() == "pose";
+  if (pose) d = given["position"].cast<py::dict>();  // tdbs.trajectories.Pose's path
   const auto kind = d["kind"].cast<std::string>();
   r.kind = kind == "circle" ? 1 : kind == "line" ? 2 : 3;
-  r.m = d["m"].cast<int>();
+  r.pm = d["m"].cast<int>();
+  r.m = pose ? 6 : r.pm;
   if (r.kind == 1) {
     r.omega = d["omega"].cast<double>();
     r.phase = d["phase"].cast<double>();
@@ -180,22 +184,97 @@ Reference reference_of(const py::dict &d) {
       r.t0 = d["t0"].cast<double>();
     }
   }
+  if (pose) {
+    r.pose = true;
+    r.R0 = given["R0"].cast<Eigen::Matrix3d>();
+    r.w = given["w"].cast<Eigen::Vector3d>();
+    r.axis_world = given["axis_world"].cast<Eigen::Vector3d>();
+    r.slerp = given["slerp"].cast<bool>();
+    r.slerp_duration = given["duration"].cast<double>();
+    r.slerp_t0 = given["t0"].cast<double>();
+    r.set_pose();
+  }
   return r;
 }
 
+// Sensors of tdbs/kernel/sensors.py's settings (tdbs.sim.sensors.Sensors' public values)
+Sensors sensors_of(const py::dict &d) {
+  Sensors s;
+  s.quantised = !d["resolution"].is_none();
+  if (s.quantised) s.resolution = d["resolution"].cast<VectorXd>();
+  s.difference = d["joint_velocity"].cast<std::string>() == "difference";
+  s.rounded = !d["velocity_resolution"].is_none();
+  if (s.rounded) s.velocity_resolution = d["velocity_resolution"].cast<double>();
+  s.encoders = d["task_source"].cast<std::string>() == "encoders";
+  s.task_difference = d["task_velocity"].cast<std::string>() == "difference";
+  s.pose = d["pose"].cast<bool>();
+  s.every = d["every"].cast<int>();
+  s.delay = d["delay"].cast<int>();
+  s.m = d["m"].cast<int>();
+  s.p = s.pose ? 3 : s.m;
+  s.period = d["period"].cast<double>();
+  s.noise = d["noise"].cast<double>();
+  s.orientation_noise = d["orientation_noise"].cast<double>();
+  s.velocity_noise = d["velocity_noise"].cast<double>();
+  return s;
+}
+
+py::object frame_of(const SensorFrame &f) { return py::make_tuple(f.k, f.x, f.dx); }
+
+SensorFrame frame_from(const py::handle &given) {
+  auto t = given.cast<py::sequence>();
+  return {t[0].cast<int>(), t[1].cast<VectorXd>(), t[2].cast<VectorXd>()};
+}
+
+// Sensors.state()'s keys but the generator's ("rng": tdbs/kernel/sensors.py keeps it)
+py::dict sensors_state(const Sensors &s) {
+  const SensorState &st = s.state;
+  py::dict out;
+  out["q_prev"] = st.q_prev;
+  out["dq0"] = st.dq0;
+  out["first"] = st.first;
+  py::list frames;
+  for (const auto &f : st.frames) frames.append(frame_of(f));
+  out["frames"] = frames;
+  out["current"] = st.has_current ? frame_of(st.current) : py::object(py::none());
+  out["frame_prev"] = st.has_prev ? py::object(py::cast(st.frame_prev)) : py::object(py::none());
+  out["k"] = st.k;
+  return out;
+}
+
+void sensors_restore(Sensors &s, const py::dict &d) {
+  SensorState st;
+  st.q_prev = d["q_prev"].cast<VectorXd>();
+  st.dq0 = d["dq0"].cast<VectorXd>();
+  st.first = d["first"].cast<bool>();
+  for (const auto &f : d["frames"]) st.frames.push_back(frame_from(f));
+  st.has_current = !d["current"].is_none();
+  if (st.has_current) st.current = frame_from(d["current"]);
+  st.has_prev = !d["frame_prev"].is_none();
+  if (st.has_prev) st.frame_prev = d["frame_prev"].cast<VectorXd>();
+  st.k = d["k"].cast<int>();
+  s.state = std::move(st);
+}
+
+
+
 // run_loop on the caller's arrays (written in place); (the first period not done, u_applied)
-py::tuple loop(Law &law, Plant &plant, const Reference &reference, Eigen::Ref<VectorXd> y,
+py::tuple loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensors,
+               Eigen::Ref<VectorXd> y,
                Eigen::Ref<VectorXd> current, Eigen::Ref<RowMatrixXd> pending,
                const Eigen::VectorXi &delays, LogRef state, LogRef x, LogRef dx, LogRef x_des,
                LogRef dx_des, LogRef u, LogRef h_hat, LogRef current_log, LogRef pending_log,
+               LogRef q_meas, LogRef dq_meas, LogRef x_meas, LogRef dx_meas,
                int k0, int k_from,
                int k_to, int N, double period, int substeps, double h, double max_error,
                const VectorXd &amp_max, bool tell_applied, const py::object &u_applied) {
   bool has_applied = !u_applied.is_none();
   VectorXd applied = has_applied ? u_applied.cast<VectorXd>() : VectorXd::Zero(plant.n);
-  LoopLog log{state, x, dx, x_des, dx_des, u, h_hat, current_log, pending_log};
+  LoopLog log{state, x, dx, x_des, dx_des, u, h_hat, current_log, pending_log,
+              q_meas, dq_meas, x_meas, dx_meas};
   Delay delay{pending, delays};
-  const int k = run_loop(law, plant, reference, y, current, delay, log, k0, k_from, k_to, N, period,
+  const int k = run_loop(law, plant, reference, sensors, y, current, delay, log, k0, k_from,
+                         k_to, N, period,
                          substeps, h, max_error, amp_max, tell_applied, applied, has_applied);
   return py::make_tuple(k, has_applied ? py::object(py::cast(applied)) : py::object(py::none()));
 }
@@ -278,7 +357,20 @@ PYBIND11_MODULE(_tdbs_kernel, mod) {
            py::arg("h"), py::arg("steps") = 1)
       .def("step_electrical", &Plant::step_electrical, py::arg("y").noconvert(),
            py::arg("current").noconvert(), py::arg("u"), py::arg("t"), py::arg("h"),
-           py::arg("steps") = 1);
+           py::arg("steps") = 1)
+      .def("set_body_inertia", [](Plant &p, int joint, double mass, const Eigen::Vector3d &lever,
+                                  const Eigen::Matrix3d &inertia) {
+        p.arm.set_body_inertia(joint, mass, lever, inertia);
+      });
+  py::class_<Sensors>(mod, "Sensors")
+      .def(py::init([](const py::dict &settings) { return new Sensors(sensors_of(settings)); }))
+      .def("state", &sensors_state)
+      .def("restore", &sensors_restore)
+      .def("set_draws", [](Sensors &s, const MatrixXd &draws) {
+        s.draws = draws;
+        s.state.drawn = 0;
+      })
+      .def_property_readonly("drawn", [](const Sensors &s) { return s.state.drawn; });
   py::class_<Reference>(mod, "Reference")
       .def(py::init([](const py::dict &d) { return new Reference(reference_of(d)); }))
       .def("__call__", [](const Reference &r, double t) {
@@ -286,5 +378,12 @@ PYBIND11_MODULE(_tdbs_kernel, mod) {
         r(t, x, dx, ddx);
         return py::make_tuple(x, dx, ddx);
       });
-  mod.def("run_loop", &loop);
+  mod.def("run_loop", &loop, py::arg("law"), py::arg("plant"), py::arg("reference"),
+          py::arg("sensors").none(true), py::arg("y"), py::arg("current"), py::arg("pending"),
+          py::arg("delays"), py::arg("state"), py::arg("x"), py::arg("dx"), py::arg("x_des"),
+          py::arg("dx_des"), py::arg("u"), py::arg("h_hat"), py::arg("current_log"),
+          py::arg("pending_log"), py::arg("q_meas"), py::arg("dq_meas"), py::arg("x_meas"),
+          py::arg("dx_meas"), py::arg("k0"), py::arg("k_from"), py::arg("k_to"), py::arg("N"),
+          py::arg("period"), py::arg("substeps"), py::arg("h"), py::arg("max_error"),
+          py::arg("amp_max"), py::arg("tell_applied"), py::arg("u_applied").none(true));
 }
