@@ -106,6 +106,26 @@ def test_a_sample_is_read_once_and_a_continued_reader_goes_on_after_its_last(elb
     np.testing.assert_array_equal([sensors(k, q, dq, x, dx)[2] for k in range(1, 9)], first)
 
 
+@pytest.mark.parametrize("arm", ["elbow", "ur5"])
+def test_a_block_of_frame_draws_is_the_frames_own_draws_in_their_order(arm):
+    """Sensors.frame_draws (the compiled loop's random numbers) gives the numbers _frame
+    draws one call at a time (position, orientation for a pose, velocity), frame after
+    frame, and moves the generator on as those frames do."""
+    from tdbs import load_robot
+
+    robot = load_robot(arm)
+    sensors = Sensors(robot, PERIOD, noise=1e-4, orientation_noise=1e-3, seed=11)
+    sensors.reset(np.zeros(robot.n), np.zeros(robot.n))
+    block = sensors.frame_draws(5)
+    pose = robot.task.kind == "pose"
+    widths = [3, 3, 6] if pose else [robot.m, robot.m]
+    assert block.shape == (5, sum(widths)) == (5, sensors.frame_width)
+    rng = np.random.default_rng(11)
+    one_by_one = [np.concatenate([rng.standard_normal(w) for w in widths]) for _ in range(5)]
+    assert np.array_equal(block, np.array(one_by_one))
+    assert sensors.state()["rng"] == rng.bit_generator.state
+
+
 def test_vision_noise_has_the_stated_deviation_and_follows_the_seed():
     sigma = 2e-4
     a = _run([("sensors.vision", {"noise": sigma, "velocity_noise": 1e-3}),
