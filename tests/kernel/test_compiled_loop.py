@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tdbs import build, kernel, load_config
-from tdbs.trajectories import Circle, Line, MinimumJerk
+from tdbs.trajectories import Circle, Line, MinimumJerk, Pose
 
 pytestmark = pytest.mark.skipif(not kernel.available(), reason="the compiled backend is not "
                                 "built ('tdbs kernel build')")
@@ -23,9 +23,10 @@ pytestmark = pytest.mark.skipif(not kernel.available(), reason="the compiled bac
 KEYS = ("q", "dq", "x", "dx", "x_des", "dx_des", "u", "h_hat")
 
 
-def _pair(overrides=(), trajectory=None, **simulate):
+def _pair(overrides=(), trajectory=None, config="elbow", **simulate):
     """The same run on the Python loop and on the compiled one."""
-    config = load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 1.0), *overrides])
+    config = load_config(CONFIGS / f"{config}.yaml", [("simulation.duration", 1.0),
+                                                      *overrides])
     runs = {}
     for backend in ("python", "compiled"):
         experiment = build(config, backend=backend)
@@ -112,6 +113,45 @@ def test_a_stopped_compiled_run_continues_to_the_uninterrupted_one():
             1.0, np.abs(whole.arrays[key]).max()), err_msg=key)
 
 
+def test_a_pose_task_runs_compiled_as_in_python():
+    """The UR5's 6-D pose task with its slerp inside the run (s = 0, 0 < s < 1, s = 1)."""
+    python, compiled = _pair([("simulation.duration", 0.3),
+                              ("trajectory.orientation.t0", 0.05),
+                              ("trajectory.orientation.duration", 0.15)], config="ur5")
+    _same(python, compiled)
+    np.testing.assert_allclose(compiled.arrays["orientation_error"],
+                               python.arrays["orientation_error"], rtol=0, atol=1e-12)
+
+
+def test_a_payload_picked_up_runs_compiled_as_in_python():
+    """The Python plant's pick-up (its model's inertia) against the compiled RK4's, in the
+    compiled loop: one call of it ends at the pick-up period, the next starts with it."""
+    python, compiled = _pair([("payload.mass", 2.0), ("payload.offset", [0.05, 0.02, 0.0]),
+                              ("payload.pickup_time", 0.5)])
+    assert compiled.summary["backend"]["plant"] == "compiled"
+    _same(python, compiled)
+    plain = build(load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 1.0)]),
+                  backend="compiled").simulate()
+    before, after = compiled.t <= 0.5, compiled.t > 0.501
+    assert np.array_equal(compiled.q[before], plain.q[before])     # the same run until then
+    assert np.abs(compiled.q[after] - plain.q[after]).max() > 1e-6   # and it acted
+
+
+@settings(max_examples=40, deadline=None)
+@given(t=st.floats(0.0, 5.0), a=st.floats(-2.0, 2.0), b=st.floats(0.05, 3.0),
+       slerp=st.booleans(), line=st.booleans())
+def test_the_compiled_pose_reference_is_the_python_one(t, a, b, slerp, line):
+    from tdbs.kernel.loop import _reference
+
+    position = (Line([a, b, 0.1], [b, -a, 0.5]) if line
+                else Circle([0.4, 0.1 + a, 0.4], b / 10, omega=a * 3, phase=a + b))
+    goal = [a, 0.3 * b, -a] if slerp else None
+    path = Pose(position, [3.1, 0.1 * a, -1.5], goal, duration=b, t0=abs(a))
+    compiled = kernel.load().Reference(_reference(path))
+    for ours, theirs in zip(compiled(t), path(t), strict=True):
+        np.testing.assert_allclose(ours, theirs, rtol=1e-13, atol=1e-13)
+
+
 @settings(max_examples=60, deadline=None)
 @given(kind=st.sampled_from(["circle", "line", "min_jerk"]),
        t=st.floats(0.0, 20.0), a=st.floats(-2.0, 2.0), b=st.floats(0.05, 3.0))
@@ -126,12 +166,18 @@ def test_the_compiled_reference_is_the_python_one(kind, t, a, b):
         np.testing.assert_allclose(ours, theirs, rtol=1e-13, atol=1e-13)
 
 
-@pytest.mark.parametrize("capability, value", [("loop references", "circle"),
-                                               ("loop task kinds", "position")])
-def test_each_loop_capability_decides(capability, value, monkeypatch):
+PICKUP = [("payload.mass", 2.0), ("payload.pickup_time", 0.2)]
+
+
+@pytest.mark.parametrize("capability, value, name, overrides", [
+    ("loop references", "circle", "elbow", []), ("loop task kinds", "position", "elbow", []),
+    ("loop references", "pose", "ur5", []), ("loop task kinds", "pose", "ur5", []),
+    ("loop plant changes", "payload pickup", "elbow", PICKUP)])
+def test_each_loop_capability_decides(capability, value, name, overrides, monkeypatch):
     """Taken out of FEATURES, the loop runs in Python (law and plant still compiled), with
     the same log."""
-    config = load_config(CONFIGS / "elbow.yaml", [("simulation.duration", 0.5)])
+    config = load_config(CONFIGS / f"{name}.yaml", [("simulation.duration", 0.3),
+                                                    *overrides])
     compiled = build(config, backend="compiled").simulate()
     assert compiled.summary["backend"]["loop"] == "compiled"
     features = dict(kernel.FEATURES)

@@ -1,8 +1,8 @@
 """A payload picked up during the run (payload.pickup_time, tdbs/sim/payload.py) and the true
 amplifier's limit (plant.u_max): the jump of the gravity torque at the pick-up against its
 closed form m g × lever arm on both engines, the engines against each other, the run before
-the pick-up against the run without a payload, the compiled backend's fallback, and the
-limit's clip."""
+the pick-up against the run without a payload, the compiled plant against the Python one
+(and its fallback where FEATURES lacks the pick-up), and the limit's clip."""
 
 import warnings
 
@@ -103,8 +103,31 @@ def test_a_payload_from_the_start_on_mujoco_is_tdbs_s_merged_payload():
 
 
 @pytest.mark.skipif(not kernel_available(), reason="the compiled backend is not built")
-def test_the_compiled_backend_falls_back_to_python_once_and_says_why(elbow):
+@pytest.mark.parametrize("drives", [[], [("plant.actuators.all.inductance", 1e-3)]],
+                         ids=["paper's drives", "armature inductance"])
+def test_the_compiled_plant_picks_up_the_payload_as_the_python_one(drives):
+    """The compiled RK4 takes the task frame's body with the payload at the pick-up period
+    (CompiledRK4.set_body_inertia), as the Python RK4 takes its model's: the same run."""
+    pickup = [("payload.mass", 2.0), ("payload.offset", [0.05, -0.03, 0.0]),
+              ("payload.pickup_time", 0.12), *drives]
+    ours, compiled = _run(pickup), _run(pickup, "compiled")
+    assert compiled.summary["backend"] == {"controller": "compiled", "plant": "compiled",
+                                           "loop": "compiled"}
+    scale = np.abs(ours.arrays["u"]).max()
+    np.testing.assert_allclose(compiled.q, ours.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(compiled.arrays["u"], ours.arrays["u"], rtol=0,
+                               atol=1e-12 * scale)
+
+
+@pytest.mark.skipif(not kernel_available(), reason="the compiled backend is not built")
+def test_without_the_pickup_in_features_the_plant_runs_in_python_and_says_why(elbow,
+                                                                            monkeypatch):
+    from tdbs import kernel
+
     payload = Payload(2.0, time=0.5)
+    assert make_plant(elbow, 1e-3, True, "auto", "pinocchio", None, payload).backend == \
+        "compiled"
+    monkeypatch.setattr(kernel, "FEATURES", {**kernel.FEATURES, "plant changes": ()})
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         plant = make_plant(elbow, 1e-3, True, "auto", "pinocchio", None, payload)
@@ -142,10 +165,12 @@ def test_a_bad_value_names_its_key(key, value):
     assert err.value.key == key
 
 
-def test_a_copy_of_the_plant_after_the_pickup_carries_the_payload(elbow):
+@pytest.mark.parametrize("backend", ["python", pytest.param("compiled", marks=pytest.mark.skipif(
+    not kernel_available(), reason="the compiled backend is not built"))])
+def test_a_copy_of_the_plant_after_the_pickup_carries_the_payload(elbow, backend):
     import copy
 
-    plant = make_plant(elbow, 1e-3, True, "python", "pinocchio", None, Payload(2.0, time=0.002))
+    plant = make_plant(elbow, 1e-3, True, backend, "pinocchio", None, Payload(2.0, time=0.002))
     plant.reset(0.0, Q, np.zeros(2))
     for k in range(5):
         plant.t = k * 1e-3
