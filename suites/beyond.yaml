@@ -47,7 +47,7 @@ scenarios:
     config: ur5
   payload_pickup:
     description: an unmodelled 2 kg payload picked up at the tip at t = 5 s (the true
-      plant's dynamics change then; the Python RK4 runs it)
+      plant's dynamics change then)
     config: elbow
     set: {payload.mass: 2.0, payload.pickup_time: 5.0}   # [kg], [s]
   limit_60V:

@@ -63,7 +63,7 @@ FEATURES = {
     # others) and task kinds it runs
     "loop references": ("circle", "line", "min_jerk", "pose"),
     "loop task kinds": ("position", "pose"),
-    # the measurement models of tdbs.sim.sensors it reads (tdbs.kernel.sensors: every one)
+    # the measurement models of tdbs.sim.sensors it reads (tdbs.kernel.loop_sensors: every one)
     "loop sensors": ("encoder", "velocity difference", "velocity register", "vision",
                      "task from the encoders"),
     # the plant's changes during a run it carries

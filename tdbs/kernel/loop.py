@@ -6,7 +6,7 @@ the compiled backend and the loop has what the run needs (:data:`tdbs.kernel.FEA
 task kind, the path type), the periods run in C++ (``run_loop`` of ``src/loop.cpp``): the
 reference (a circle, line or minimum-jerk path, or a pose around one), the true plant's
 measurement, the sensors (``src/sensors.cpp``, their state and random numbers the Python
-sensors': :mod:`tdbs.kernel.sensors`), the law, the amplifier (clip to ±u_max, and its delay:
+sensors': :mod:`tdbs.kernel.loop_sensors`), the law, the amplifier (clip to ±u_max, and its delay:
 the commands on their way), the log into the simulator's preallocated arrays (the readings,
 the armature currents and the pending commands too, where the run has them) and the RK4, in
 the Python loop's order, so the log equals the Python loop's to 1e-12
@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import BackendNotice
 from . import available
 from .backends import CompiledLaw, CompiledRK4
-from .sensors import SensorLink, sensor_features
+from .loop_sensors import SensorLink, sensor_features
 
 __all__ = ["compiled_loop", "unsupported_loop", "lacking_loop", "CompiledLoop"]
 
@@ -168,6 +168,8 @@ class CompiledLoop:
         pickup = _pickup_period(plant, k0, N, period)
         every = max(N // 100, 1)
         k, ended = k0, None
+        if link is not None:
+            link.enter()
         try:
             while k < N:
                 end = min(N, (k // every + 1) * every)
@@ -179,16 +181,11 @@ class CompiledLoop:
                     plant.t = k * period
                     plant.pick_up()
                 if link is not None:
-                    link.before(k, end)
-                try:
-                    done, u_applied = self._run(law, rk4, self.reference, native_sensors,
-                                                plant.state, current, pending, delays,
-                                                *arrays, k0, k, end, N, period, substeps,
-                                                plant.dt, max_error, plant.u_max,
-                                                tell_applied, u_applied)
-                finally:
-                    if link is not None:
-                        link.after()
+                    link.hand(k, end)
+                done, u_applied = self._run(law, rk4, self.reference, native_sensors,
+                                            plant.state, current, pending, delays, *arrays,
+                                            k0, k, end, N, period, substeps, plant.dt,
+                                            max_error, plant.u_max, tell_applied, u_applied)
                 if done > k:
                     plant.t = _advanced((done - 1) * period, plant.dt, substeps)
                 k = done
@@ -197,12 +194,17 @@ class CompiledLoop:
                 if progress is not None:
                     progress(done - 1, N)
                 if between is not None and (done - k0) % between_every == 0:
+                    if link is not None:
+                        link.leave()         # the checkpoint's sensors
                     between(done)
                 if stop is not None and stop():
                     ended = ("interrupted", f"stopped at t = {(done - 1) * period:.4f} s")
                     break
         except KeyboardInterrupt:
             ended = ("interrupted", f"interrupted at t = {k * period:.4f} s")
+        finally:
+            if link is not None:
+                link.leave()
         return k, u_applied, ended
 
 
@@ -216,8 +218,14 @@ def _pickup_period(plant, k0: int, N: int, period: float) -> int | None:
     payload = getattr(plant, "payload", None)
     if payload is None:
         return None
-    held = [k for k in range(k0, N) if payload.held(k * period, plant.dt)]
-    return held[0] if held else None
+    low, high = k0, N                   # held is monotone in k: the first held, by halves
+    while low < high:
+        middle = (low + high) // 2
+        if payload.held(middle * period, plant.dt):
+            high = middle
+        else:
+            low = middle + 1
+    return low if low < N else None
 
 
 def _advanced(t: float, h: float, steps: int) -> float:

@@ -11,9 +11,10 @@ bit.
 Both engines carry it: tdbs's RK4 plant (:class:`~tdbs.sim.plant.Plant`) sets the inertia of
 the task frame's body to the one with the payload (``Robot.with_payload``'s) or back; the
 MuJoCo plant (:class:`~tdbs.sim.mujoco_plant.MujocoPlant`) has a body of its own at the task
-frame, massless until the pick-up, m from then on. The compiled RK4 cannot change its
-inertias during a run: a plant with a pick-up runs on the Python RK4 (one
-:class:`~tdbs.errors.BackendNotice` says why), and so does its loop.
+frame, massless until the pick-up, m from then on. The compiled RK4 takes the body's
+inertia at the pick-up as the Python one does (``set_body_inertia``), and the compiled loop
+runs a call up to the pick-up period and the next from it
+(:mod:`tdbs.kernel.loop`: ``FEATURES["plant changes"]``, ``["loop plant changes"]``).
 """
 
 from __future__ import annotations

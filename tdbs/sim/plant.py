@@ -110,7 +110,7 @@ class Plant(RebuiltOnCopy, Amplifier):
             or ``compiled`` (raise if it cannot). :attr:`backend` says which runs.
         payload: a :class:`~tdbs.sim.payload.Payload` the plant picks up at its ``time`` [s]
             (from the start at 0), or None. One picked up during the run sets the inertia of
-            the task frame's body at that instant: the Python RK4 runs it.
+            the task frame's body at that instant (:meth:`pick_up`), on either RK4 backend.
 
     ``q`` and ``dq`` read as fresh copies of the state and can be assigned; :attr:`state` is
     the live state vector (q̇, q), updated in place by :meth:`step`. A copy (pickle,

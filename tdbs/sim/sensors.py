@@ -200,12 +200,23 @@ class Sensors:
         (3, pose tasks) and the velocity's, in that order (:meth:`_frame`)."""
         return (3 if self._pose else self.m) + (3 if self._pose else 0) + self.m
 
+    @property
+    def rng_state(self) -> dict:
+        """The noise generator's state (numpy's ``bit_generator.state``; :meth:`state`'s
+        ``rng``), to be set back."""
+        return self._rng.bit_generator.state
+
+    @rng_state.setter
+    def rng_state(self, value: dict) -> None:
+        self._rng = np.random.default_rng()
+        self._rng.bit_generator.state = value
+
     def frame_draws(self, count: int) -> np.ndarray:
         """The random numbers of the next ``count`` frames, shape (count,
         :attr:`frame_width`), a frame a row, drawn from the sensors' generator (which moves
         on as :meth:`_frame` would move it for those frames: numpy's ``Generator`` draws a
         block of normals as the same numbers one by one), for a reader that makes the
-        frames itself (the compiled loop, :mod:`tdbs.kernel.sensors`)."""
+        frames itself (the compiled loop, :mod:`tdbs.kernel.loop_sensors`)."""
         return self._rng.standard_normal((count, self.frame_width))
 
     def _quantise(self, q):
@@ -250,7 +261,7 @@ class Sensors:
                         [self._current[0], self._current[1].tolist(),
                          self._current[2].tolist()]),
             "frame_prev": None if self._frame_prev is None else self._frame_prev.tolist(),
-            "rng": self._rng.bit_generator.state, "k": self._k,
+            "rng": self.rng_state, "k": self._k,
         }
 
     def restore(self, state: dict) -> None:
@@ -265,6 +276,5 @@ class Sensors:
                          (current[0], np.array(current[1], float), np.array(current[2], float)))
         prev = state["frame_prev"]
         self._frame_prev = None if prev is None else np.array(prev, dtype=float)
-        self._rng = np.random.default_rng()
-        self._rng.bit_generator.state = state["rng"]
+        self.rng_state = state["rng"]
         self._k = int(state.get("k", -1))     # checkpoints before it was kept: unchecked

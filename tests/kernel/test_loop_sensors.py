@@ -1,4 +1,4 @@
-"""The sensors read in the compiled loop (issue 32: tdbs/kernel/sensors.py, src/sensors.cpp):
+"""The sensors read in the compiled loop (issue 32: tdbs/kernel/loop_sensors.py, src/sensors.cpp):
 every measurement model of tdbs.sim.sensors gives the Python loop's log and leaves the
 sensors in the Python loop's state, bit for bit (the random numbers are the Python sensors'
 own, handed over in blocks: tests/sim/test_sensors.py shows a block is the frames' own

@@ -3,12 +3,13 @@
 ``Sensors`` of ``src/sensors.cpp`` computes each reading as the Python sensors do (the
 encoder's quantisation, the joint velocity by differences or a velocity register, the task
 from the encoders, the vision frames: noise, rate, latency, Ẋ by differences); their state
-and random numbers stay the Python sensors': before each call of the compiled loop,
-:meth:`SensorLink.before` hands the C++ sensors the Python ones' state (``Sensors.state()``'s
-keys) and the random numbers of the frames those periods may take, drawn from the Python
-sensors' own generator in its order (:meth:`~tdbs.sim.sensors.Sensors.frame_draws`); after
-it, :meth:`SensorLink.after` gives the state back and moves the generator on by the frames
-taken only. So a checkpoint, the Python loop taking over at a period out of the ordinary and
+and random numbers stay the Python sensors': :meth:`SensorLink.enter` hands the C++
+sensors the Python ones' state (``Sensors.state()``'s keys), :meth:`SensorLink.hand` before
+each call of the compiled loop the random numbers of the frames those periods may take,
+drawn from the Python sensors' own generator in its order
+(:meth:`~tdbs.sim.sensors.Sensors.frame_draws`), and :meth:`SensorLink.leave` gives the
+state back, the generator moved on by the frames taken only, before a checkpoint and when
+the compiled loop hands the run back. So a checkpoint, the Python loop taking over at a period out of the ordinary and
 ``tdbs continue`` see the sensors of one run, bit for bit, whichever loop read them.
 
 Nothing here imports :mod:`tdbs.sim`: the sensors' public values are read.
@@ -47,32 +48,39 @@ def _settings(sensors) -> dict:
 
 
 class SensorLink:
-    """The C++ sensors of a run beside its Python ones (see the module docstring)."""
+    """The C++ sensors of a run beside its Python ones (see the module docstring): the C++
+    ones read from :meth:`enter` on, each call of the loop with the random numbers of
+    :meth:`hand`; the Python ones are brought up to date by :meth:`leave` (before a
+    checkpoint, and when the compiled loop hands the run back)."""
 
     def __init__(self, module, sensors):
         self.sensors = sensors
         #: the C++ object the compiled loop reads
         self.native = module.Sensors(_settings(sensors))
         self._vision = sensors.task_source == "vision"
-        self._saved, self._count = None, 0
+        self._before, self._count = None, 0
 
-    def before(self, k: int, end: int) -> None:
-        """Before periods k ≤ j < end: the Python sensors' state and the random numbers of
-        the frames taken in those periods (at the j that are multiples of ``every``)."""
+    def enter(self) -> None:
+        """The Python sensors' state into the C++ ones (``Sensors.state()``'s keys)."""
+        self.native.restore(self.sensors.state())
+        self._count = 0
+
+    def hand(self, k: int, end: int) -> None:
+        """The random numbers of the frames taken in periods k ≤ j < end (at the j that are
+        multiples of ``every``), drawn from the Python sensors' generator."""
         sensors = self.sensors
-        self._saved = sensors.state()
-        self.native.restore(self._saved)
+        self._before = sensors.rng_state
         every = sensors.every
         self._count = (end - 1) // every - (k - 1) // every if self._vision else 0
         self.native.set_draws(sensors.frame_draws(self._count))
 
-    def after(self) -> None:
-        """After them: the C++ sensors' state into the Python ones, whose generator has moved
-        on by the frames taken (fewer than drawn where the loop stopped early)."""
+    def leave(self) -> None:
+        """The C++ sensors' state into the Python ones, whose generator has moved on by the
+        frames taken (fewer than handed over where the loop stopped early)."""
         sensors, used = self.sensors, self.native.drawn
-        if used < self._count:              # back, and on by the frames taken only
-            sensors.restore(self._saved)
-            sensors.frame_draws(used)
         state = self.native.state()
-        state["rng"] = sensors.state()["rng"]
+        if used < self._count:              # back, and on by the frames taken only
+            sensors.rng_state = self._before
+            sensors.frame_draws(used)
+        state["rng"] = sensors.rng_state
         sensors.restore(state)
