@@ -303,7 +303,7 @@ Eigen::Vector3d log3(const Eigen::Matrix3d &R);
 
 // The measurement model of tdbs.sim.sensors.Sensors (sensors.cpp), read once a period by the
 // compiled loop: its settings, and its state by the keys of Sensors.state() (the random
-// numbers are not drawn here: tdbs/kernel/sensors.py hands over the block of the frames a
+// numbers are not drawn here: tdbs/kernel/loop_sensors.py hands over the block of the frames a
 // call of run_loop may take, drawn from the Sensors' own generator in its order).
 struct SensorFrame {
   int k = 0;

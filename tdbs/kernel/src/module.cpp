@@ -197,7 +197,7 @@ Reference reference_of(const py::dict &given) {
   return r;
 }
 
-// Sensors of tdbs/kernel/sensors.py's settings (tdbs.sim.sensors.Sensors' public values)
+// Sensors of tdbs/kernel/loop_sensors.py's settings (tdbs.sim.sensors.Sensors' public values)
 Sensors sensors_of(const py::dict &d) {
   Sensors s;
   s.quantised = !d["resolution"].is_none();
@@ -226,7 +226,7 @@ SensorFrame frame_from(const py::handle &given) {
   return {t[0].cast<int>(), t[1].cast<VectorXd>(), t[2].cast<VectorXd>()};
 }
 
-// Sensors.state()'s keys but the generator's ("rng": tdbs/kernel/sensors.py keeps it)
+// Sensors.state()'s keys but the generator's ("rng": tdbs/kernel/loop_sensors.py keeps it)
 py::dict sensors_state(const Sensors &s) {
   const SensorState &st = s.state;
   py::dict out;
