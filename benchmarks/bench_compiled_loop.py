@@ -50,7 +50,7 @@ def time_case(config: str, overrides, without, loop: str, duration: float,
             warnings.simplefilter("ignore", BackendNotice)
             experiment = build(load_config(config, [*overrides,
                                                     ("simulation.duration", duration)]),
-                               backend="compiled")
+                               backend="auto")
             walls, cpus = [], []
             for _ in range(repeats):
                 cpu = time.process_time()
