@@ -139,6 +139,35 @@ def test_a_run_with_sensors_moves_between_the_loops_through_its_checkpoint(
         assert np.array_equal(joined, whole.arrays[key]), key
 
 
+def test_a_periodic_checkpoint_holds_the_sensors_the_python_loop_would_hold(monkeypatch):
+    """The checkpoint saved while the compiled loop runs (output.checkpoint_every) holds the
+    sensors' state at its sample as the Python loop's checkpoint does, bit for bit, and the
+    run continued from it on the Python loop is the run made in one piece."""
+    config = _config("elbow_sensors", [("output.checkpoint_every", 1e-9)], 0.3)
+    whole = build(config, backend="compiled").simulate()
+    saved = {"compiled": [], "python": []}
+    for loop in saved:
+        with monkeypatch.context() as patch:
+            if loop == "python":
+                _without(patch, "loop sensors")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", BackendNotice)
+                build(config, backend="compiled").simulate(checkpoint=saved[loop].append)
+    first, theirs = saved["compiled"][0].checkpoint, saved["python"][0].checkpoint
+    assert first["k"] == theirs["k"] == 256                  # the first save, both loops
+    assert first["sensors"] == theirs["sensors"] and first["sensors"]["frames"]
+    with monkeypatch.context() as patch:
+        _without(patch, "loop sensors")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", BackendNotice)
+            rest = build(config, backend="compiled").simulate(
+                start=json.loads(json.dumps(first)))
+    part = saved["compiled"][0]
+    for key in KEYS:
+        joined = np.concatenate([part.arrays[key], rest.arrays[key]])
+        assert np.array_equal(joined, whole.arrays[key]), key
+
+
 def test_a_divergence_with_sensors_stops_both_loops_at_the_same_period(monkeypatch):
     """The period beyond max_error returns to Python unread: the Python loop reads it."""
     config = _config("elbow_sensors", [("simulation.max_error", 1.7e-3)], 0.3)
