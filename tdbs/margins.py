@@ -157,6 +157,13 @@ class ArmLoop:
     def transition(self) -> np.ndarray:
         """The closed loop's transition matrix over one period, over the state
         (x, q̇̃ₖ₋₁, uₖ₋₁, …, uₖ₋ₘ, the filter's delay line z₀ … z_{order−1})."""
+        return self.sampled()[0]
+
+    def sampled(self):
+        """(T, U, applied) of :meth:`transition`: T itself, the law's command uₖ (U, n × S)
+        and the voltage applied over the period (applied, n × S: U, or a slot of the
+        delay line), as rows over the sampled state; T's plant rows are Φ + Γ · applied
+        and its first command slot is U."""
         A, B, C_q, C_v, C_y = self.plant()
         N, n, lam = len(A), len(self.r), self.period
         M = np.zeros((N + n, N + n))
@@ -209,7 +216,7 @@ class ArmLoop:
             T[u_slot[s], u_slot[s - 1]] = 1.0
         for i, row in enumerate(filter_rows):
             T[z_slot[i]] = row
-        return T
+        return T, U, applied
 
 
     def voltage_input(self) -> np.ndarray:
