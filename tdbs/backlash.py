@@ -10,9 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .gap_loop import GapLoop
 from .margins import ArmLoop, _bisect, _stable, expm
 
-__all__ = ["BacklashCycle", "backlash_cycle", "path_backlash", "dead_zone_gain", "LOWEST_SCALE"]
+__all__ = ["BacklashCycle", "PointCycle", "backlash_cycle", "point_backlash", "path_backlash",
+           "dead_zone_gain", "LOWEST_SCALE"]
 
 
 def dead_zone_gain(alpha: float) -> float:
@@ -115,17 +117,83 @@ def backlash_cycle(loop: ArmLoop, samples: int = 40) -> BacklashCycle | None:
                          volts_per_rad=np.abs(u) * per_rad, link_per_rad=(C_q @ v[:N]) * per_rad)
 
 
-def path_backlash(loops, u_max):
-    """(b* [rad], time [s], the cycle, its tip amplitude [m] per rad of backlash) at the point
-    of the smallest b* (:meth:`BacklashCycle.largest_backlash`) among ``loops``, the
-    (:class:`~tdbs.margins.ArmLoop`, J(q), time) of :func:`tdbs.margins.path_margins`; None
-    when a point's gears are unstable without backlash (the stiffness margin fails there)."""
+#: periods the sampled loop of :class:`~tdbs.gap_loop.GapLoop` runs to judge a width, and
+#: those it runs without backlash's bias to find the cycle per rad of backlash
+JUDGED_PERIODS, CYCLE_PERIODS = 800, 400
+
+#: the relative precision of the bisected width b*
+WIDTH_PRECISION = 0.02
+
+
+@dataclass(frozen=True)
+class PointCycle:
+    """At one point of the path: the exact cycle per rad of backlash and the largest width."""
+
+    width: float                 # b* [rad] at this point
+    volts_per_rad: np.ndarray    # the cycle's peak command per joint [V/rad] (no bias, no clip)
+    tip_per_rad: float           # its largest tip deviation [m/rad]
+
+
+def point_backlash(loop: ArmLoop, J, law, voltage, torque, u_max, tolerance) -> PointCycle:
+    r"""The width b* [rad] of backlash in every gear at which the exact sampled loop of
+    :class:`~tdbs.gap_loop.GapLoop` at one point (the dead zones, the gears' steady torque
+    ``torque`` [N·m], the path's ``voltage`` [V] clipped at ±``u_max``, the switching term
+    ``law`` = (μ, σ, ρ)) leaves the run's ``tolerance`` [m] at the tip within
+    :data:`JUDGED_PERIODS` periods, started on its cycle (docs/beyond.md, "A backlash
+    margin"). Without bias and clip the loop is positively homogeneous in b (the dead zone
+    scales with the state): the cycle per rad is found once, from a kick, and each width
+    starts on it scaled; b* is scanned up from the width whose unclipped cycle first needs
+    u_max on a joint and bisected to :data:`WIDTH_PRECISION`."""
+    n = len(loop.r)
+    free = GapLoop(loop, J, None, 1.0, np.zeros(n), np.zeros(n), np.inf)
+    state, commands, tips = free.run(free.kicked(), CYCLE_PERIODS)
+    late = slice(CYCLE_PERIODS // 2, None)
+    per_rad = np.abs(commands[late]).max(axis=0)
+    tip = float(np.linalg.norm(tips[late], axis=1).max())
+    if not np.any(per_rad > 0):
+        return PointCycle(math.inf, per_rad, tip)
+
+    def off_track(b):
+        loop_b = GapLoop(loop, J, law, b, voltage, torque, u_max)
+        s = state * b
+        for i in range(JUDGED_PERIODS):
+            s, _ = loop_b.step(s)
+            if i >= JUDGED_PERIODS // 4 and np.linalg.norm(loop_b.tip(s)) > tolerance:
+                return True
+        return False
+
+    headroom = np.asarray(u_max, float) - np.abs(np.asarray(voltage, float))
+    good = float(np.min(np.where(per_rad > 0, headroom / np.where(per_rad > 0, per_rad, 1),
+                                 math.inf)))
+    good = max(good, 1e-9)
+    bad = good
+    while not off_track(bad):
+        good, bad = bad, bad * 1.25
+        if bad > 1e3 * good:
+            return PointCycle(math.inf, per_rad, tip)
+    if bad == good:                     # off track at the first width already
+        while off_track(good) and good > 1e-9:
+            bad, good = good, good / 1.25
+    return PointCycle(_bisect(lambda b: not off_track(b), good, bad, rel=WIDTH_PRECISION),
+                      per_rad, tip)
+
+
+def path_backlash(loops, u_max, law, voltages, torques, tolerance):
+    """(b* [rad], time [s], the describing-function cycle, the point's
+    :class:`PointCycle`) at the point of the smallest b* (:func:`point_backlash`) among
+    ``loops``, the (:class:`~tdbs.margins.ArmLoop`, J(q), time) of
+    :func:`tdbs.margins.path_margins`, with the path's voltages and the gears' steady torques
+    there; None when a point's gears are unstable without backlash (the stiffness margin
+    fails there). No cycle at any point (the loop stable at every effective stiffness of the
+    describing function): b* = inf."""
     found = []
-    for loop, J, at in loops:
+    for (loop, J, at), voltage, torque in zip(loops, voltages, torques, strict=True):
         cycle = backlash_cycle(loop)
         if cycle is None:
             return None
-        tip = (0.0 if cycle.link_per_rad is None
-               else float(np.linalg.norm(J @ cycle.link_per_rad)))
-        found.append((cycle.largest_backlash(u_max), at, cycle, tip))
+        if cycle.scale == 0.0:
+            found.append((math.inf, at, cycle, None))
+            continue
+        point = point_backlash(loop, J, law, voltage, torque, u_max, tolerance)
+        found.append((point.width, at, cycle, point))
     return min(found, key=lambda f: f[0])

@@ -211,7 +211,8 @@ def check(experiment, samples: int = SAMPLES) -> CheckReport:
             findings.append(identified)
         from .check_actuators import actuator_findings
 
-        findings += actuator_findings(experiment, D_hat_of, K_hat, Q, t)
+        findings += actuator_findings(experiment, D_hat_of, K_hat, Q, t,
+                                      {"u": u_need, "dq": dQ, "ddq": ddQ})
     findings.append(_voltage_finding(u_need, terms, drives.u_max, t, plant.joint_names))
     if np.any(np.isfinite(drives.current_limit)):
         # the armature's voltage equation at rest, u = R i + (K_b/r) q̇ (L di/dt = 0)

@@ -14,10 +14,11 @@ from .finding import Finding
 __all__ = ["actuator_findings"]
 
 
-def actuator_findings(experiment, D_hat_of, K_hat, Q, t) -> list[Finding]:
+def actuator_findings(experiment, D_hat_of, K_hat, Q, t, path=None) -> list[Finding]:
     """The actuator margins of the module's docstring (:func:`tdbs.margins.path_margins`) as
     findings, against the drives' own values (the largest of them; the paper's drives: told,
-    not counted)."""
+    not counted). ``path``: the path's ``u`` (the voltage it needs [V]), ``dq`` [rad/s] and
+    ``ddq`` [rad/s²] at the points of ``t``, for the backlash margin (None: zero)."""
     d = experiment.plant.drives
     linear_loop = getattr(experiment.controller, "linear_loop", None)
     if linear_loop is None:
@@ -68,7 +69,8 @@ def actuator_findings(experiment, D_hat_of, K_hat, Q, t) -> list[Finding]:
     if np.any(d.compliant):
         from .backlash import path_backlash
 
-        found = path_backlash(margins["loops"], d.u_max)
+        found = path_backlash(margins["loops"], d.u_max, *_backlash_inputs(
+            experiment, margins["loops"], t, path))
         if found is not None:
             out.append(_backlash_finding(found, float(np.max(d.backlash))))
         elif np.any(d.backlash > 0):
@@ -76,6 +78,29 @@ def actuator_findings(experiment, D_hat_of, K_hat, Q, t) -> list[Finding]:
                               "loop is unstable without it")
     return out + _beyond_the_margins(d, margins["loops"], experiment.plant.joint_names,
                                      unmodelled)
+
+
+def _backlash_inputs(experiment, loops, t, path):
+    """(the switching term's (μ, σ, ρ) or None, the path's voltage [V] and each gear's steady
+    torque K ū − B q̇ − J_r q̈ [N·m] at the loops' points, the run's tolerance [m]) for
+    :func:`tdbs.backlash.path_backlash`."""
+    from .sim.simulate import default_tolerance
+
+    d = experiment.plant.drives
+    params = getattr(experiment.controller, "params", None)
+    law = ((params.mu, params.sigma, params.rho)
+           if all(hasattr(params, key) for key in ("mu", "sigma", "rho")) else None)
+    voltages, torques = [], []
+    for _, _, at in loops:
+        k = int(np.argmin(np.abs(np.asarray(t) - at)))
+        u, dq, ddq = ((path["u"][k], path["dq"][k], path["ddq"][k]) if path is not None
+                      else (np.zeros(len(d.K)),) * 3)
+        voltages.append(np.asarray(u, float))
+        torques.append(d.K * u - d.B * dq - d.armature * ddq)
+    sim = experiment.config.simulation
+    tolerance = (sim.tolerance if sim.tolerance is not None
+                 else default_tolerance(experiment.trajectory, sim.duration))
+    return law, voltages, torques, tolerance
 
 
 def _beyond_the_margins(d, loops, names, unmodelled) -> list[Finding]:
@@ -107,9 +132,10 @@ def _beyond_the_margins(d, loops, names, unmodelled) -> list[Finding]:
 
 
 def _backlash_finding(found, own) -> Finding:
-    """The backlash margin (:func:`tdbs.margins.backlash_cycle`): the width whose describing-
-    function limit cycle needs the whole ±u_max (docs/beyond.md)."""
-    b, at, cycle, tip = found
+    """The backlash margin (:func:`tdbs.backlash.path_backlash`): the width at which the
+    exact sampled loop with the gears' dead zones leaves the run's tolerance (docs/beyond.md,
+    "A backlash margin")."""
+    b, at, cycle, point = found
     if math.isinf(b):
         return Finding("gear backlash", own, b, 1.0, at, "ok", "no limit cycle for any "
                        "backlash: the gears' loop is stable at every effective stiffness "
@@ -119,6 +145,7 @@ def _backlash_finding(found, own) -> Finding:
         "gear backlash", own, b, margin, at, "ok" if margin > 0 else "fail",
         f"any backlash limit-cycles at {cycle.frequency:.0f} Hz (the gears' loop is unstable "
         f"below {cycle.scale:.2f} of their stiffness, describing function), "
-        f"{np.max(cycle.volts_per_rad) * 1e-6:.3g} V and {tip * 1e-3:.2g} mm at the tip per "
-        f"µrad; its command reaches u_max at {b:.3g} rad (now {own:.3g} rad)",
-        informative=own == 0)
+        f"{np.max(point.volts_per_rad) * 1e-6:.3g} V and {point.tip_per_rad * 1e-3:.2g} mm "
+        f"at the tip per µrad (its exact cycle); with the path's voltage against u_max and "
+        f"the gears' steady torque the tip leaves the tolerance at {b:.3g} rad (now "
+        f"{own:.3g} rad)", informative=own == 0)

@@ -144,6 +144,10 @@ class GapLoop:
         out[:self.N] = x
         return out, u
 
+    def tip(self, s):
+        """The tip's deviation [m] in the sampled state s (J (q − q_d))."""
+        return self._task @ s
+
     def run(self, s, periods: int):
         """(the last state, the commands (periods × n) [V], the tip's deviation
         (periods × m) [m]) from the sampled state s."""
