@@ -1,6 +1,9 @@
-r"""The backlash margin of ``tdbs check``: the limit cycle a dead zone of width b in the
-compliant gears makes in the arm's sampled loop (:class:`tdbs.margins.ArmLoop`), by the
-describing function of the dead zone (docs/beyond.md, "A backlash margin"; issue 31).
+r"""The backlash margin of ``tdbs check`` (docs/beyond.md, "A backlash margin"; issue 31):
+whether a dead zone of width b in the compliant gears limit-cycles in the arm's sampled loop
+(:class:`tdbs.margins.ArmLoop`), by the dead zone's describing function, and the width b* at
+which the cycle takes the run off track, from the exact sampled loop with the dead zones, the
+gears' steady torque, the path's voltage against ±u_max and the switching term
+(:class:`tdbs.gap_loop.GapLoop`).
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .gap_loop import GapLoop
-from .margins import ArmLoop, _bisect, _stable, expm
+from .margins import ArmLoop, _bisect, _stable
 
 __all__ = ["BacklashCycle", "PointCycle", "backlash_cycle", "point_backlash", "path_backlash",
            "dead_zone_gain", "LOWEST_SCALE"]
@@ -31,95 +34,53 @@ def dead_zone_gain(alpha: float) -> float:
     return 1.0 - 2.0 / math.pi * (math.asin(alpha) + alpha * math.sqrt(1.0 - alpha * alpha))
 
 
-def _dead_zone_ratio(gain: float) -> float:
-    """The α = a/A at which :func:`dead_zone_gain` is ``gain`` (in (0, 1)), by bisection."""
-    lo, hi = 0.0, 1.0
-    for _ in range(60):
-        middle = 0.5 * (lo + hi)
-        lo, hi = (middle, hi) if dead_zone_gain(middle) > gain else (lo, middle)
-    return 0.5 * (lo + hi)
-
-
 @dataclass(frozen=True)
 class BacklashCycle:
-    """The limit cycle a backlash b in every gear gives (:func:`backlash_cycle`).
+    """Whether a backlash in every gear limit-cycles, by the describing function
+    (:func:`backlash_cycle`).
 
     Attributes:
         scale: s* = N(A)/k at the cycle (0: the loop is stable for every effective gear
             s·(k, c), s in (0, 1]: no cycle, whatever b).
         frequency: its frequency [Hz].
-        volts_per_rad: the amplitude of each joint's command [V] per rad of backlash.
-        link_per_rad: the complex amplitude of the links' q [rad] per rad of backlash (at the
-            samples; the tip's is J times it).
     """
 
     scale: float
     frequency: float = math.nan
-    volts_per_rad: np.ndarray | None = None
-    link_per_rad: np.ndarray | None = None
-
-    def largest_backlash(self, u_max: np.ndarray) -> float:
-        """The width b [rad] at which the cycle's command reaches ±u_max [V] on some joint
-        (inf: no cycle)."""
-        if self.scale == 0.0:
-            return math.inf
-        return float(np.min(np.asarray(u_max) / self.volts_per_rad))
 
 
 #: the effective gear scale s below which a backlash cycle is not looked for
 LOWEST_SCALE = 1e-6
 
 
-def backlash_cycle(loop: ArmLoop, samples: int = 40) -> BacklashCycle | None:
-    r"""The describing-function limit cycle of a dead zone of width b in every compliant gear
-    of ``loop`` (docs/beyond.md, "A backlash margin"). The dead zone is, to the fundamental,
-    the gear scaled by s = N(A)/k (:func:`dead_zone_gain`), from 0 (A ≤ b/2) up to 1 (A ≫ b):
-    the cycle is where the loop with the gear s·(k, c) has an eigenvalue on the unit circle,
-    at the largest s* < 1 below which it is unstable (a stable cycle: a larger amplitude
-    stiffens the gear back into the stable side). Its amplitude is A = b / (2 α*), α* the
-    dead zone ratio of s*, A taken as the peak over the period of the continuous deflection
-    θ − q of the joint that deflects most (the eigenvector's free response between samples,
-    the command held); the commands and the links scale with it. None: the loop is unstable
-    without backlash already (the stiffness margin's case). Assumptions: the same s on every
-    gear (exact for one backlashed joint, or equal deflections), no bias (a gear whose torque
-    crosses zero; a gear loaded steadily past b/2 sees less), one harmonic."""
+def backlash_cycle(loop: ArmLoop) -> BacklashCycle | None:
+    r"""Whether a dead zone in every compliant gear of ``loop`` limit-cycles, by its
+    describing function (docs/beyond.md, "A backlash margin"). The dead zone is, to the
+    fundamental, the gear scaled by s = N(A)/k (:func:`dead_zone_gain`), from 0 (A ≤ b/2) up
+    to 1 (A ≫ b): a cycle is where the loop with the gear s·(k, c) has an eigenvalue on the
+    unit circle, at the largest s* < 1 below which it is unstable, at that eigenvalue's
+    frequency. None: the loop is unstable without backlash already (the stiffness margin's
+    case). Its amplitude and the width that breaks the run are :func:`point_backlash`'s,
+    from the exact sampled loop: one harmonic misses both (docs/beyond.md)."""
     scaled = lambda s: loop.with_(k=s * loop.k, c=s * loop.c)  # noqa: E731
     stable_at = lambda s: _stable(scaled(s))  # noqa: E731
     if not stable_at(1.0):
         return None
-    s, step, found = 1.0, 10**0.5, False
+    s, step = 1.0, 10**0.5
     while s > LOWEST_SCALE:
         if not stable_at(s / step):
-            s, found = _bisect(stable_at, s, s / step, rel=1e-4), True
-            break
+            s = _bisect(stable_at, s, s / step, rel=1e-4)
+            values = np.linalg.eigvals(scaled(s).transition())
+            z = values[int(np.argmax(np.abs(values)))]
+            return BacklashCycle(scale=s, frequency=abs(float(np.angle(z)))
+                                 / (2 * math.pi * loop.period))
         s /= step
-    if not found:
-        return BacklashCycle(scale=0.0)
-    at = scaled(s)
-    T = at.transition()
-    values, vectors = np.linalg.eig(T)
-    top = int(np.argmax(np.abs(values)))
-    z, v = values[top], vectors[:, top]
-    A, B, C_q, _, _ = at.plant()
-    N, n = len(A), len(at.r)
-    comp = np.flatnonzero(np.isfinite(at.k))
-    TH = 2 * n + np.arange(len(comp))
-    u = T[N + n + np.arange(n)] @ v                  # the command of the period
-    deflection = np.zeros(len(comp))
-    M = np.zeros((N + n, N + n))
-    M[:N, :N], M[:N, N:] = A, B
-    for tau in np.linspace(0.0, at.period, samples + 1):
-        E = expm(M * tau)
-        x = E[:N, :N] @ v[:N] + E[:N, N:] @ u
-        deflection = np.maximum(deflection, np.abs(x[TH] - x[comp]))
-    per_rad = 1.0 / (2.0 * _dead_zone_ratio(s) * deflection.max())
-    return BacklashCycle(scale=s, frequency=abs(float(np.angle(z))) / (2 * math.pi * at.period),
-                         volts_per_rad=np.abs(u) * per_rad, link_per_rad=(C_q @ v[:N]) * per_rad)
+    return BacklashCycle(scale=0.0)
 
 
 #: periods the sampled loop of :class:`~tdbs.gap_loop.GapLoop` runs to judge a width, and
 #: those it runs without backlash's bias to find the cycle per rad of backlash
-JUDGED_PERIODS, CYCLE_PERIODS = 800, 400
+JUDGED_PERIODS, CYCLE_PERIODS = 500, 200
 
 #: the relative precision of the bisected width b*
 WIDTH_PRECISION = 0.02
@@ -162,14 +123,18 @@ def point_backlash(loop: ArmLoop, J, law, voltage, torque, u_max, tolerance) -> 
                 return True
         return False
 
+    # the scan starts where the unclipped cycle first needs u_max on a joint (or, without a
+    # voltage limit, where its own tip deviation reaches the tolerance)
     headroom = np.asarray(u_max, float) - np.abs(np.asarray(voltage, float))
-    good = float(np.min(np.where(per_rad > 0, headroom / np.where(per_rad > 0, per_rad, 1),
-                                 math.inf)))
-    good = max(good, 1e-9)
-    bad = good
+    start = float(np.min(headroom[per_rad > 0] / per_rad[per_rad > 0]))
+    if not math.isfinite(start):
+        start = tolerance / tip if tip > 0 else math.inf
+    if not math.isfinite(start):
+        return PointCycle(math.inf, per_rad, tip)
+    good = bad = max(start, 1e-9)
     while not off_track(bad):
         good, bad = bad, bad * 1.25
-        if bad > 1e3 * good:
+        if bad > 1e3 * start:
             return PointCycle(math.inf, per_rad, tip)
     if bad == good:                     # off track at the first width already
         while off_track(good) and good > 1e-9:

@@ -69,8 +69,8 @@ def actuator_findings(experiment, D_hat_of, K_hat, Q, t, path=None) -> list[Find
     if np.any(d.compliant):
         from .backlash import path_backlash
 
-        found = path_backlash(margins["loops"], d.u_max, *_backlash_inputs(
-            experiment, margins["loops"], t, path))
+        found = path_backlash(margins["loops"], *_backlash_inputs(experiment,
+                                                                  margins["loops"], t, path))
         if found is not None:
             out.append(_backlash_finding(found, float(np.max(d.backlash))))
         elif np.any(d.backlash > 0):
@@ -81,9 +81,9 @@ def actuator_findings(experiment, D_hat_of, K_hat, Q, t, path=None) -> list[Find
 
 
 def _backlash_inputs(experiment, loops, t, path):
-    """(the switching term's (μ, σ, ρ) or None, the path's voltage [V] and each gear's steady
-    torque K ū − B q̇ − J_r q̈ [N·m] at the loops' points, the run's tolerance [m]) for
-    :func:`tdbs.backlash.path_backlash`."""
+    """(the law's voltage limit [V] (inf: none), the switching term's (μ, σ, ρ) or None, the
+    path's voltage [V] and each gear's steady torque K ū − B q̇ − J_r q̈ [N·m] at the loops'
+    points, the run's tolerance [m]) for :func:`tdbs.backlash.path_backlash`."""
     from .sim.simulate import default_tolerance
 
     d = experiment.plant.drives
@@ -100,7 +100,8 @@ def _backlash_inputs(experiment, loops, t, path):
     sim = experiment.config.simulation
     tolerance = (sim.tolerance if sim.tolerance is not None
                  else default_tolerance(experiment.trajectory, sim.duration))
-    return law, voltages, torques, tolerance
+    limited = getattr(params, "voltage_limit", sim.voltage_limit)
+    return d.u_max if limited else np.full(len(d.K), np.inf), law, voltages, torques, tolerance
 
 
 def _beyond_the_margins(d, loops, names, unmodelled) -> list[Finding]:
@@ -145,7 +146,6 @@ def _backlash_finding(found, own) -> Finding:
         "gear backlash", own, b, margin, at, "ok" if margin > 0 else "fail",
         f"any backlash limit-cycles at {cycle.frequency:.0f} Hz (the gears' loop is unstable "
         f"below {cycle.scale:.2f} of their stiffness, describing function), "
-        f"{np.max(point.volts_per_rad) * 1e-6:.3g} V and {point.tip_per_rad * 1e-3:.2g} mm "
-        f"at the tip per µrad (its exact cycle); with the path's voltage against u_max and "
-        f"the gears' steady torque the tip leaves the tolerance at {b:.3g} rad (now "
-        f"{own:.3g} rad)", informative=own == 0)
+        f"{np.max(point.volts_per_rad) * 1e-6:.3g} V per µrad (its exact cycle, unbiased); "
+        f"with the path's voltage against u_max and the gears' steady torque the tip leaves "
+        f"the run's tolerance at {b:.3g} rad (now {own:.3g} rad)", informative=own == 0)

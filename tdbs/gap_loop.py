@@ -26,12 +26,27 @@ of the point along the path are left out (the point is frozen).
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 
 from .margins import ArmLoop, expm
 
-__all__ = ["GapLoop"]
+__all__ = ["GapLoop", "contact_substeps", "CONTACT_STEP"]
+
+
+#: the largest angle ω Δt a gear's contact oscillation turns in one plant step: the region
+#: is taken at each step's start, so the crossing of a gap's edge is late by up to Δt
+CONTACT_STEP = 0.2
+
+
+def contact_substeps(loop: ArmLoop) -> int:
+    """Plant steps per period such that the fastest contact oscillation, a rotor J_r on its
+    gear k (ω = √(k/J_r), the link held), turns at most :data:`CONTACT_STEP` per step (at
+    least 16)."""
+    compliant = np.isfinite(loop.k)
+    omega = float(np.max(np.sqrt(loop.k[compliant] / loop.Jr[compliant])))
+    return max(16, math.ceil(omega * loop.period / CONTACT_STEP))
 
 
 class GapLoop:
@@ -46,11 +61,11 @@ class GapLoop:
         voltage: the path's voltage ū at the point [V] (one per joint).
         torque: the steady torque τ̄ each gear carries there [N·m].
         u_max: the voltage limit [V] (inf: none).
-        substeps: plant steps per period.
+        substeps: plant steps per period (None: :func:`contact_substeps`).
     """
 
     def __init__(self, loop: ArmLoop, J, law, backlash, voltage, torque, u_max,
-                 substeps: int = 32):
+                 substeps: int | None = None):
         A, B, C_q, C_v, _ = loop.plant()
         T, U, applied = loop.sampled()
         n, N = len(loop.r), len(A)
@@ -69,6 +84,8 @@ class GapLoop:
         rest = tau / k + np.sign(tau) * half         # δ̄: the deflection that carries τ̄
         self._theta, self._q = TH, comp
         self._low, self._high = -half - rest, half - rest   # the gap, in the deviation θ − q
+        if substeps is None:
+            substeps = contact_substeps(loop)
         dt = loop.period / substeps
         self._maps = {}
         for region in itertools.product((-1, 0, 1), repeat=nc):
