@@ -25,7 +25,6 @@ of the point along the path are left out (the point is frozen).
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -87,22 +86,8 @@ class GapLoop:
         if substeps is None:
             substeps = contact_substeps(loop)
         dt = loop.period / substeps
-        self._maps = {}
-        for region in itertools.product((-1, 0, 1), repeat=nc):
-            Ar, g = A0.copy(), np.zeros(N)
-            for a, side in enumerate(region):
-                if side == 0:                        # in the gap: only −τ̄ acts
-                    g -= G[:, a] * tau[a]
-                    continue
-                row = np.zeros(N)
-                row[TH[a]], row[comp[a]] = k[a], -k[a]
-                row[DTH[a]], row[n + comp[a]] = c[a], -c[a]
-                Ar += np.outer(G[:, a], row)
-                g += G[:, a] * (k[a] * (rest[a] - side * half[a]) - tau[a])
-            M = np.zeros((N + n + 1, N + n + 1))
-            M[:N, :N], M[:N, N:N + n], M[:N, -1] = Ar, B, g
-            E = expm(M * dt)
-            self._maps[region] = (E[:N, :N], E[:N, N:N + n], E[:N, -1])
+        # each region's exact step, made when the loop first enters it (3^gears of them)
+        self._maps, self._parts = {}, (A0, B, G, k, c, tau, rest, half, TH, DTH, comp, dt)
         self._T, self._applied, self._substeps = T, applied, substeps
         torque_per_volt = loop.eta * loop.Km / (loop.r * loop.R)
         width = 2 * np.broadcast_to(np.asarray(backlash, float), (n,))
@@ -127,6 +112,26 @@ class GapLoop:
                 strategy = loop.task_map @ strategy
             self._U[:, :N] -= gain @ linear
             self._nu = gain @ strategy
+
+    def _step_map(self, region):
+        """(Φ, Γ, g) of one plant step in ``region`` (per gear −1, 0, 1: in contact below
+        the gap, in it, above it): x ← Φ x + Γ v + g, exact for the step."""
+        A0, B, G, k, c, tau, rest, half, TH, DTH, comp, dt = self._parts
+        N, n = self.N, self.n
+        Ar, g = A0.copy(), np.zeros(N)
+        for a, side in enumerate(region):
+            if side == 0:                        # in the gap: only −τ̄ acts
+                g -= G[:, a] * tau[a]
+                continue
+            row = np.zeros(N)
+            row[TH[a]], row[comp[a]] = k[a], -k[a]
+            row[DTH[a]], row[n + comp[a]] = c[a], -c[a]
+            Ar += np.outer(G[:, a], row)
+            g += G[:, a] * (k[a] * (rest[a] - side * half[a]) - tau[a])
+        M = np.zeros((N + n + 1, N + n + 1))
+        M[:N, :N], M[:N, N:N + n], M[:N, -1] = Ar, B, g
+        E = expm(M * dt)
+        return E[:N, :N], E[:N, N:N + n], E[:N, -1]
 
     def _region(self, x):
         d = x[self._theta] - x[self._q]
@@ -154,6 +159,8 @@ class GapLoop:
         held = {}
         for _ in range(self._substeps):
             region = self._region(x)
+            if region not in self._maps:
+                self._maps[region] = self._step_map(region)
             P, Gv, g = self._maps[region]
             if region not in held:
                 held[region] = Gv @ v + g

@@ -31,8 +31,10 @@ def test_a_current_limit_is_said_to_be_outside_the_margins_and_pwm_bounded():
     assert six.value > 0
 
 
+@pytest.mark.slow
 def test_backlash_past_its_margin_fails_the_check():
-    # the gear of tests/test_backlash.py, b* = 3.4e-5 rad: 1e-4 rad is past it
+    # the gear of tests/test_backlash.py, b* = 3.7e-5 rad: 1e-4 rad is past it (slow: the
+    # exact sampled loop is bisected at three points of the path, about 5 s)
     report, rows = _rows(["plant.actuators.all.stiffness=3e7",
                           "plant.actuators.all.spring_damping=100",
                           "plant.actuators.all.backlash=1e-4"])
