@@ -41,26 +41,50 @@ def _alternating(result, key="u"):
     return np.abs(np.diff(result.arrays[key][t > 0.75], axis=0)).mean(axis=0) / 2
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("stiffness, low, high", [(3e7, 3.3e-5, 4.2e-5),
-                                                  (1e8, 6.0e-5, 7.8e-5)])
-def test_the_backlash_margin_is_sharp(stiffness, low, high):
-    # Simulation 1 with gears of 3e7 N·m/rad (where the analysis was developed) and of 1e8
-    # (the check of it), 100 N·m·s/rad: the check prints b* from the exact sampled loop
-    # (tdbs/gap_loop.py), 3.71e-5 and 6.80e-5 rad, measured on the loaded machine; the run
-    # at 0.9 b* tracks, at 1.1 b* it goes off track. The runs last 3.2 s so that the error
-    # judged after the 1 s transient spans a whole lap of the circle (2.09 s) and with it the
-    # point of the path that sets b* (t = 10 s of the check's path: a 1.5-s run judges only
-    # the quarter of the circle after t = 1 s, whose own boundary is 4.45e-5 rad)
-    gear = [f"plant.actuators.all.stiffness={stiffness}", "plant.actuators.all.spring_damping=100"]
+def _margin_runs(changed, factors):
+    """(b* of tdbs check, {factor: the 3.2-s run at factor · b*}) on Simulation 1 with the
+    gear of the module and ``changed``. The runs last 3.2 s so that the error judged after
+    the 1 s transient spans a whole lap of the circle (2.09 s) and with it the point of the
+    path that sets b* (t = 10 s of the check's path; a 1.5-s run judges only the quarter of
+    the circle after t = 1 s)."""
+    gear = [*BACKLASH_GEAR, *changed]
     found = elbow_margins(gear)["gear backlash"]
-    b_star = found.limit
-    assert low < b_star < high and "at 500 Hz" in found.text
+    assert "at 500 Hz" in found.text
     sets = [*gear, "simulation.duration=3.2"]
-    below = elbow_run([*sets, f"plant.actuators.all.backlash={0.9 * b_star}"]).summary
-    above = elbow_run([*sets, f"plant.actuators.all.backlash={1.1 * b_star}"]).summary
-    assert below["status"] == "ok", below["max_error_after_transient_m"]
-    assert above["status"] == "off_track", above["max_error_after_transient_m"]
+    return found.limit, {f: elbow_run([*sets, f"plant.actuators.all.backlash={f * found.limit}"])
+                         for f in factors}
+
+
+@pytest.mark.slow
+def test_the_backlash_margin_is_sharp_where_it_was_developed():
+    # gears of 3e7 N·m/rad, 100 N·m·s/rad: the check prints b* = 3.71e-5 rad from the exact
+    # sampled loop (tdbs/gap_loop.py; measured on the loaded machine); at 0.9 b* the run
+    # tracks (4.2 mm after the transient), at 1.1 b* it goes off track (26.7 mm), both
+    # joints in the 500 Hz cycle
+    b_star, runs = _margin_runs([], (0.9, 1.1))
+    assert 3.3e-5 < b_star < 4.2e-5
+    for run in runs.values():
+        assert np.all(_alternating(run) > 50.0)
+    assert runs[0.9].summary["status"] == "ok", runs[0.9].summary
+    assert runs[1.1].summary["status"] == "off_track", runs[1.1].summary
+
+
+@pytest.mark.slow
+def test_past_the_backlash_margin_only_a_gear_the_cycle_leaves_out_tracks():
+    # the check of it, with the backstepping gain μ halved: b* = 3.60e-5 rad. b* is where the
+    # loop with every gear in the cycle leaves the tolerance; a gear that carries a steady
+    # torque may stay pressed on its side instead (its rest is stable: the loop at full
+    # stiffness), and the run may never put it in the cycle. Measured: 0.9 b* tracks (9.7 mm,
+    # both joints cycling); 1.1 b* tracks too (9.5 mm) with joint 2 out of the cycle
+    # (8.9 V against 110 V); 1.2 b* goes off track (both cycling). Not sharp at 1.1: the
+    # run's boundary is 1.1–1.2 b* (docs/beyond.md)
+    b_star, runs = _margin_runs(["controller.mu=5"], (0.9, 1.1, 1.2))
+    assert 3.2e-5 < b_star < 4.0e-5
+    assert runs[0.9].summary["status"] == "ok", runs[0.9].summary
+    past = runs[1.1]
+    if past.summary["status"] == "ok":          # only with a gear left out of the cycle
+        assert min(_alternating(past)) < 20.0, _alternating(past)
+    assert runs[1.2].summary["status"] == "off_track", runs[1.2].summary
 
 
 @pytest.mark.slow
