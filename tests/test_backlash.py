@@ -76,8 +76,8 @@ def test_past_the_backlash_margin_only_a_gear_the_cycle_leaves_out_tracks():
     # torque may stay pressed on its side instead (its rest is stable: the loop at full
     # stiffness), and the run may never put it in the cycle. Measured: 0.9 b* tracks (9.7 mm,
     # both joints cycling); 1.1 b* tracks too (9.5 mm) with joint 2 out of the cycle
-    # (8.9 V against 110 V); 1.2 b* goes off track (both cycling). Not sharp at 1.1: the
-    # run's boundary is 1.1–1.2 b* (docs/beyond.md)
+    # (8.9 V against 115 V); 1.14 b* and 1.2 b* go off track (both cycling). Not sharp at
+    # 1.1: the run's boundary is 1.1–1.14 b* (docs/beyond.md)
     b_star, runs = _margin_runs(["controller.mu=5"], (0.9, 1.1, 1.2))
     assert 3.2e-5 < b_star < 4.0e-5
     assert runs[0.9].summary["status"] == "ok", runs[0.9].summary
