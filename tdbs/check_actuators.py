@@ -138,9 +138,11 @@ def _backlash_finding(found, own) -> Finding:
     "A backlash margin")."""
     b, at, cycle, point = found
     if math.isinf(b):
-        return Finding("gear backlash", own, b, 1.0, at, "ok", "no limit cycle for any "
-                       "backlash: the gears' loop is stable at every effective stiffness "
-                       "(describing function)", informative=own == 0)
+        why = ("no limit cycle for any backlash: the gears' loop is stable at every effective "
+               "stiffness (describing function)" if point is None else
+               f"any backlash limit-cycles at {cycle.frequency:.0f} Hz, but the exact loop's "
+               "cycle keeps the tip within the run's tolerance at every width tried")
+        return Finding("gear backlash", own, b, 1.0, at, "ok", why, informative=own == 0)
     margin = 1.0 - own / b
     return Finding(
         "gear backlash", own, b, margin, at, "ok" if margin > 0 else "fail",
