@@ -11,16 +11,23 @@ not (``keep_runs=False``: the default of Monte Carlo and tuning, ``--keep-runs``
 writes no folder per case: each finished case is one line of the study's journal
 (:class:`tdbs.journal.Journal`), which is what a resumed study reads. Either way a case's
 row is the same figures of the same run.
+
+tdbs's notices (:class:`~tdbs.errors.BackendNotice`, :class:`~tdbs.errors.RunNotice`, a run
+folder's notice) given in a worker process are not printed there, where nobody reads them (a
+Dask worker's log): :func:`run_batch_noting` sends them back with the rows, and the runner
+says each once in the study's own process, as ``tdbs run`` would.
 """
 
 from __future__ import annotations
 
+import threading
+import warnings
 from pathlib import Path
 
 from .errors import TdbsError
 from .experiment import BuildCache
 
-__all__ = ["run_case", "run_batch", "row_of", "batches", "batch_size"]
+__all__ = ["run_case", "run_batch", "run_batch_noting", "row_of", "batches", "batch_size"]
 
 #: this process's cache: a worker builds what its cases share once
 CACHE = BuildCache()
@@ -65,6 +72,51 @@ def run_batch(cases, out: str | None, plots: bool | None = None) -> list[dict]:
         if rows[-1].get("status") == "interrupted":      # Ctrl-C inside the case: stop here
             break
     return rows
+
+
+def run_batch_noting(cases, out: str | None, plots: bool | None = None
+                     ) -> tuple[list[dict], list[Warning]]:
+    """:func:`run_batch` in a worker process: its rows and the notices its cases gave (each
+    once), which are not printed here."""
+    _collect_notices()
+    _sink.notices = []
+    try:
+        return run_batch(cases, out, plots), _sink.notices
+    finally:
+        _sink.notices = None
+
+
+#: the notices a batch of this thread collects (None: none being collected)
+_sink = threading.local()
+_shown = None           # the process's warnings.showwarning before :func:`_keep_notice`
+
+
+def _notice_classes() -> tuple[type, ...]:
+    from .errors import BackendNotice, RunNotice
+    from .run_folder import RunFolderNotice
+
+    return BackendNotice, RunNotice, RunFolderNotice
+
+
+def _collect_notices() -> None:
+    """Route this process's warnings through :func:`_keep_notice` (once; a hook on
+    ``showwarning`` rather than ``catch_warnings``, which is not thread-safe, and a Dask
+    worker may run batches in threads)."""
+    global _shown
+    if warnings.showwarning is not _keep_notice:
+        _shown = warnings.showwarning
+        warnings.showwarning = _keep_notice
+
+
+def _keep_notice(message, category, filename, lineno, file=None, line=None):
+    """A tdbs notice given while this thread collects: kept (once) for the client; anything
+    else is shown as before."""
+    notices = getattr(_sink, "notices", None)
+    if notices is None or not issubclass(category, _notice_classes()):
+        return _shown(message, category, filename, lineno, file, line)
+    notice = message if isinstance(message, Warning) else category(str(message))
+    if all((type(n), str(n)) != (type(notice), str(notice)) for n in notices):
+        notices.append(notice)
 
 
 def batches(cases: list, workers: int) -> list[list]:

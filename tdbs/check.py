@@ -93,7 +93,7 @@ class CheckReport:
 
     def plot(self, path=None, format=None):
         """The margins along the path (Figure; written when ``path`` is given)."""
-        from .plots import figure, finished
+        from .plots import figure, finished, legend
 
         s = self.samples
         fig, axes = figure((7, 7.5), nrows=3, sharex=True)
@@ -102,13 +102,13 @@ class CheckReport:
         axes[0].plot(t, s["tde_norm"], "--", label="‖I − M‖₂")
         axes[0].axhline(1.0, color="k", ls=":", lw=1)
         axes[0].set_ylabel("time-delay estimate")
-        axes[0].legend(loc="best", fontsize=8)
+        legend(axes[0], loc="best", fontsize=8)
         for i, name in enumerate(s["joints"]):
             line, = axes[1].plot(t, s["u_need"][:, i], lw=1, label=name)
             axes[1].axhline(s["u_max"][i], color=line.get_color(), ls=":", lw=1)
             axes[1].axhline(-s["u_max"][i], color=line.get_color(), ls=":", lw=1)
         axes[1].set_ylabel("voltage needed [V]")
-        axes[1].legend(loc="best", fontsize=7)
+        legend(axes[1], loc="best", fontsize=7)
         axes[2].semilogy(t, np.maximum(s["rcond"], 1e-12), label="σ_min/σ_max of J")
         axes[2].axhline(SINGULAR_RCOND, color="k", ls=":", lw=1)
         if np.isfinite(s["task_gain"]).any():
@@ -116,7 +116,7 @@ class CheckReport:
                              label="task-space gain λ_min/λ_max")
         axes[2].set_ylabel("geometry")
         axes[2].set_xlabel("time along the path [s]")
-        axes[2].legend(loc="best", fontsize=8)
+        legend(axes[2], loc="best", fontsize=8)
         for ax in axes:
             ax.grid(alpha=0.3, which="both")
         axes[0].set_title(f"{self.name}: tdbs check" if self.name else "tdbs check")

@@ -94,7 +94,7 @@ def run_compare(path, controllers, out, *, sets=(), jobs=None, force=False, prog
 
 
 def _plot(cases, table, out: Path, title: str) -> None:
-    from .plots import figure, joint_labels, save_png
+    from .plots import figure, joint_labels, legend, save_png
 
     results = {}
     for case, row in zip(cases, table, strict=True):
@@ -118,7 +118,7 @@ def _plot(cases, table, out: Path, title: str) -> None:
         ax.set_ylim(bottom=1e3 * min(floor) / 3)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("‖X − X_d‖ [mm]")
-    ax.legend(loc="best", fontsize=8)
+    legend(ax, loc="best", fontsize=8)
     ax.grid(alpha=0.3, which="both")
     ax.set_title(f"{title}: tracking error")
     save_png(fig, out / "errors.png")
@@ -136,7 +136,7 @@ def _plot(cases, table, out: Path, title: str) -> None:
             ax.plot(r.t, 1e3 * r.error_norm, lw=1, label=label)
         ax.set_xlabel("time [s]")
         ax.set_ylabel("‖X − X_d‖ [mm]")
-    ax.legend(loc="best", fontsize=8)
+    legend(ax, loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     ax.set_title(f"{title}: task paths")
     save_png(fig, out / "paths.png")
@@ -148,7 +148,7 @@ def _plot(cases, table, out: Path, title: str) -> None:
             ax.plot(r.t, r.u[:, i], lw=0.8, label=label)
         ax.set_ylabel(f"{labels[i]} [V]")
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(loc="best", fontsize=7)
+    legend(axes[0, 0], loc="best", fontsize=7)
     axes[-1, 0].set_xlabel("time [s]")
     axes[0, 0].set_title(f"{title}: voltages")
     save_png(fig, out / "voltages.png")

@@ -60,8 +60,8 @@ def run_hil(config, plant: str, out, *, force: bool = False, overrides=(), stop=
 def _run(config, adapter, plant, out, reads, overrides, stop, on_open, offline, plots,
          deadline, timeout, priority, key) -> Result:
     from .experiment import build
+    from .plots import plot_timing
     from .realtime.loop import run_loop, set_priority
-    from .realtime.timing import plot_timing
     from .recording import record, save_run
 
     experiment = build(config)

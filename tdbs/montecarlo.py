@@ -357,7 +357,7 @@ def plot_montecarlo(table, stats: dict, out: Path, title: str = "", keys=None) -
     """``max_error.png`` (histograms) and ``influence.png`` (error against a parameter).
     ``table``: a list of rows (with ``keys``, the sampled keys, given) or its
     :class:`Columns`."""
-    from .plots import figure, save_png
+    from .plots import figure, legend, save_png
 
     c = table if isinstance(table, Columns) else Columns.of(
         table, keys if keys is not None else [k for k in stats.get("spearman", {})])
@@ -373,7 +373,7 @@ def plot_montecarlo(table, stats: dict, out: Path, title: str = "", keys=None) -
                            label=f"95th percentile {1e3 * p95:.3f} mm")
     ax.set_xlabel("‖X − X_d‖ [mm]")
     ax.set_ylabel("samples")
-    ax.legend(loc="best", fontsize=8)
+    legend(ax, loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     ax.set_title(f"{title}: {len(c)} samples, failure rate "
                  f"{100 * (stats['failure_rate'] or 0):.1f} %")
@@ -400,7 +400,7 @@ def plot_montecarlo(table, stats: dict, out: Path, title: str = "", keys=None) -
         ax.set_yscale("log")
     ax.set_xlabel(key)
     ax.set_ylabel(f"{target.replace('_m', '').replace('_', ' ')} [mm]")
-    ax.legend(loc="best", fontsize=8)
+    legend(ax, loc="best", fontsize=8)
     ax.grid(alpha=0.3, which="both")
     ax.set_title(f"{title}: against the most influential parameter "
                  f"(Spearman {stats['spearman'][key]:+.2f})")

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["figure", "save", "save_png", "joint_labels", "preload", "envelope", "MAX_POINTS",
-           "FORMATS", "plot_run", "plot_path", "plot_voltages", "plot_error", "plot_error_overlay",
-           "finished"]
+__all__ = ["figure", "legend", "save", "save_png", "joint_labels", "preload", "envelope",
+           "MAX_POINTS", "FORMATS", "plot_run", "plot_path", "plot_voltages", "plot_error",
+           "plot_error_overlay", "plot_timing", "finished"]
 
 #: runs with more samples than this are plotted through :func:`envelope`
 MAX_POINTS = 20_000
@@ -42,6 +42,17 @@ def figure(figsize, **subplots):
     fig = _figure_class()(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)
     return fig, fig.subplots(**subplots)
+
+
+def legend(ax, **options) -> None:
+    """The legend of ``ax``'s labelled artists (``options`` to matplotlib's); an axes with
+    none (a study whose every case failed has nothing to draw) says so in its middle instead
+    (matplotlib would warn, and draw an empty box)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**options)
+    else:
+        ax.text(0.5, 0.5, "nothing to draw: no curve has data", transform=ax.transAxes,
+                ha="center", va="center", fontsize=9, color="0.4")
 
 
 _FIGURE = None
@@ -101,7 +112,7 @@ def preload() -> None:
     fig, ax = figure((1, 1))
     ax.plot([0.0, 1.0], [0.0, 1.0], label="$u_1$")
     ax.set_title("‖X − X_d‖")
-    ax.legend(loc="best")
+    legend(ax, loc="best")
     fig.canvas.draw()
 
 
@@ -169,7 +180,7 @@ def plot_path(result, path=None, title="", format=None):
             _line(ax, t, x[:, i], color=f"C{i}", lw=1, label=f"actual {'xyz'[i]}")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("task-frame position [m]")
-    ax.legend(loc="best")
+    legend(ax, loc="best")
     ax.grid(alpha=0.3)
     ax.set_title(f"{title}: task path" if title else "task path")
     return finished(fig, path, format)
@@ -187,7 +198,7 @@ def plot_voltages(result, path=None, u_max=None, title="", format=None):
             ax.axhline(-limit, color="k", ls=":", lw=1)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("voltage [V]")
-    ax.legend(loc="best", fontsize=8)
+    legend(ax, loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     ax.set_title(f"{title}: control inputs" if title else "control inputs")
     return finished(fig, path, format)
@@ -215,7 +226,7 @@ def plot_error(result, path=None, title="", format=None):
         log.set_ylim(bottom=positive.min() / 3)
     log.set_xlabel("time [s]")
     if angle is not None:
-        linear.legend(loc="best", fontsize=8)
+        legend(linear, loc="best", fontsize=8)
     linear.set_title(f"{title}: tracking error" if title else "tracking error")
     return finished(fig, path, format)
 
@@ -230,7 +241,7 @@ def plot_error_overlay(results: dict, path=None, title="", log=False, format=Non
         ax.set_yscale("log")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("‖X − X_d‖ [mm]")
-    ax.legend(loc="best")
+    legend(ax, loc="best")
     ax.grid(alpha=0.3)
     if title:
         ax.set_title(title)
@@ -250,3 +261,29 @@ def plot_run(result, folder=None, u_max=None, title="", format="png") -> dict:
     return {"path": plot_path(result, where("path"), title, format),
             "voltages": plot_voltages(result, where("voltages"), u_max, title, format),
             "error": plot_error(result, where("error"), title, format)}
+
+
+def plot_timing(arrays: dict, path, *, period: float, title: str = "", format: str = "png"):
+    """Histograms of the round-trip latency, the jitter and the loop's compute time [µs],
+    with the period and the percentiles marked; written to ``path``."""
+    from .realtime.timing import about_median
+
+    fig, axes = figure((12, 3.6), ncols=3)
+    for ax, (name, label) in zip(axes, (("rt_round_trip", "round-trip latency"),
+                                        ("rt_jitter", "|jitter − median|"),
+                                        ("rt_compute", "loop compute time")), strict=True):
+        values = (about_median(arrays[name]) if name == "rt_jitter"
+                  else np.asarray(arrays[name], dtype=float))
+        values = values[np.isfinite(values)] * 1e6
+        if values.size:
+            ax.hist(values, bins=60, log=True, color="C0")
+            for q, style in ((50, ":"), (99, "--"), (99.9, "-.")):
+                ax.axvline(np.percentile(values, q), color="k", ls=style, lw=0.8,
+                           label=f"p{q:g}")
+        ax.axvline(period * 1e6, color="C3", lw=1.0, label="period λ")
+        ax.set_xlabel(f"{label} [µs]")
+        ax.set_ylabel("periods")
+        legend(ax, fontsize=7)
+    fig.suptitle(title or "real-time loop timing")
+    fig.savefig(path, format=format)
+    return path

@@ -323,7 +323,7 @@ def _write(report: dict, out: Path, config, u_max: float) -> None:
 
 def plot_pareto(report: dict, path=None, u_max=None):
     """Error after the transient [mm] against the peak voltage [V] of every trial."""
-    from .plots import figure, finished
+    from .plots import figure, finished, legend
 
     fig, ax = figure((7, 4.5))
     rows = report["trials"]
@@ -350,7 +350,7 @@ def plot_pareto(report: dict, path=None, u_max=None):
     ax.set_ylabel("max error after the transient [mm]" if key != "max_error_m"
                   else "max error [mm]")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(loc="best", fontsize=8)
+    legend(ax, loc="best", fontsize=8)
     ax.set_title("tdbs tune: trials")
     return finished(fig, path)
 

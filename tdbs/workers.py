@@ -11,7 +11,9 @@ cluster, and the inputs it sent there) for several calls: the generations of a t
 
 On Dask the workers need not share the client's disk: each case's inputs (its config, robot
 folder, meshes: :mod:`tdbs.bundle`) go to the workers by content, once, and the run folders a
-study keeps come back to the client's folder.
+study keeps come back to the client's folder. tdbs's notices given in a worker (the compiled
+loop falling back to Python, a duration of no whole number of periods) come back with the
+rows and are said once, in this process (:meth:`Runner.say`), wherever the cases ran.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
@@ -80,6 +83,18 @@ class Runner:
 
     #: local worker processes asked for (None: all cores; on Dask: the cluster's)
     jobs: int | None = None
+    #: the notices already said, by (class, text)
+    _said: set | None = None
+
+    def say(self, notices) -> None:
+        """Give this process the notices its workers collected, each once per runner (the
+        command line prints them as ``tdbs: note: ...``)."""
+        said = self.__dict__.setdefault("_said", set())
+        for notice in notices:
+            key = (type(notice).__name__, str(notice))
+            if key not in said:
+                said.add(key)
+                warnings.warn(notice, stacklevel=2)
 
     def run(self, todo, count: int, out: Path, *, plots, keep_runs: bool, finished) -> None:
         """Run the ``count`` cases of ``todo`` (``(index, case)`` pairs), each into
@@ -133,7 +148,7 @@ class LocalRunner(Runner):
     def run(self, todo, count: int, out: Path, *, plots, keep_runs: bool, finished) -> None:
         from concurrent.futures import FIRST_COMPLETED, wait
 
-        from .batch import batch_size, run_batch
+        from .batch import batch_size, run_batch, run_batch_noting
 
         jobs = max(1, min(self.jobs or os.cpu_count() or 1, count))
         folder = str(out) if keep_runs else None
@@ -156,15 +171,16 @@ class LocalRunner(Runner):
             running: dict = {}
             while True:
                 for chunk in itertools.islice(chunks, IN_FLIGHT * jobs - len(running)):
-                    future = pool.submit(run_batch, [case for _, case in chunk], folder,
-                                         plots)
+                    future = pool.submit(run_batch_noting, [case for _, case in chunk],
+                                         folder, plots)
                     running[future] = chunk
                 if not running:
                     break
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
                 for future in done:
-                    for (index, case), row in zip(running.pop(future), future.result(),
-                                                  strict=False):
+                    rows, notices = future.result()
+                    self.say(notices)
+                    for (index, case), row in zip(running.pop(future), rows, strict=False):
                         finished(index, case, row)
         except BaseException:
             self.stop()
@@ -264,10 +280,12 @@ class DaskRunner(Runner):
             for future in running:
                 chunk = futures.pop(future)
                 try:
-                    done = future.result()
+                    done, notices = future.result()
                 except Exception as exc:  # a worker died twice: a row a case, the rest go on
                     done = [({"case": c.name, "status": "error", "message": "Dask worker "
                               f"failed: {type(exc).__name__}: {exc}"}, {}) for _, c in chunk]
+                    notices = []
+                self.say(notices)
                 for (index, case), (row, files) in zip(chunk, done, strict=False):
                     if files:
                         _save_files(out / case.name, files)
@@ -292,17 +310,18 @@ class DaskRunner(Runner):
 
 
 def _run_batch_remote(cases, bundles: dict, plots: bool | None, keep_runs: bool
-                      ) -> list[tuple[dict, dict[str, bytes]]]:
+                      ) -> tuple[list[tuple[dict, dict[str, bytes]]], list[Warning]]:
     """Run a batch of ``(case, bundle digest)`` pairs on a Dask worker, each from its bundle
     (``bundles``: digest → :class:`tdbs.bundle.Bundle`, unpacked into this machine's cache
     if not there yet), into scratch folders when the study keeps its runs; return each
-    case's row and its run's files, naming the client's paths."""
+    case's row and its run's files, naming the client's paths, and the notices the batch
+    gave."""
     import contextlib
     import tempfile
 
-    from .batch import run_batch
+    from .batch import run_batch_noting
 
-    out = []
+    out, said = [], []
     with contextlib.ExitStack() as stack:
         scratch = (stack.enter_context(tempfile.TemporaryDirectory(prefix="tdbs-case-"))
                    if keep_runs else None)
@@ -313,7 +332,9 @@ def _run_batch_remote(cases, bundles: dict, plots: bool | None, keep_runs: bool
                 local = case if packed is None else replace(case,
                                                             config=str(packed.local(
                                                                 case.config, root)))
-                row = run_batch([local], scratch, plots)[0]
+                rows, notices = run_batch_noting([local], scratch, plots)
+                row = rows[0]
+                said += [n for n in notices if str(n) not in map(str, said)]
             files = {}
             folder = None if scratch is None else Path(scratch) / case.name
             if folder is not None and folder.is_dir():
@@ -326,7 +347,7 @@ def _run_batch_remote(cases, bundles: dict, plots: bool | None, keep_runs: bool
             out.append((row, files))
             if row.get("status") == "interrupted":
                 break
-    return out
+    return out, said
 
 
 def _save_files(folder: Path, files: dict[str, bytes]) -> None:

@@ -4,6 +4,7 @@ between cases changes no run, and an edited robot is loaded again."""
 import shutil
 
 import numpy as np
+import pytest
 from conftest import CONFIGS, ELBOW
 
 from tdbs.batch import batch_size, batches
@@ -105,3 +106,53 @@ def test_a_study_streams_its_rows_with_few_cases_in_flight(tmp_path, monkeypatch
     sweep.run_cases(cases, tmp_path / "a", jobs=2, keep_runs=False,
                     sink=lambda i, row: resumed.__setitem__(i, row))
     assert len(resumed) == 24 and all(r.get("resumed") for r in resumed.values())
+
+
+def test_a_worker_batch_sends_its_notices_back_once_and_shows_none(monkeypatch):
+    """The class: a notice given in a worker process (a Dask worker's log, a pool process's
+    stderr) reached nobody, or reached the terminal once per worker. run_batch_noting keeps
+    tdbs's notices (once each, printed nowhere) for the runner to say."""
+    import warnings
+
+    from tdbs import batch
+    from tdbs.batch import run_batch_noting
+    from tdbs.errors import RunNotice
+    from tdbs.sweep import Case
+
+    odd = (("simulation.duration", 0.0503),)   # 50.3 periods: a RunNotice in each case
+    cases = [Case(str(CONFIGS / "elbow.yaml"), odd, f"c{i}") for i in range(2)]
+    with warnings.catch_warnings(record=True) as shown:
+        warnings.simplefilter("always")        # each case warns: the batch keeps one
+        rows, notices = run_batch_noting(cases, None)
+        warnings.warn("not a notice", UserWarning, stacklevel=2)   # shown as before
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    assert len(notices) == 1 and isinstance(notices[0], RunNotice)
+    assert "50.3 control periods" in str(notices[0])
+    assert [str(w.message) for w in shown] == ["not a notice"]
+
+    # while a batch collects, a warning that is not a notice is shown as it was
+    def warning_batch(cases, out, plots=None):
+        warnings.warn(RunNotice("a notice"), stacklevel=2)
+        warnings.warn("numpy's, say", RuntimeWarning, stacklevel=2)
+        return [{"case": "c", "status": "ok"}]
+
+    monkeypatch.setattr(batch, "run_batch", warning_batch)
+    with warnings.catch_warnings(record=True) as shown:
+        warnings.simplefilter("always")
+        assert batch.run_batch_noting([], None)[1][0].args == ("a notice",)
+    assert [(w.category, str(w.message)) for w in shown] == [(RuntimeWarning, "numpy's, say")]
+
+
+@pytest.mark.slow          # two worker processes started: 3-9 s
+def test_a_study_on_two_workers_says_each_notice_once(tmp_path):
+    import warnings
+
+    from tdbs.errors import RunNotice
+    from tdbs.montecarlo import run_montecarlo
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run_montecarlo(CONFIGS / "elbow_montecarlo.yaml", tmp_path, samples=4, seed=0,
+                       fixed=[("simulation.duration", 0.0503)], jobs=2)
+    said = [w for w in caught if issubclass(w.category, RunNotice)]
+    assert len(said) == 1, [str(w.message) for w in said]

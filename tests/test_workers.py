@@ -189,6 +189,23 @@ def test_a_sweep_of_two_configs_one_naming_a_shipped_robot(cluster, tmp_path):
     assert figures(tmp_path / "dask") == figures(tmp_path / "local")
 
 
+def test_a_notice_given_on_a_worker_is_said_once_by_the_client(cluster, tmp_path):
+    """The class: a notice given on a Dask worker went to the worker's log only (raw, with
+    its source line); it comes back with the rows and the client says it once."""
+    import warnings
+
+    from tdbs.errors import RunNotice
+
+    address, client, cache, on_worker = cluster
+    paths = _study_inputs(client)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run_montecarlo(paths["mc"], tmp_path / "dask", samples=6, seed=4,
+                       fixed=[("simulation.duration", 0.0503)], scheduler=address)
+    said = [str(w.message) for w in caught if issubclass(w.category, RunNotice)]
+    assert len(said) == 1 and "50.3 control periods" in said[0], said
+
+
 def test_a_tuning_and_a_comparison_give_the_local_tables(cluster, tmp_path):
     """A tuning's generations on one kept connection (and its bundle sent once), and a
     comparison of the paper's two laws: the local tables."""

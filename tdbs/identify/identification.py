@@ -249,14 +249,12 @@ class Identification:
         import io
         import textwrap
 
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from ..plots import figure, legend
 
         lay = self.fit.layout
-        fig, axes = plt.subplots(lay.n, 2, figsize=(11, 1.9 * lay.n + 0.8), squeeze=False,
-                                 sharex=True)
+        fig, axes = figure((11, 1.9 * lay.n + 0.8), nrows=lay.n, ncols=2, squeeze=False,
+                           sharex=True)
+        fig.set_layout_engine("tight", rect=(0, 0.06, 1, 1))
         s, u, a = self.held_out[0], self.predicted_u[0], self.predicted_ddq[0]
         for i, joint in enumerate(lay.joints):
             for ax, measured, predicted, unit, nrmse in (
@@ -269,14 +267,12 @@ class Identification:
                 ax.set_title(f"NRMSE {100 * nrmse:.1f} %", fontsize=8, loc="right")
         for ax in axes[-1]:
             ax.set_xlabel("t [s]")
-        axes[0, 0].legend(fontsize=7)
+        legend(axes[0, 0], fontsize=7)
         fig.suptitle(f"{self.robot.name}: held-out data ({Path(s.source).name})", fontsize=10)
-        fig.tight_layout(rect=(0, 0.06, 1, 1))
         fig.text(0.01, 0.01, textwrap.fill(self.figures_text(), 160), fontsize=6.5,
                  va="bottom")
         buffer = io.BytesIO()
         fig.savefig(buffer, format="png", dpi=90)
-        plt.close(fig)
         return buffer.getvalue()
 
 

@@ -1,5 +1,6 @@
 """The timing report of a real-time run: percentiles of latency and jitter, missed deadlines,
-overruns (the ``realtime`` section of summary.json), and its histogram plot.
+overruns (the ``realtime`` section of summary.json); its histograms are
+:func:`tdbs.plots.plot_timing`.
 
 Per handled period k (sample k at the loop's monotonic time a_k, its release r_k = t_0 + k λ
 where t_0 is when the handshake's command (answering the first sample) was written: the
@@ -24,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["percentiles", "timing_report", "plot_timing", "TIMING_ARRAYS"]
+__all__ = ["percentiles", "timing_report", "about_median", "TIMING_ARRAYS"]
 
 #: the per-period arrays of a real-time run (result.npz), beside those of ``tdbs run``
 TIMING_ARRAYS = ("rt_seq", "rt_jitter", "rt_compute", "rt_round_trip", "rt_missed",
@@ -76,7 +77,7 @@ def timing_report(arrays: dict, *, period: float, lost: int, wall: float, counte
         "period_s": period,
         "deadline_s": deadline * period,
         "latency": percentiles(arrays["rt_round_trip"]),
-        "jitter": percentiles(_about_median(arrays["rt_jitter"])),
+        "jitter": percentiles(about_median(arrays["rt_jitter"])),
         "compute": percentiles(arrays["rt_compute"]),
         "wall_s": wall,
         "periods_span_s": span,
@@ -95,38 +96,8 @@ def _drift(offsets) -> float:
     return float(finite[-1] - np.median(finite)) if finite.size else 0.0
 
 
-def _about_median(values) -> np.ndarray:
+def about_median(values) -> np.ndarray:
+    """|v − median(v)| of ``values`` (the median of the finite ones; NaNs stay NaN)."""
     values = np.asarray(values, dtype=float)
     finite = values[np.isfinite(values)]
     return np.abs(values - np.median(finite)) if finite.size else values
-
-
-def plot_timing(arrays: dict, path, *, period: float, title: str = "", format: str = "png"):
-    """Histograms of the round-trip latency, the jitter and the loop's compute time [µs],
-    with the period and the percentiles marked; written to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
-    for ax, (name, label) in zip(axes, (("rt_round_trip", "round-trip latency"),
-                                        ("rt_jitter", "|jitter − median|"),
-                                        ("rt_compute", "loop compute time")), strict=True):
-        values = (_about_median(arrays[name]) if name == "rt_jitter"
-                  else np.asarray(arrays[name], dtype=float))
-        values = values[np.isfinite(values)] * 1e6
-        if values.size:
-            ax.hist(values, bins=60, log=True, color="C0")
-            for q, style in ((50, ":"), (99, "--"), (99.9, "-.")):
-                ax.axvline(np.percentile(values, q), color="k", ls=style, lw=0.8,
-                           label=f"p{q:g}")
-        ax.axvline(period * 1e6, color="C3", lw=1.0, label="period λ")
-        ax.set_xlabel(f"{label} [µs]")
-        ax.set_ylabel("periods")
-        ax.legend(fontsize=7)
-    fig.suptitle(title or "real-time loop timing")
-    fig.tight_layout()
-    fig.savefig(path, format=format)
-    plt.close(fig)
-    return path

@@ -474,3 +474,24 @@ def test_no_function_over_100_lines_without_a_reason_in_its_docstring():
             for name, lines in _long_functions(path.read_text(encoding="utf-8"))}
     assert not long, (f"{long}: split each at its natural seams, or say in its docstring why "
                       "it is one function over 100 lines")
+
+
+# --- tdbs never changes the user's matplotlib backend ---------------------------------------
+def test_no_module_draws_through_pyplot_or_sets_the_backend():
+    # the class: identify's fit.png and hil's timing plot called matplotlib.use("Agg") and
+    # drew through pyplot, changing a notebook's inline backend; every figure is
+    # tdbs.plots.figure's (its own Agg canvas)
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        for node in ast.walk(_tree(path)):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [f"{node.module}.{a.name}" for a in node.names]
+                     if isinstance(node, ast.ImportFrom) and node.module else [])
+            found += [f"{path.relative_to(PACKAGE)}:{node.lineno} imports {n}" for n in names
+                      if n.startswith("matplotlib.pyplot")]
+            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                    and node.func.attr == "use"
+                    and isinstance(node.func.value, ast.Name)
+                    and node.func.value.id == "matplotlib"):
+                found.append(f"{path.relative_to(PACKAGE)}:{node.lineno} calls matplotlib.use")
+    assert not found, "draw with tdbs.plots.figure instead: " + "; ".join(found)
