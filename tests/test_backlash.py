@@ -41,26 +41,92 @@ def _alternating(result, key="u"):
     return np.abs(np.diff(result.arrays[key][t > 0.75], axis=0)).mean(axis=0) / 2
 
 
+def _margin_runs(changed, factors):
+    """(b* of tdbs check, {factor: the 3.2-s run at factor · b*}) on Simulation 1 with the
+    gear of the module and ``changed``. The runs last 3.2 s so that the error judged after
+    the 1 s transient spans a whole lap of the circle (2.09 s) and with it the point of the
+    path that sets b* (t = 10 s of the check's path; a 1.5-s run judges only the quarter of
+    the circle after t = 1 s)."""
+    gear = [*BACKLASH_GEAR, *changed]
+    found = elbow_margins(gear)["gear backlash"]
+    assert "at 500 Hz" in found.text
+    sets = [*gear, "simulation.duration=3.2"]
+    return found.limit, {f: elbow_run([*sets, f"plant.actuators.all.backlash={f * found.limit}"])
+                         for f in factors}
+
+
 @pytest.mark.slow
-def test_a_backlash_cycle_is_the_describing_functions():
-    # Simulation 1 with gears of 3e7 N·m/rad and 100 N·m·s/rad (stable without backlash,
-    # unstable below 0.47 of that stiffness): the check prints a 500 Hz cycle (a period-2 one)
-    # of 4.44 V per µrad on joint 1, b* = 3.4e-5 rad. Measured on the loaded machine (1.5 s
-    # runs): joint 1's cycle is 33.4 V at b = 1e-5 and 66.8 V at 2e-5, 0.75 of the
-    # prediction (its deflection is not a sinusoid at the Nyquist frequency: one harmonic);
-    # 0.9 b* tracks (27 % of the periods saturated: the path's own voltage adds), 1.5 b* goes
-    # off track (248 mm)
-    found = elbow_margins(BACKLASH_GEAR)["gear backlash"]
-    b_star = found.limit
-    assert 2e-5 < b_star < 5e-5 and "at 500 Hz" in found.text
-    per_rad = 150.0 / b_star                               # joint 1's: it sets b*
+def test_the_backlash_margin_is_sharp_where_it_was_developed():
+    # gears of 3e7 N·m/rad, 100 N·m·s/rad: the check prints b* = 3.71e-5 rad from the exact
+    # sampled loop (tdbs/gap_loop.py; measured on the loaded machine); at 0.9 b* the run
+    # tracks (4.2 mm after the transient), at 1.1 b* it goes off track (26.7 mm), both
+    # joints in the 500 Hz cycle
+    b_star, runs = _margin_runs([], (0.9, 1.1))
+    assert 3.3e-5 < b_star < 4.2e-5
+    for run in runs.values():
+        assert np.all(_alternating(run) > 50.0)
+    assert runs[0.9].summary["status"] == "ok", runs[0.9].summary
+    assert runs[1.1].summary["status"] == "off_track", runs[1.1].summary
+
+
+@pytest.mark.slow
+def test_past_the_backlash_margin_only_a_gear_the_cycle_leaves_out_tracks():
+    # the check of it, with the backstepping gain μ halved: b* = 3.60e-5 rad. b* is where the
+    # loop with every gear in the cycle leaves the tolerance; a gear that carries a steady
+    # torque may stay pressed on its side instead (its rest is stable: the loop at full
+    # stiffness), and the run may never put it in the cycle. Measured: 0.9 b* tracks (9.7 mm,
+    # both joints cycling); 1.1 b* tracks too (9.5 mm) with joint 2 out of the cycle
+    # (8.9 V against 115 V); 1.14 b* and 1.2 b* go off track (both cycling). Not sharp at
+    # 1.1: the run's boundary is 1.1–1.14 b* (docs/beyond.md)
+    b_star, runs = _margin_runs(["controller.mu=5"], (0.9, 1.1, 1.2))
+    assert 3.2e-5 < b_star < 4.0e-5
+    assert runs[0.9].summary["status"] == "ok", runs[0.9].summary
+    past = runs[1.1]
+    if past.summary["status"] == "ok":          # only with a gear left out of the cycle
+        assert min(_alternating(past)) < 20.0, _alternating(past)
+    assert runs[1.2].summary["status"] == "off_track", runs[1.2].summary
+
+
+@pytest.mark.slow
+def test_a_backlash_cycle_scales_with_its_width_at_the_exact_loops_voltage():
+    # below the voltage limit the cycle is the exact loop's: a period-2 one (500 Hz), its
+    # voltage in proportion to b. Measured (1.5 s runs): joint 1 alternates by 33.4 V at
+    # b = 1e-5 and 66.8 V at 2e-5; the exact loop at t = 10 s of the path, with the gears'
+    # steady torque, 3.33 V per µrad (the describing function said 4.44)
+    from tdbs.gap_loop import GapLoop
+
     sets = [*BACKLASH_GEAR, "simulation.duration=1.5"]
-    runs = {b: elbow_run([*sets, f"plant.actuators.all.backlash={b}"])
-            for b in (1e-5, 2e-5, 0.9 * b_star, 1.5 * b_star)}
+    runs = {b: elbow_run([*sets, f"plant.actuators.all.backlash={b}"]) for b in (1e-5, 2e-5)}
     small, double = (_alternating(runs[b])[0] for b in (1e-5, 2e-5))
     assert double == pytest.approx(2 * small, rel=0.05)      # the cycle scales with b
-    assert small == pytest.approx(per_rad * 1e-5, rel=0.35)  # the describing function's
     _, f = oscillation(runs[1e-5], (0.75, 1.5))
     assert f == pytest.approx(500.0, rel=0.02)
-    assert runs[0.9 * b_star].summary["status"] == "ok"
-    assert runs[1.5 * b_star].summary["status"] == "off_track"
+    loop, J, at, voltage, torque = _path_point(BACKLASH_GEAR, 10.0)
+    gap = GapLoop(loop, J, None, 1e-5, voltage, torque, np.inf)
+    state = gap.run(gap.kicked(), 200)[0]
+    commands = gap.run(state, 100)[1]
+    predicted = np.abs(np.diff(commands, axis=0)).mean(axis=0)[0] / 2
+    assert small == pytest.approx(predicted, rel=0.1)
+
+
+def _path_point(sets, at):
+    """(ArmLoop, J, time, the path's voltage [V], the gears' steady torque [N·m]) of tdbs
+    check's point nearest ``at`` [s] on Simulation 1 with ``sets``."""
+    from conftest import CONFIGS
+
+    from tdbs import build, load_config
+    from tdbs.check import _tdc_parts, check
+    from tdbs.check_actuators import _backlash_inputs
+    from tdbs.config import parse_overrides
+    from tdbs.margins import path_margins
+
+    experiment = build(load_config(CONFIGS / "elbow.yaml", parse_overrides(sets)))
+    path = check(experiment, samples=100).samples
+    D_hat_of, K_hat, _, _ = _tdc_parts(experiment.controller, experiment.q0)
+    loops = path_margins(experiment, D_hat_of, K_hat, path["q"], path["t"])["loops"]
+    _, _, voltages, torques, _ = _backlash_inputs(
+        experiment, loops, path["t"], {"u": path["u_need"], "dq": path["dq"],
+                                       "ddq": path["ddq"]})
+    k = int(np.argmin([abs(time - at) for _, _, time in loops]))
+    loop, J, time = loops[k]
+    return loop, J, time, voltages[k], torques[k]
