@@ -9,8 +9,9 @@ each call of the compiled loop the random numbers of the frames those periods ma
 drawn from the Python sensors' own generator in its order
 (:meth:`~tdbs.sim.sensors.Sensors.frame_draws`), and :meth:`SensorLink.leave` gives the
 state back, the generator moved on by the frames taken only, before a checkpoint and when
-the compiled loop hands the run back. So a checkpoint, the Python loop taking over at a period out of the ordinary and
-``tdbs continue`` see the sensors of one run, bit for bit, whichever loop read them.
+the compiled loop hands the run back. So a checkpoint, the Python loop taking over at a
+period out of the ordinary and ``tdbs continue`` see the sensors of one run, bit for bit,
+whichever loop read them.
 
 Nothing here imports :mod:`tdbs.sim`: the sensors' public values are read.
 """
