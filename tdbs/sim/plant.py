@@ -110,7 +110,7 @@ class Plant(RebuiltOnCopy, Amplifier):
             or ``compiled`` (raise if it cannot). :attr:`backend` says which runs.
         payload: a :class:`~tdbs.sim.payload.Payload` the plant picks up at its ``time`` [s]
             (from the start at 0), or None. One picked up during the run sets the inertia of
-            the task frame's body at that instant: the Python RK4 runs it.
+            the task frame's body at that instant (:meth:`pick_up`), on either RK4 backend.
 
     ``q`` and ``dq`` read as fresh copies of the state and can be assigned; :attr:`state` is
     the live state vector (q̇, q), updated in place by :meth:`step`. A copy (pickle,
@@ -272,6 +272,13 @@ class Plant(RebuiltOnCopy, Amplifier):
                 rk4.rotor[:len(c)] = self._state[:self._n][c]
                 rk4.rotor[len(c):] = self._state[self._n:][c] + spring_deflection(
                     G, rk4._k, rk4._half)
+
+    def pick_up(self) -> None:
+        """Give the RK4 the dynamics of the step that starts at :attr:`t` (the payload held
+        from its time on, :meth:`Payload.pick_up_in <tdbs.sim.payload.Payload.pick_up_in>`),
+        as :meth:`step` does: the compiled loop calls it before the periods it runs."""
+        if self.payload is not None:
+            self.payload.pick_up_in(self, self._hold)
 
     def step(self, u, steps: int = 1) -> None:
         """Advance ``steps`` RK4 steps of ``dt`` with the command ``u`` [V] held constant
