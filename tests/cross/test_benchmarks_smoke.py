@@ -19,6 +19,7 @@ BENCHMARKS = {
     "bench_studies.py": ("studies", []),
     "bench_memory.py": ("memory", []),
     "bench_identify.py": ("identify", []),
+    "bench_loaded_tests.py": ("loaded_tests", []),
     "bench_realtime.py": ("realtime", []),
     "bench_report_page.py": ("report_page", []),
 }
@@ -64,6 +65,9 @@ def test_benchmark_runs_quick_and_writes_its_results(script, tmp_path):
         assert tune["exit"] == 0 and tune["trials"] == 31 and tune["loops_s"] > 0
     elif name == "identify":
         assert data["wall_s"] > 0 and data["figures"]["kinv_d_error"] < 0.5
+    elif name == "loaded_tests":
+        run = data["runs"][0]
+        assert data["passed_in_a_row"] == 1 and run["exit_code"] == 0 and run["passed"] > 0
     elif name == "report_page":
         assert data["runs"] and all(r["frames"] > 0 and r["bytes"] > 0 and r["peak_rss"] > 0
                                     for r in data["runs"])
