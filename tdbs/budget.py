@@ -7,8 +7,9 @@ error that says the bound and why; a count under it whose estimated cost is larg
 :data:`NOTICE_S` seconds or :data:`NOTICE_BYTES` bytes) is announced in one line on stderr
 before the work starts: how long and how much memory (and disk) it will take.
 
-The per-item costs were measured with the Python backend on the elbow and the Panda (one core
-of a shared 2-core machine); they give the order of magnitude, not a promise.
+The per-item costs were measured on the elbow and the Panda (one core of a shared 2-core
+machine), a run's steps with the backend it will use (the compiled one when it is built, else
+the Python code); they give the order of magnitude, not a promise.
 """
 
 from __future__ import annotations
@@ -46,6 +47,8 @@ FRAME_S, FRAME_B, FRAME_PAGE_B = 0.7e-3, 12e3, 3e3
 PAGE_FRAME_S, PAGE_FRAME_B, PAGE_FRAME_PAGE_B = 4e-6, 200.0, 40.0
 #: a run: start-up (load, build) [s], per integration step [s] and per sample on disk [B]
 RUN_START_S, STEP_S, SAMPLE_DISK_B = 0.3, 1e-4, 300.0
+#: a run's integration step on the compiled backend [s] (Simulation 1: 10 000 steps in 0.06 s)
+COMPILED_STEP_S = 6e-6
 #: a run's line in a study's table on disk (cases.jsonl) [B]
 ROW_DISK_B = 2e3
 #: a run's log in memory, per sample [B] (a 7-joint pose task's: tdbs.config.MAX_SAMPLES)
@@ -75,10 +78,16 @@ def bound_count(count, *, key: str, limit: int, unit: str, why: str,
     return int(number)
 
 
-def run_cost(config) -> tuple[float, float]:
-    """(seconds, samples) of one closed-loop run of a :class:`~tdbs.config.RunConfig`."""
+def run_cost(config, compiled: bool | None = None) -> tuple[float, float]:
+    """(seconds, samples) of one closed-loop run of a :class:`~tdbs.config.RunConfig`, on the
+    compiled backend (``compiled``; None: when it is built and not turned off) or in Python."""
+    if compiled is None:
+        from . import kernel
+
+        compiled = kernel.available()
     samples = config.simulation.duration / config.controller.period
-    return RUN_START_S + samples * config.substeps * STEP_S, samples
+    step = COMPILED_STEP_S if compiled else STEP_S
+    return RUN_START_S + samples * config.substeps * step, samples
 
 
 def announce(what: str, seconds: float, memory: float = 0.0, disk: float = 0.0,

@@ -341,3 +341,16 @@ def test_an_actuator_file_that_is_not_yaml_is_described_in_one_line_never_quoted
     assert "\n" not in message and len(message) < 300 + len(str(folder))
     assert "this is a plain text file" not in message      # a foreign file is never quoted
     assert re.search(r"reads as text of \d+ characters", message)
+
+
+def test_a_runs_estimate_is_of_the_backend_it_will_run_on(monkeypatch):
+    # issue 32: 'tdbs benchmark beyond' announced about 1.4 h for what took 10 min compiled
+    from tdbs import budget, kernel
+
+    config = load_config(CONFIGS / "elbow.yaml")
+    python_s, samples = budget.run_cost(config, compiled=False)
+    compiled_s, _ = budget.run_cost(config, compiled=True)
+    assert samples == 10_000 and compiled_s < python_s / 2
+    assert budget.run_cost(config)[0] == (compiled_s if kernel.available() else python_s)
+    monkeypatch.setenv("TDBS_KERNEL", "0")                 # turned off: the Python code's
+    assert budget.run_cost(config)[0] == python_s
