@@ -85,8 +85,12 @@ def main(argv=None) -> int:
         print(f"run {k}: exit {proc.returncode}, {last.strip('= ')} (wall {wall:.0f} s, "
               f"load {load:.1f})", flush=True)
         if proc.returncode != 0:
-            tail = "\n".join((proc.stdout + proc.stderr).strip().splitlines()[-40:])
-            print(f"run {k} failed; its last lines:\n{tail}")
+            lines = (proc.stdout + proc.stderr).strip().splitlines()
+            # the failures' own section (pytest's '= FAILURES =') first, else the last lines
+            first = next((i for i, line in enumerate(lines) if " FAILURES " in line), None)
+            shown = lines[first:first + 120] if first is not None else lines[-40:]
+            failed = [line for line in lines if line.startswith(("FAILED", "ERROR"))]
+            print(f"run {k} failed:\n" + "\n".join(shown + failed))
             break
     passed = sum(r["exit_code"] == 0 for r in runs)
     print(f"{passed} of {args.runs} run(s) passed in a row with {args.burners} burner(s)")

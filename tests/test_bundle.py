@@ -46,9 +46,10 @@ def test_a_case_runs_from_its_bundle_when_the_client_files_are_gone(tmp_path, mo
     assert names == {"study.yaml", "arm/robot.yaml", "arm/elbow.urdf", "arm/actuators.yaml"}
     shutil.rmtree(client)                       # the worker cannot see the client's folder
     assert not (client / "study.yaml").exists()
-    remote = _run_batch_remote([(Case(config, case.overrides, case.name), packed.digest)],
-                               {packed.digest: packed}, False, False)
+    remote, notices = _run_batch_remote([(Case(config, case.overrides, case.name),
+                                          packed.digest)], {packed.digest: packed}, False, False)
     (row, files), = remote
+    assert all(isinstance(n, Warning) for n in notices)
     assert files == {}
     assert _figures(row) == _figures(local)     # the same figures, bit for bit
     root = bundle.cache_root() / packed.digest

@@ -96,18 +96,22 @@ def _scenario_block(block: str, scenario: str) -> str:
 def test_the_doc_s_tables_are_the_benchmark_s_output(tmp_path, monkeypatch):
     """The first scenario of each block, rerun alone (a suite of that one scenario): sample i
     of a scenario draws from rng([seed, i]) and its paired tests are its own, so its lines
-    and its table are the whole suite's. The whole commands take 50 min in Python (the doc's
-    own figures); this reruns 150 of their 480 runs, on both cores (the tables do not depend
-    on --jobs)."""
+    and its table are the whole suite's, on both cores (the tables do not depend on --jobs)
+    and on the backend the doc's command names."""
     import yaml
 
     from tdbs.benchmark.suite import suite_path
     from tdbs.cli import main
 
-    monkeypatch.setenv("TDBS_KERNEL", "0")      # as the doc's commands ran: Python throughout
     outputs, tables = _blocks()
+    text = DOC.read_text(encoding="utf-8")
     for n, (args, block) in enumerate(outputs):
         words = shlex.split(args)
+        # as the doc's command ran: 'TDBS_KERNEL=0 tdbs benchmark ARGS' in Python, else on the
+        # compiled backend where it is built (equal to 1e-12 a period, tests/kernel)
+        python = f"TDBS_KERNEL=0 tdbs benchmark {args}\n" in text
+        assert python or f"\ntdbs benchmark {args}\n" in text, args
+        monkeypatch.setenv("TDBS_KERNEL", "0" if python else "1")
         scenario = re.search(r"  (\S+) \(\d+ samples\)", block).group(1)
         suite = yaml.safe_load(suite_path(words[0]).read_text(encoding="utf-8"))
         suite["scenarios"] = {scenario: suite["scenarios"][scenario]}
