@@ -23,9 +23,17 @@ from .run import (
                   tune_gains,
 )
 from .stats import Verdict, cell_figures, holm, paired_tests, ranks
-from .suite import Scenario, Suite, TuneSettings, load_suite, shipped_suites, suite_path
+from .suite import (
+                  Scenario,
+                  Suite,
+                  TuneSettings,
+                  load_suite,
+                  shipped_suites,
+                  suite_label,
+                  suite_path,
+)
 
 __all__ = ["run_benchmark", "make_cases", "tune_gains", "is_benchmark", "load_suite",
-           "suite_path", "shipped_suites", "Suite", "Scenario", "TuneSettings",
+           "suite_path", "suite_label", "shipped_suites", "Suite", "Scenario", "TuneSettings",
            "cell_figures", "paired_tests", "holm", "ranks", "Verdict", "BENCHMARK",
            "LEADERBOARD", "ENVELOPES", "GAINS", "WORST"]

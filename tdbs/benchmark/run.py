@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import ConfigError, OutputExists
 from . import _studies
 from .stats import cell_figures, paired_tests, ranks
-from .suite import Suite, load_suite
+from .suite import Suite, load_suite, suite_label
 
 __all__ = ["run_benchmark", "make_cases", "tune_gains", "is_benchmark", "BENCHMARK",
            "LEADERBOARD", "ENVELOPES", "GAINS", "WORST", "CSV_COLUMNS"]
@@ -325,7 +325,7 @@ def run_benchmark(suite, out, *, samples: int | None = None, tune_trials: int | 
     from ..atomic import atomic_write_text
     from ..results import jsonable
 
-    meta = {"suite": suite.source, "name": suite.name, "samples": samples,
+    meta = {"suite": suite_label(suite), "name": suite.name, "samples": samples,
             "tune_trials": trials, "spec": _spec(suite), "runs": len(cases),
             "interrupted": len(interrupted),
             "timing": {"wall_s": time.perf_counter() - wall, "runs_s": loops,

@@ -20,7 +20,8 @@ from .._yaml import Strict, read_yaml, validate
 from ..config import SampledParameter
 from ..errors import ConfigError
 
-__all__ = ["Suite", "Scenario", "TuneSettings", "load_suite", "suite_path", "shipped_suites"]
+__all__ = ["Suite", "Scenario", "TuneSettings", "load_suite", "suite_path", "shipped_suites",
+           "suite_label"]
 
 #: a scenario's or an entry's name: it names the cases and folders
 Name = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_-]*$")]
@@ -112,6 +113,15 @@ def suite_path(text) -> Path:
     if path.name == str(text) and not path.suffix and not path.exists():
         return shipped_suites().get(str(text), path)
     return path
+
+
+def suite_label(suite: Suite) -> str:
+    """How a results file names ``suite``: a shipped suite by its name (its path is only this
+    install's), another by the path it was read from."""
+    shipped = shipped_suites().get(suite.name)
+    if shipped is not None and Path(suite.source).resolve() == shipped.resolve():
+        return suite.name
+    return suite.source
 
 
 def load_suite(text) -> Suite:

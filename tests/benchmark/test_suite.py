@@ -20,6 +20,15 @@ def test_the_shipped_suites_load_and_name_their_scenarios():
     assert plan["waiting"] == {}       # every model they waited for is built
 
 
+def test_a_shipped_suite_is_named_in_results_by_its_name_not_by_this_install_s_path(tmp_path):
+    from tdbs.benchmark import suite_label
+
+    assert suite_label(load_suite("beyond")) == "beyond"     # benchmark.json travels
+    copy = tmp_path / "beyond.yaml"
+    copy.write_text(shipped_suites()["beyond"].read_text())
+    assert suite_label(load_suite(copy)) == str(copy)          # a user's file: its path
+
+
 def test_a_misspelt_key_is_named_with_its_line(tmp_path):
     path = write_suite(tmp_path, TINY.replace("samples: 3", "sampels: 3"))
     with pytest.raises(ConfigError) as err:
