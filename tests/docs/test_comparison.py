@@ -4,13 +4,15 @@
 ``<!-- benchmark-table: ARGS SCENARIO -->`` line heads is that scenario's rows of the
 ``leaderboard.csv`` it writes, as :func:`table` lays them out. The slow test runs the
 commands (minutes: CI's slow stage); the fast one checks that the blocks are there and well
-formed."""
+formed. A ``<!-- benchmark-side-by-side: A B -->`` table sets two committed leaderboards of
+``benchmarks/results/`` beside each other (:func:`side_by_side`), rebuilt from them here."""
 
 from __future__ import annotations
 
 import contextlib
 import csv
 import io
+import json
 import re
 import shlex
 
@@ -20,6 +22,8 @@ from conftest import REPO
 DOC = REPO / "docs" / "comparison.md"
 OUTPUT = re.compile(r"<!-- benchmark-output: (.+?) -->\n```text\n(.*?)```", re.S)
 TABLE = re.compile(r"<!-- benchmark-table: (.+?) (\S+) -->\n((?:\|.*\n)+)")
+SIDE = re.compile(r"<!-- benchmark-side-by-side: (\S+) (\S+) -->\n((?:\|.*\n)+)")
+RESULTS = REPO / "benchmarks" / "results"
 
 
 def ranking(printed: str) -> str:
@@ -63,6 +67,32 @@ def table(rows: list[dict], scenario: str) -> str:
     return "\n".join(out) + "\n"
 
 
+def _cell(row: dict) -> str:
+    """'rank. median' in mm to three digits (' (failures %)' where any), or 'stopped'."""
+    value = row["max_error_after_transient_median_m"]
+    text = "stopped" if value in ("", "nan") else f"{1e3 * float(value):.3g}"
+    failures = 100 * float(row["failure_rate"])
+    return f"{row['rank']}. {text}" + (f" ({failures:.0f} %)" if failures > 0 else "")
+
+
+def side_by_side(before: list[dict], after: list[dict], spec: dict) -> str:
+    """Controllers × scenarios in the suite's order (``spec``, benchmark.json's), each cell
+    'before → after' (two leaderboard.csv's rows)."""
+    a = {(r["scenario"], r["controller"]): r for r in before}
+    b = {(r["scenario"], r["controller"]): r for r in after}
+    scenarios, controllers = list(spec["scenarios"]), spec["controllers"]
+    lines = ["| controller | " + " | ".join(scenarios) + " |",
+             "| --- |" + " ---: |" * len(scenarios)]
+    lines += [f"| {c} | " + " | ".join(f"{_cell(a[s, c])} → {_cell(b[s, c])}"
+                                       for s in scenarios) + " |" for c in controllers]
+    return "\n".join(lines) + "\n"
+
+
+def _leaderboard(folder: str) -> list[dict]:
+    with open(RESULTS / folder / "leaderboard.csv", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
 def _blocks():
     text = DOC.read_text(encoding="utf-8")
     return OUTPUT.findall(text), TABLE.findall(text)
@@ -78,6 +108,27 @@ def test_the_doc_has_the_benchmark_s_blocks_and_names_their_commands():
     assert {args for args, _, _ in tables} <= {args for args, _ in outputs}
     for _, _, block in tables:
         assert block.startswith("| rank | controller |")
+
+
+def test_a_side_by_side_table_is_its_two_committed_leaderboards():
+    text = DOC.read_text(encoding="utf-8")
+    found = SIDE.findall(text)
+    assert found
+    for before, after, doc_table in found:
+        spec = json.loads((RESULTS / before / "benchmark.json").read_text())["spec"]
+        built = side_by_side(_leaderboard(before), _leaderboard(after), spec)
+        assert doc_table == built, (before, after)
+
+
+def test_the_beyond_tables_are_the_committed_leaderboard_s_rows():
+    """The pasted beyond tables and benchmarks/results/benchmark_beyond_100/ are one run."""
+    rows = _leaderboard("benchmark_beyond_100")
+    _, tables = _blocks()
+    beyond = [(scenario, block) for args, scenario, block in tables
+              if args == "beyond --samples 100 --jobs 2"]
+    assert beyond
+    for scenario, block in beyond:
+        assert table(rows, scenario) == block, scenario
 
 
 def _scenario_block(block: str, scenario: str) -> str:
