@@ -71,3 +71,4 @@ tune:
   objective: late
   seed: 0
   scenario: montecarlo
+  robust: 0                     # --tune-robust N: each trial over N held-out samples too

@@ -49,3 +49,4 @@ tune:
   objective: late               # the max error after the transient, no period at the limit
   seed: 0
   scenario: circle              # the nominal scenario the gains are tuned on
+  robust: 0                     # --tune-robust N: each trial over N held-out samples too

@@ -159,7 +159,7 @@ def _score(index: int, gains: dict, runs: list[dict], objective: str = "late") -
 
 @locks_study
 def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
-         robust: int = 0, objective: str = "late", jobs: int | None = None,
+         robust=0, objective: str = "late", jobs: int | None = None,
          scheduler: str | None = None, force: bool = False, progress=None,
          keep_runs: bool = False) -> dict:
     """Tune the controller's gains of the config ``path`` (see the module's docstring) into
@@ -172,7 +172,9 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
         seed: the search's seed (the same seed, the same trials and gains).
         fixed: ``(key.path, value)`` overrides of every trial (``--set``).
         ranges: ``{gain: (low, high)}`` in place of :data:`DEFAULT_RANGES` (low > 0).
-        robust: score each trial over N Monte Carlo samples too (the config's section).
+        robust: score each trial over N Monte Carlo samples too (the config's section), or
+            over the given samples: a list of ``((key.path, value), ...)`` overrides each
+            (:func:`tdbs.benchmark.tune_gains` draws them apart from its own samples).
         objective: ``late`` (the error after the transient) or ``max`` (over the whole run).
         keep_runs: also write each trial's run folder (by default only ``cases.jsonl``).
 
@@ -200,7 +202,9 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
     _check_objective(config, objective)
     from . import budget
 
-    per_trial = 1 + max(robust, 0)
+    given = None if isinstance(robust, int) else [tuple(s) for s in robust]
+    robust = len(given) if given is not None else max(robust, 0)
+    per_trial = 1 + robust
     trials = budget.bound_count(trials, key="--trials", unit="trials",
                                 limit=budget.MAX_RUNS // per_trial, why=(
                                     f"each trial is {per_trial} run{'s' if robust else ''} "
@@ -216,8 +220,8 @@ def tune(path, out, *, trials: int = 60, seed: int = 0, fixed=(), ranges=None,
         raise ConfigError(f"no gains can help: {tde.text} at t = {tde.time:.3f} s (tdbs check)",
                           file=config.source, key="uncertainty",
                           hint="the estimated inertia or torque constant is too far off")
-    samples = []
-    if robust:
+    samples = given or []
+    if robust and given is None:
         from .montecarlo import make_samples
 
         _, cases, _ = make_samples(path, robust, seed, list(fixed))

@@ -108,6 +108,25 @@ def test_a_robust_tuning_scores_each_trial_by_its_worst_sample(tmp_path):
         assert row["max_error_after_transient_m"] == worst
 
 
+# about 8 s, as above
+@pytest.mark.slow
+def test_a_robust_tuning_over_given_samples_runs_each_trial_on_each_of_them(tmp_path):
+    """The samples a benchmark hands over (tdbs.benchmark.tune_gains): the config needs no
+    montecarlo section, each trial runs once nominal and once per sample, as given."""
+    given = [(("uncertainty.mass", 0.7),), (("uncertainty.mass", 1.1),)]
+    report = tune(CONFIGS / "elbow.yaml", tmp_path / "r", trials=15, seed=0,
+                  fixed=[("simulation.duration", 1.0)], robust=given, jobs=2, keep_runs=True)
+    from tdbs.results import Result
+
+    assert report["robust_samples"] == 2
+    row = report["trials"][1]
+    runs = [Result.load(tmp_path / "r" / f"trial_{row['trial']:05d}{suffix}")
+            for suffix in ("", "_s001", "_s002")]
+    assert [r.summary["config"]["uncertainty"]["mass"] for r in runs] == [0.9, 0.7, 1.1]
+    assert row["max_error_after_transient_m"] == max(
+        r.summary["max_error_after_transient_m"] for r in runs)
+
+
 @pytest.mark.parametrize("kind,gains", [("tdc_backstepping", ("mu", "sigma", "rho")),
                                         ("computed_torque", ("kp", "kd")),
                                         ("jacobian_transpose_pd", ("kp", "kd")),

@@ -3,7 +3,9 @@ and paired tests (docs/benchmark.md).
 
 - :mod:`~tdbs.benchmark.suite`: the suite file (controllers, scenarios, uncertainty, tuning
   budget), validated like a run configuration; shipped suites by name;
-- :mod:`~tdbs.benchmark.run`: the cases, the fair gains, the leaderboard;
+- :mod:`~tdbs.benchmark.cases`: each scenario's cases for each entry and sample;
+- :mod:`~tdbs.benchmark.gains`: the fair gains, tuned under one budget and frozen;
+- :mod:`~tdbs.benchmark.run`: running the cases, resumable, and the leaderboard;
 - :mod:`~tdbs.benchmark.stats`: a cell's figures and intervals, a scenario's paired tests.
 
 The page of a benchmark folder is :mod:`tdbs.report.benchmark` (``tdbs report DIR``).

@@ -30,6 +30,8 @@ import numpy as np
 
 from ..errors import ConfigError, OutputExists
 from . import _studies
+from .cases import make_cases
+from .gains import GAINS, tune_gains
 from .stats import cell_figures, paired_tests, ranks
 from .suite import Suite, load_suite, suite_label
 
@@ -37,8 +39,7 @@ __all__ = ["run_benchmark", "make_cases", "tune_gains", "is_benchmark", "BENCHMA
            "LEADERBOARD", "ENVELOPES", "GAINS", "WORST", "CSV_COLUMNS"]
 
 #: the files of a benchmark folder (``BENCHMARK`` marks one)
-BENCHMARK, LEADERBOARD, ENVELOPES, GAINS = ("benchmark.json", "leaderboard",
-                                            "envelopes.json", "gains.json")
+BENCHMARK, LEADERBOARD, ENVELOPES = "benchmark.json", "leaderboard", "envelopes.json"
 #: the folder of the worst samples' runs
 WORST = "worst"
 
@@ -53,198 +54,56 @@ _KEPT = ("status", "message", "tolerance_m", "max_error_after_transient_m", "rms
          "electrical_energy_J", "error_profile_m")
 
 
-def _strings(pairs) -> list[str]:
-    return [f"{k}={json.dumps(v)}" for k, v in pairs]
-
-
-def _sampled(spec: dict, seed: int, samples: int) -> list[tuple]:
-    """The sampled overrides of each sample of a scenario sampling ``spec`` (one empty
-    sample when it samples nothing): sample i draws from ``rng([seed, i])``, the same for
-    every entry."""
-    from ..config import MonteCarloConfig
-
-    if not spec:
-        return [()]
-    mc = MonteCarloConfig(parameters=spec)
-    return [tuple(_studies.sample_values(mc, seed, i).items()) for i in range(samples)]
-
-
-def _check_sampled(suite: Suite, scenario: str, path: Path, fixed) -> dict:
-    """The keys sampled on ``scenario``, each checked: both bounds are valid values of the
-    scenario's config."""
-    from ..config import load_config
-
-    spec = suite.sampled(scenario, load_config(path, fixed))
-    where = ("uncertainty" if suite.scenarios[scenario].uncertainty is None
-             else f"scenarios.{scenario}.uncertainty")
-    for key, p in spec.items():
-        for bound in (p.low, p.high):
-            try:
-                load_config(path, [*fixed, (key, bound)])
-            except ConfigError as exc:
-                raise ConfigError(f"{bound} is not a valid value of {path.name}: {exc.message}",
-                                  file=suite.source, key=f"{where}.{key}",
-                                  hint="sample a numeric key of the run configuration, "
-                                       "within its valid range") from None
-    return spec
-
-
-def _entry_sets(suite: Suite, gains: dict) -> list[str]:
-    """``ENTRY.key=value`` of every entry's gains (:func:`tdbs.compare.make_cases`' form)."""
-    out = []
-    for entry in suite.controllers:
-        for key, value in gains.get(entry, {}).items():
-            out.append(f"{entry}.{key}={json.dumps(value)}")
-    return out
-
-
-def _scenario_cases(suite: Suite, scenario: str, gains: dict):
-    """The entries' cases of one scenario (no sample yet), and the scenario's config path."""
-    path = suite.config_path(scenario)
-    sets = _strings(suite.scenarios[scenario].set.items())
-    try:
-        cases = _studies.entry_cases(path, suite.controllers, [*sets, *_entry_sets(suite,
-                                                                                   gains)])
-    except ConfigError as exc:
-        raise _suite_error(suite, scenario, exc) from None
-    return cases, path
-
-
-def _suite_error(suite: Suite, scenario: str, exc: ConfigError,
-                 entry: str | None = None) -> ConfigError:
-    """An error of a scenario's config, its overrides or an entry's gains, as the suite's
-    key that caused it: ``scenarios.S.set.KEY``, ``gains.ENTRY.KEY``, ``controllers`` or
-    ``scenarios.S.config``."""
-    key, message = exc.key or "", exc.message.removeprefix("from --set: ")
-    gain = key.removeprefix("controller.")
-    if key == "--controllers":
-        where = "controllers"
-    elif key in suite.scenarios[scenario].set:
-        where = f"scenarios.{scenario}.set.{key}"
-    elif entry is not None and key.startswith("controller.") and gain in suite.gains.get(
-            entry, {}):
-        where = f"gains.{entry}.{gain}"
-    elif not key:
-        where = f"scenarios.{scenario}.config"
-    else:                                           # a key of the scenario's config itself
-        where = f"scenarios.{scenario}.config"
-        message = f"{Path(exc.file or '').name}: key '{key}': {message}"
-    return ConfigError(message, file=suite.source, key=where, hint=exc.hint)
-
-
-def make_cases(suite: Suite, samples: int, gains: dict | None = None) -> dict:
-    """Every case of the benchmark: ``{scenario: {entry: [cases by sample]}}``, and the
-    scenarios waiting for a model (their ``requires`` and why). ``gains``: each entry's
-    ``{controller key: value}`` (None: the suite's matched gains)."""
-    gains = _matched(suite) if gains is None else gains
-    from ..config import load_config
-
-    plan, waiting = {}, {}
-    for scenario, spec in suite.scenarios.items():
-        try:
-            cases, path = _scenario_cases(suite, scenario, gains)
-        except ConfigError as exc:
-            if spec.requires:                 # its keys do not exist yet: said, not run
-                waiting[scenario] = f"needs {spec.requires} ({exc.message})"
-                continue
-            raise
-        for entry, case in zip(suite.controllers, cases, strict=True):
-            try:                          # each entry's section and gains, before any run
-                load_config(case.config, case.overrides)
-            except ConfigError as exc:
-                if spec.requires:
-                    waiting[scenario] = f"needs {spec.requires} ({exc.message})"
-                    break
-                raise _suite_error(suite, scenario, exc, entry) from None
-        if scenario in waiting:
-            continue
-        sampled = _check_sampled(suite, scenario, path, cases[0].overrides)
-        draws = _sampled(sampled, suite.seed, samples)
-        plan[scenario] = {case.name: [
-            _studies.Case(case.config, case.overrides + draw, f"{scenario}.{case.name}.{i:05d}")
-            for i, draw in enumerate(draws)] for case in cases}
-    return {"cases": plan, "waiting": waiting}
-
-
-# --- fair gains -------------------------------------------------------------------------------
-def _matched(suite: Suite) -> dict:
-    """Each entry's gains before tuning: the suite's ``gains`` (its matched gains)."""
-    return {entry: dict(suite.gains.get(entry, {})) for entry in suite.controllers}
-
-
-def tune_gains(suite: Suite, out: Path, trials: int, *, jobs=None, scheduler=None,
-               force: bool = False, progress=None, log=None) -> dict:
-    """Each entry's gains: tuned by ``tdbs tune`` on the nominal scenario under one budget
-    (``trials``, the suite's objective and seed, no period at the voltage limit), or the
-    matched ones with no budget. Written to ``gains.json``; a tuning already there with the
-    same budget and the same entry is read back, not run again.
-
-    Returns:
-        ``{entry: {"matched": {...}, "tuned": {...} | None, "use": {...}, ...}}``.
-    """
-    from ..atomic import atomic_write_text
-    from ..results import jsonable
-
-    matched = _matched(suite)
-    budget = {"trials": trials, "objective": suite.tune.objective, "seed": suite.tune.seed,
-              "scenario": suite.nominal}
-    path = out / GAINS
-    earlier = {}
-    if path.exists() and not force:
-        try:
-            earlier = json.loads(path.read_text(encoding="utf-8")).get("entries", {})
-        except (OSError, ValueError):
-            earlier = {}
-    entries = {}
-    if trials:
-        cases, _ = _scenario_cases(suite, suite.nominal, matched)
-    for k, entry in enumerate(suite.controllers):
-        record = {"matched": matched[entry], "tuned": None, "use": matched[entry],
-                  "budget": budget}
-        old = earlier.get(entry)
-        if trials and old and old.get("budget") == budget and old.get("matched") == matched[
-                entry] and old.get("tuned") is not None:
-            entries[entry] = old
-            continue
-        if trials:
-            case = cases[k]
-            if log:
-                log(f"tuning {entry} on {suite.nominal}: {trials} trials")
-            try:
-                report = _studies.tune(case.config, out / "tune" / entry, trials=trials,
-                                       seed=suite.tune.seed, fixed=case.overrides,
-                                       objective=suite.tune.objective, jobs=jobs,
-                                       scheduler=scheduler, force=force, progress=progress)
-            except ConfigError as exc:     # a controller tdbs tune cannot tune: said so
-                record["not_tuned"] = str(exc)
-            else:
-                best = report["best"]
-                record.update(tuned=best, use={**matched[entry], **best},
-                              trials=len(report["trials"]),
-                              tuned_objective_m=report["best_row"]["objective"],
-                              tuned_feasible=report["best_row"]["feasible"],
-                              matched_objective_m=report["baseline"]["objective"],
-                              matched_feasible=report["baseline"]["feasible"])
-        entries[entry] = record
-    atomic_write_text(path, json.dumps(jsonable({"entries": entries}), indent=2) + "\n")
-    return entries
-
-
 # --- the benchmark ----------------------------------------------------------------------------
 def _slim(row: dict) -> dict:
     return {k: row.get(k) for k in _KEPT}
+
+
+def _but_robust(spec: dict) -> dict:
+    """A spec without its ``tune.robust`` (to say when that alone differs)."""
+    tune = {k: v for k, v in spec.get("tune", {}).items() if k != "robust"}
+    return {**spec, "tune": tune}
 
 
 def _spec(suite: Suite) -> dict:
     """What makes two benchmarks of one folder the same (the sample count may grow)."""
     dumped = suite.model_dump(exclude={"samples", "source", "base_dir", "name",
                                        "description"})
+    if not dumped["tune"]["robust"]:     # as a folder of a tdbs before tune.robust has it
+        del dumped["tune"]["robust"]
     return json.loads(json.dumps(dumped, default=str))
+
+
+def _check_folder(out: Path, meta_path: Path, suite: Suite, trials: int, force: bool) -> None:
+    """Refuse a folder holding a benchmark of other runs (another suite, other gains), each
+    said with how to resume it."""
+    if meta_path.exists() and not force:
+        try:
+            earlier = json.loads(meta_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            earlier = {}
+        spec, before = _spec(suite), earlier.get("spec") or {}
+        robust = before.get("tune", {}).get("robust", 0)
+        if before != spec and _but_robust(before) == _but_robust(spec):
+            raise OutputExists(f"this folder holds a benchmark with tune.robust {robust}, "
+                               f"not {suite.tune.robust}", file=out,
+                               hint="pass the same --tune-robust to resume it, --force to "
+                                    "run it afresh, or --out another folder")
+        if before != spec:
+            raise OutputExists("this folder holds a benchmark of another suite (or the "
+                               "suite was changed)", file=out,
+                               hint="pass --force to run it afresh, or --out another folder")
+        if earlier.get("tune_trials", trials) != trials:   # other gains: other runs
+            raise OutputExists(f"this folder holds a benchmark with --tune-trials "
+                               f"{earlier['tune_trials']}, not {trials}", file=out,
+                               hint="pass the same --tune-trials to resume it, --force to "
+                                    "run it afresh, or --out another folder")
 
 
 @_studies.locks_study
 def run_benchmark(suite, out, *, samples: int | None = None, tune_trials: int | None = None,
-                  jobs: int | None = None, scheduler: str | None = None, force: bool = False,
+                  tune_robust: int | None = None, jobs: int | None = None,
+                  scheduler: str | None = None, force: bool = False,
                   progress=None, log=None, keep_worst: bool = True) -> dict:
     """Run the suite into ``out`` (see the module doc) and return the leaderboard.
 
@@ -252,6 +111,8 @@ def run_benchmark(suite, out, *, samples: int | None = None, tune_trials: int | 
         suite: a :class:`Suite`, a suite file or a shipped suite's name.
         samples: samples per cell (None: the suite's ``samples``).
         tune_trials: the tuning budget per entry (None: the suite's ``tune.trials``; 0: none).
+        tune_robust: each trial over N held-out samples too (None: the suite's
+            ``tune.robust``).
         jobs, scheduler, force, progress: as :func:`tdbs.sweep.run_cases`.
         log: callable(str) told of each stage, or None.
         keep_worst: run each cell's worst sample again with its run folder kept.
@@ -262,25 +123,20 @@ def run_benchmark(suite, out, *, samples: int | None = None, tune_trials: int | 
     """
     out = Path(out)
     suite = suite if isinstance(suite, Suite) else load_suite(suite)
+    if tune_robust is not None:
+        suite = suite.model_copy(update={"tune": suite.tune.model_copy(
+            update={"robust": int(tune_robust)})})
     samples = suite.samples if samples is None else int(samples)
     trials = suite.tune.trials if tune_trials is None else int(tune_trials)
     if samples < 1:
         raise ConfigError(f"needs at least one sample, got {samples}", key="--samples")
+    from .. import budget
+
+    samples = budget.bound_count(samples, key="--samples", limit=budget.MAX_RUNS,
+                                 unit="samples", why="a cell's samples; tune.robust draws "
+                                 "its own past them")
     meta_path = out / BENCHMARK
-    if meta_path.exists() and not force:
-        try:
-            earlier = json.loads(meta_path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            earlier = {}
-        if earlier.get("spec") != _spec(suite):
-            raise OutputExists("this folder holds a benchmark of another suite (or the "
-                               "suite was changed)", file=out,
-                               hint="pass --force to run it afresh, or --out another folder")
-        if earlier.get("tune_trials", trials) != trials:   # other gains: other runs
-            raise OutputExists(f"this folder holds a benchmark with --tune-trials "
-                               f"{earlier['tune_trials']}, not {trials}", file=out,
-                               hint="pass the same --tune-trials to resume it, --force to "
-                                    "run it afresh, or --out another folder")
+    _check_folder(out, meta_path, suite, trials, force)
     wall = time.perf_counter()
     gains = tune_gains(suite, out, trials, jobs=jobs, scheduler=scheduler, force=force,
                        log=log)

@@ -48,6 +48,9 @@ class TuneSettings(Strict):
     objective: Literal["late", "max"] = "late"   # tdbs tune --objective
     seed: Annotated[int, Field(ge=0)] = 0
     scenario: Name | None = None                 # the nominal scenario; None: the first
+    # each trial scored over N samples of the nominal scenario's uncertainty too, its worst
+    # (tdbs tune --robust), drawn apart from the samples the benchmark runs; 0: nominal only
+    robust: Annotated[int, Field(ge=0)] = 0
 
 
 class Suite(Strict):

@@ -15,6 +15,9 @@ def arguments(p) -> None:
     p.add_argument("--tune-trials", type=count0, metavar="N", help="tune every controller's "
                    "gains with tdbs tune, N trials each, on the nominal scenario (default: "
                    "the suite's tune.trials; 0: the suite's gains as they are)")
+    p.add_argument("--tune-robust", type=count0, metavar="N", help="score each tuning trial "
+                   "over N samples of the nominal scenario's uncertainty too, drawn apart from "
+                   "the benchmark's (default: the suite's tune.robust; 0: the nominal only)")
     add_study(p, "output folder (default runs/benchmark-<suite name>/)", done="runs")
     p.add_argument("--no-worst", dest="worst", action="store_false",
                    help="do not run each cell's worst sample again into worst/")
@@ -43,6 +46,7 @@ def run(args) -> int:
     update, close = progress_bar(runs, "benchmark", unit="run")
     try:
         board = run_benchmark(suite, out, samples=args.samples, tune_trials=args.tune_trials,
+                              tune_robust=args.tune_robust,
                               jobs=args.jobs, scheduler=args.scheduler, force=args.force,
                               progress=update, keep_worst=args.worst,
                               log=lambda text: print(f"  {text}", flush=True))

@@ -99,6 +99,40 @@ def test_the_tuned_gains_are_frozen_in_gains_json_and_reused(tmp_path, monkeypat
     assert calls == []                                    # read back from gains.json
 
 
+def test_a_robust_tuning_scores_over_samples_none_of_which_the_benchmark_runs(tmp_path,
+                                                                              monkeypatch):
+    from benchmark_helpers import write_suite
+
+    from tdbs.benchmark import _studies
+    from tdbs.errors import OutputExists
+
+    suite = write_suite(tmp_path)
+    given = []
+
+    def fake_tune(config, out, **kw):   # the samples each trial is scored over, a result
+        given.append(kw["robust"])
+        kind = dict(kw["fixed"])["controller"]["type"]
+        best = {"mu": 12.0, "sigma": 0.2, "rho": 6.0} if kind == "tdc_backstepping" else {
+            "kp": 700.0, "kd": 50.0}
+        row = {"objective": 1e-3, "feasible": True}
+        return {"best": best, "best_row": row, "baseline": row, "trials": [row] * 21}
+
+    monkeypatch.setattr(_studies, "tune", fake_tune)
+    out = tmp_path / "out"
+    board = run_benchmark(suite, out, jobs=1, tune_trials=20, tune_robust=4, keep_worst=False)
+    assert len(given) == 2 and given[0] == given[1] and len(given[0]) == 4  # one set for all
+    drawn = {tuple(sorted(dict(sample))) for sample in given[0]}
+    assert drawn == {("uncertainty.inertia", "uncertainty.mass")}   # the scenario's keys
+    journal = [json.loads(line) for line in (out / JOURNAL).read_text().splitlines()]
+    run = {tuple(sorted(o for o in r["overrides"] if o.startswith("uncertainty.")))
+           for r in journal}
+    tuned_on = {tuple(sorted(f"{k}={json.dumps(v)}" for k, v in sample)) for sample in given[0]}
+    assert len(run) == 3 and not run & tuned_on   # the 3 samples both scenarios run: none tuned on
+    assert board["gains"]["law34"]["budget"]["robust"] == 4
+    with pytest.raises(OutputExists, match="tune.robust 4, not 0"):
+        run_benchmark(suite, out, jobs=1, tune_trials=20, keep_worst=False)
+
+
 @pytest.mark.slow
 def test_a_dask_cluster_gives_the_same_tables(tiny_benchmark, tmp_path):  # noqa: F811
     distributed = pytest.importorskip("distributed")
