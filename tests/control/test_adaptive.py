@@ -93,7 +93,9 @@ def _exciting_run(elbow, duration, period=4.0, scale=1 / 3, **gains):
     zero-order hold cancels); the (q, s, â) of every period."""
     plant, estimated = (_without_static_friction(r) for r in (elbow.plant, elbow.estimated))
     path = JointFourier(elbow.q0, scale * SINE, scale * COSINE, period, robot=plant)
-    controller = SlotineLiAdaptive(estimated, **gains)
+    # the Python step: the log reads s and â after every period, which the compiled loop keeps
+    # in C++ to the end (tests/kernel/test_task_laws.py holds the two steps equal)
+    controller = SlotineLiAdaptive(estimated, backend="python", **gains)
     log, step = [], controller._step
 
     def logged(t, q, dq, *args):
@@ -107,6 +109,7 @@ def _exciting_run(elbow, duration, period=4.0, scale=1 / 3, **gains):
     run = dataclasses.replace(elbow, config=config, plant=plant, estimated=estimated,
                               controller=controller, trajectory=path).simulate()
     assert run.summary["status"] == "ok" and run.summary["saturation_fraction"] == 0.0
+    assert len(log) >= round(duration / controller.period)     # every period logged
     truth = nominal_parameters(plant, controller.layout) * float(estimated.K[0])
     return controller, path, truth, log
 

@@ -2,11 +2,12 @@
 folder, page by page (slow: CI's 'python -m pytest -m slow').
 
 A wheel is built from this checkout and installed into a new virtual environment (its
-dependencies from the interpreter's site-packages, the checkout itself nowhere on sys.path:
-the test asserts that ``tdbs`` is imported from the environment). Each page of docs/*.md
-then gets an empty folder, and its ```bash blocks (tests/docs/blocks.py) run there in order,
-each as one bash script, with the environment's ``tdbs`` first on PATH. Each command must
-exit 0, or the code its comment promises (``# exit 10``). Blocks marked
+dependencies those of the environment running the tests, through a path file: the checkout
+itself nowhere on sys.path, the test asserts that ``tdbs`` is imported from the new one).
+Each page of docs/*.md then gets an empty folder, and its ```bash blocks
+(tests/docs/blocks.py) run there in order, each as one bash script, with the environment's
+``tdbs`` first on PATH. Each command must exit 0, or the code its comment promises
+(``# exit 10``). Blocks marked
 ``<!-- docs-test: skip WHY -->`` are not run: test_commands.py lists each as a skipped test
 with its reason.
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 import os
 import re
 import shlex
+import site
 import subprocess
 import sys
 import venv
@@ -40,14 +42,32 @@ def installed(tmp_path_factory) -> Path:
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet",
                     "--wheel-dir", str(root / "wheel"), str(REPO)], check=True, cwd=root)
     (wheel,) = (root / "wheel").glob("tdbs-*.whl")
-    venv.create(root / "env", system_site_packages=True, with_pip=False)
+    venv.create(root / "env", with_pip=False)
     python = root / "env" / "bin" / "python"
+    purelib = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig."
+                              "get_paths()['purelib'])"], check=True, capture_output=True,
+                             text=True).stdout.strip()
+    (Path(purelib) / "_test_dependencies.pth").write_text(_dependencies(), encoding="utf-8")
     subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install",
                     "--no-deps", "--no-index", "--quiet", str(wheel)], check=True, cwd=root)
     where = subprocess.run([str(python), "-c", "import tdbs; print(tdbs.__file__)"],
                            check=True, capture_output=True, text=True, cwd=root).stdout
     assert Path(where.strip()).is_relative_to(root / "env"), where   # not the checkout
     return root / "env" / "bin"
+
+
+def _dependencies() -> str:
+    """A path file giving a new environment the dependencies where this session has them (its
+    venv: the base interpreter's site-packages hold none on a clean machine): each folder,
+    appended to sys.path after the environment's own so the wheel's tdbs comes first, then
+    the lines of that folder's own path files (pin's ``cmeel.pth`` puts pinocchio on the
+    path), but for tdbs's (an editable install's finder would import the checkout)."""
+    lines = list(site.getsitepackages())
+    for folder in site.getsitepackages():
+        for pth in sorted(Path(folder).glob("*.pth")):
+            if "tdbs" not in pth.name:
+                lines += pth.read_text(encoding="utf-8").splitlines()
+    return "\n".join(lines) + "\n"
 
 
 def _script(text: str) -> str:
