@@ -44,12 +44,14 @@ def installed(tmp_path_factory) -> Path:
     (wheel,) = (root / "wheel").glob("tdbs-*.whl")
     venv.create(root / "env", with_pip=False)
     python = root / "env" / "bin" / "python"
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install",
+                    "--no-deps", "--no-index", "--quiet", str(wheel)], check=True, cwd=root)
+    # after the install: pip would take the tdbs of this session's environment, seen through
+    # the path file, for the wheel already installed
     purelib = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig."
                               "get_paths()['purelib'])"], check=True, capture_output=True,
                              text=True).stdout.strip()
     (Path(purelib) / "_test_dependencies.pth").write_text(_dependencies(), encoding="utf-8")
-    subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install",
-                    "--no-deps", "--no-index", "--quiet", str(wheel)], check=True, cwd=root)
     where = subprocess.run([str(python), "-c", "import tdbs; print(tdbs.__file__)"],
                            check=True, capture_output=True, text=True, cwd=root).stdout
     assert Path(where.strip()).is_relative_to(root / "env"), where   # not the checkout
