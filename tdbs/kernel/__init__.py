@@ -71,8 +71,8 @@ FEATURES = {
                      "task from the encoders"),
     # the plant's changes during a run it carries
     "loop plant changes": ("payload pickup",),
-    # the amplifier the loop applies: the clip to ±u_max and the delay (not "pwm")
-    "loop amplifier": ("clip", "delay"),
+    # the amplifier the loop applies: the clip to ±u_max, the PWM quantisation and the delay
+    "loop amplifier": ("clip", "pwm", "delay"),
 }
 
 _loaded = None          # the module, once loaded (False: looked for, not there or damaged)

@@ -6,8 +6,8 @@ the compiled backend and the loop has what the run needs (:data:`tdbs.kernel.FEA
 task kind, the path type), the periods run in C++ (``run_loop`` of ``src/loop.cpp``): the
 reference (a circle, line or minimum-jerk path, or a pose around one), the true plant's
 measurement, the sensors (``src/sensors.cpp``, their state and random numbers the Python
-sensors': :mod:`tdbs.kernel.loop_sensors`), the law, the amplifier (clip to ±u_max, and its delay:
-the commands on their way), the log into the simulator's preallocated arrays (the readings,
+sensors': :mod:`tdbs.kernel.loop_sensors`), the law, the amplifier (clip to ±u_max, PWM and its
+delay: the commands on their way), the log into the simulator's preallocated arrays (the readings,
 the armature currents and the pending commands too, where the run has them) and the RK4, in
 the Python loop's order, so the log equals the Python loop's to 1e-12
 (tests/cross/test_backends.py). A payload picked up during the run is the plant's own
@@ -166,6 +166,7 @@ class CompiledLoop:
         link = self._sensors
         native_sensors = None if link is None else link.native
         pickup = _pickup_period(plant, k0, N, period)
+        pwm = plant.pwm_levels                     # (quantum [V], limit [V]) per joint
         every = max(N // 100, 1)
         k, ended = k0, None
         if link is not None:
@@ -185,7 +186,8 @@ class CompiledLoop:
                 done, u_applied = self._run(law, rk4, self.reference, native_sensors,
                                             plant.state, current, pending, delays, *arrays,
                                             k0, k, end, N, period, substeps, plant.dt,
-                                            max_error, plant.u_max, tell_applied, u_applied)
+                                            max_error, plant.u_max, *pwm, tell_applied,
+                                            u_applied)
                 if done > k:
                     plant.t = _advanced((done - 1) * period, plant.dt, substeps)
                 k = done

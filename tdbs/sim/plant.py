@@ -90,6 +90,16 @@ class Amplifier:
         each joint's delay [periods]): what the compiled loop advances in place."""
         return self._pending, self._delays
 
+    @property
+    def pwm_levels(self) -> tuple[np.ndarray, np.ndarray]:
+        """(each joint's PWM quantum [V], 0 for a continuous voltage; the drive's u_max [V]
+        the levels lie within): what the compiled loop quantises with, as :meth:`apply`."""
+        if self._pwm_step is None:
+            zeros = np.zeros(np.shape(self._u_max))
+            return zeros, zeros
+        return (np.asarray(self._pwm_step, dtype=float),
+                np.asarray(self._pwm_limit, dtype=float))
+
     def apply(self, u) -> np.ndarray:
         """The voltages the amplifier really gives for the command ``u`` [V] (a new array)."""
         if self._pwm_step is not None:

@@ -43,9 +43,10 @@ def test_the_kernel_is_built_where_ci_asks_for_it():
 
 SHIPPED = sorted(p.stem for p in CONFIGS.glob("*.yaml"))
 #: the shipped configs whose whole loop runs compiled (a position or pose task on one of the
-#: shipped path types, the Pinocchio plant, no PWM): the others run the Python loop
+#: shipped path types, the Pinocchio plant, no compliant gear): the others run the Python loop
 COMPILED_LOOPS = {"elbow", "elbow_montecarlo", "elbow_sensors", "elbow_singular",
-                  "elbow_transpose", "planar3", "panda", "panda_pose", "ur5"}
+                  "elbow_transpose", "openmanipulator_x", "planar3", "panda", "panda_pose",
+                  "ur5"}
 
 
 def _replay_through(controller, experiment, result):

@@ -1,7 +1,7 @@
 """The compiled backend's FEATURES table decides for issue 31's actuator models: plants with
 a compliant gear's rotor run in Python with one notice (the armature current is compiled:
-tests/kernel/test_plant_states.py); the amplifier's delay runs on the compiled loop; PWM
-keeps the compiled RK4 but not the compiled loop, with one notice and the same results.
+tests/kernel/test_plant_states.py); the amplifier's delay and PWM run on the compiled loop,
+with the Python loop's results.
 A whole run says once why it falls back, and only once: the plant's notice where the plant
 runs in Python, the loop's where the step and the plant run compiled but the loop cannot."""
 
@@ -53,21 +53,34 @@ def _notices(caught):
 
 
 @needs_kernel
-def test_pwm_runs_the_compiled_rk4_in_the_python_loop_with_one_notice(tmp_path):
-    config = load_config(elbow_with(tmp_path, pwm_bits=12, delay=1),
-                         [("simulation.duration", 0.3)])
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+@pytest.mark.parametrize("keys,bits", [
+    ({"pwm_bits": 12, "delay": 1}, (12, 12)), ({"pwm_bits": 6}, (6, 6)),
+    ({"joints": {"joint1": {"pwm_bits": 8}}}, (8, None))],
+    ids=["12 bits and a delay", "6 bits", "8 bits on joint1 only"])
+def test_pwm_runs_on_the_compiled_loop_as_in_python(tmp_path, keys, bits):
+    """The clip, then the nearest of the 2^bits levels within the drive's ±u_max
+    (tdbs.model.amplifier.quantise) in C++: no notice, and the Python loop's log to 1e-9
+    (a level taken otherwise would differ by the quantum, 0.07-4.7 V here); every applied
+    voltage on its joint's levels."""
+    keys = dict(keys)
+    joints = keys.pop("joints", None)
+    config = load_config(elbow_with(tmp_path, joints, **keys), [("simulation.duration", 0.3)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", BackendNotice)
         compiled = build(config, "compiled").simulate()
-    assert _notices(caught) == [
-        "the compiled loop lacks the amplifier's pwm: this run's loop runs in Python, its "
-        "controller step and plant compiled (same results, slower)"]
     python = build(config, "python").simulate()
     assert compiled.summary["backend"] == {"controller": "compiled", "plant": "compiled",
-                                           "loop": "python"}
-    for name in ("q", "dq", "u", "u_pending"):
+                                           "loop": "compiled"}
+    for name in ("q", "dq", "u", *(("u_pending",) if "delay" in keys else ())):
         np.testing.assert_allclose(compiled.arrays[name], python.arrays[name], rtol=0,
-                                   atol=1e-9)
+                                   atol=1e-9, err_msg=name)
+    u = compiled.arrays["u"]                  # u_max = 150 V: a quantum of 300 V / 2^bits
+    for j, b in enumerate(bits):
+        if b is None:                 # a continuous voltage: not on a grid of levels
+            assert np.any(np.abs(u[:, j] / (300.0 / 2**8) % 1 - 0.5) < 0.45)
+            continue
+        levels = u[:, j] / (300.0 / 2**b)
+        np.testing.assert_allclose(levels, np.rint(levels), rtol=0, atol=1e-9)
 
 
 @needs_kernel
@@ -128,6 +141,7 @@ def test_a_rigid_run_with_every_part_compiled_gives_no_notice(tmp_path):
 @needs_kernel
 @pytest.mark.parametrize("capability,value,keys,log,lacks", [
     ("loop amplifier", "delay", {"delay": 1}, "u_pending", "the amplifier's delay"),
+    ("loop amplifier", "pwm", {"pwm_bits": 10}, "u", "the amplifier's pwm"),
     ("loop plant states", "current", {"inductance": 1e-3}, "current", "the plant's current")])
 def test_each_loop_capability_of_the_actuators_decides(tmp_path, monkeypatch, capability,
                                                        value, keys, log, lacks):

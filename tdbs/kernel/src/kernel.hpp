@@ -407,12 +407,15 @@ struct Delay {
 // law meets a singular Jacobian (the Python loop then does that period and says why).
 // y: the plant's live state (q̇, q); u_applied / has_applied: carried between calls.
 // current: the plant's live currents (Plant.step_electrical), empty without the state.
+// pwm_step, pwm_limit: each joint's PWM quantum [V] (0: a continuous voltage) and the
+// drive's u_max [V] the levels lie within (Amplifier.apply).
 int run_loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensors,
              Eigen::Ref<VectorXd> y,
              Eigen::Ref<VectorXd> current, Delay &delay, LoopLog &log, int k0, int k_from,
              int k_to, int N,
              double period, int substeps,
-             double h, double max_error, const VectorXd &amp_max, bool tell_applied,
+             double h, double max_error, const VectorXd &amp_max,
+             const VectorXd &pwm_step, const VectorXd &pwm_limit, bool tell_applied,
              VectorXd &u_applied, bool &has_applied);
 
 }  // namespace tdbs

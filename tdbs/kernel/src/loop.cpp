@@ -81,7 +81,8 @@ int run_loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensor
              Eigen::Ref<VectorXd> current, Delay &delay, LoopLog &log, int k0, int k_from,
              int k_to, int N,
              double period, int substeps,
-             double h, double max_error, const VectorXd &amp_max, bool tell_applied,
+             double h, double max_error, const VectorXd &amp_max,
+             const VectorXd &pwm_step, const VectorXd &pwm_limit, bool tell_applied,
              VectorXd &u_applied, bool &has_applied) {
   const int n = plant.n, m = reference.m, dmax = int(delay.pending.rows());
   const int size = reference.pose ? 7 : m, p = reference.pose ? 3 : m;
@@ -120,7 +121,12 @@ int run_loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensor
       if (sensors) sensors->state = before;
       return k;
     }
-    u = u.cwiseMax(amp_min).cwiseMin(amp_max);  // Amplifier.apply
+    u = u.cwiseMax(amp_min).cwiseMin(amp_max);  // Amplifier.apply: the clip, then PWM
+    for (int j = 0; j < n; ++j)  // tdbs.model.amplifier.quantise: the nearest level (rint)
+      if (pwm_step[j] > 0)
+        u[j] = std::min(std::max(pwm_step[j] * std::nearbyint(u[j] / pwm_step[j]),
+                                 -pwm_limit[j]),
+                        pwm_limit[j]);
     has_applied = tell_applied;
     if (tell_applied) u_applied = u;
     log.x_des.row(i) = x_des.transpose();

@@ -271,7 +271,9 @@ py::tuple loop(Law &law, Plant &plant, const Reference &reference, Sensors *sens
                LogRef q_meas, LogRef dq_meas, LogRef x_meas, LogRef dx_meas,
                int k0, int k_from,
                int k_to, int N, double period, int substeps, double h, double max_error,
-               const VectorXd &amp_max, bool tell_applied, const py::object &u_applied) {
+               const VectorXd &amp_max, const VectorXd &pwm_step,
+               const VectorXd &pwm_limit, bool tell_applied,
+               const py::object &u_applied) {
   bool has_applied = !u_applied.is_none();
   VectorXd applied = has_applied ? u_applied.cast<VectorXd>() : VectorXd::Zero(plant.n);
   LoopLog log{state, x, dx, x_des, dx_des, u, h_hat, current_log, pending_log,
@@ -279,7 +281,9 @@ py::tuple loop(Law &law, Plant &plant, const Reference &reference, Sensors *sens
   Delay delay{pending, delays};
   const int k = run_loop(law, plant, reference, sensors, y, current, delay, log, k0, k_from,
                          k_to, N, period,
-                         substeps, h, max_error, amp_max, tell_applied, applied, has_applied);
+                         substeps, h, max_error, amp_max, pwm_step, pwm_limit, tell_applied,
+                         applied,
+                         has_applied);
   return py::make_tuple(k, has_applied ? py::object(py::cast(applied)) : py::object(py::none()));
 }
 
@@ -390,5 +394,6 @@ PYBIND11_MODULE(_tdbs_kernel, mod) {
           py::arg("pending_log"), py::arg("q_meas"), py::arg("dq_meas"), py::arg("x_meas"),
           py::arg("dx_meas"), py::arg("k0"), py::arg("k_from"), py::arg("k_to"), py::arg("N"),
           py::arg("period"), py::arg("substeps"), py::arg("h"), py::arg("max_error"),
-          py::arg("amp_max"), py::arg("tell_applied"), py::arg("u_applied").none(true));
+          py::arg("amp_max"), py::arg("pwm_step"),
+          py::arg("pwm_limit"), py::arg("tell_applied"), py::arg("u_applied").none(true));
 }
