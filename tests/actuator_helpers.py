@@ -89,3 +89,23 @@ def oscillation(result, window):
     power = np.abs(np.fft.rfft(u * np.hanning(len(u))))
     high = f > 5.0
     return float(u.std()), float(f[high][np.argmax(power[high])])
+
+
+def knocked_run(sets, backlash, at=1.0, knock=20.0):
+    """Simulation 1 with ``sets`` and ``backlash`` b [rad] in every gear, knocked at ``at``
+    [s]: run to ``at``, then each rotor's speed changed by ``knock`` · b / λ away from the
+    side of the gap its gear is on (a free rotor at that speed crosses ``knock`` gaps in one
+    period, as after a collision), and continued from that checkpoint to the config's
+    duration (docs/beyond.md, "A backlash margin", says why 20)."""
+    sets = [*sets, f"plant.actuators.all.backlash={backlash}"]
+    config = load_config(CONFIGS / "elbow.yaml", parse_overrides(sets))
+    first = build(load_config(CONFIGS / "elbow.yaml",
+                              parse_overrides([*sets, f"simulation.duration={at}"]))).simulate()
+    start = first.checkpoint
+    n = len(start["state"]) // 2
+    q = np.asarray(start["state"], float)[n:]
+    rotor = start["plant"]
+    deflection = np.asarray(rotor["rotor_q"], float) - q
+    speed = knock * backlash / config.controller.period
+    rotor["rotor_dq"] = list(np.asarray(rotor["rotor_dq"], float) - np.sign(deflection) * speed)
+    return build(config).simulate(start=start)

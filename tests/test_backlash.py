@@ -4,7 +4,7 @@ it predicts against Simulation 1's runs."""
 
 import numpy as np
 import pytest
-from actuator_helpers import elbow_margins, elbow_run, oscillation
+from actuator_helpers import elbow_margins, elbow_run, knocked_run, oscillation
 
 from tdbs.backlash import dead_zone_gain
 
@@ -35,56 +35,48 @@ def test_the_dead_zone_gain_falls_from_one_to_zero():
 BACKLASH_GEAR = ["plant.actuators.all.stiffness=3e7", "plant.actuators.all.spring_damping=100"]
 
 
-def _alternating(result, key="u"):
-    """Half the mean |xₖ − xₖ₋₁| after the transient (0.75 s): a period-2 cycle's amplitude."""
+def _alternating(result, key="u", after=0.75):
+    """Half the mean |xₖ − xₖ₋₁| after ``after`` [s] (the transient): a period-2 cycle's
+    amplitude."""
     t = result.arrays["t"]
-    return np.abs(np.diff(result.arrays[key][t > 0.75], axis=0)).mean(axis=0) / 2
+    return np.abs(np.diff(result.arrays[key][t > after], axis=0)).mean(axis=0) / 2
 
 
-def _margin_runs(changed, factors):
-    """(b* of tdbs check, {factor: the 3.2-s run at factor · b*}) on Simulation 1 with the
-    gear of the module and ``changed``. The runs last 3.2 s so that the error judged after
-    the 1 s transient spans a whole lap of the circle (2.09 s) and with it the point of the
-    path that sets b* (t = 10 s of the check's path; a 1.5-s run judges only the quarter of
-    the circle after t = 1 s)."""
+def _margin(changed):
+    """(the gear's sets, b* [rad] of tdbs check) on Simulation 1 with the module's gear and
+    ``changed``."""
     gear = [*BACKLASH_GEAR, *changed]
     found = elbow_margins(gear)["gear backlash"]
     assert "at 500 Hz" in found.text
-    sets = [*gear, "simulation.duration=3.2"]
-    return found.limit, {f: elbow_run([*sets, f"plant.actuators.all.backlash={f * found.limit}"])
-                         for f in factors}
+    return gear, found.limit
+
+
+#: the gears the margin is verified on: where the analysis was developed, and two checks of
+#: it (the backstepping gain μ halved; a stiffer gear). b* printed, measured 2026-12-22.
+GEARS = {"developed, k = 3e7": ([], 3.71e-5), "mu = 5": (["controller.mu=5"], 3.60e-5),
+         "k = 1e8": (["plant.actuators.all.stiffness=1e8"], 6.80e-5)}
 
 
 @pytest.mark.slow
-def test_the_backlash_margin_is_sharp_where_it_was_developed():
-    # gears of 3e7 N·m/rad, 100 N·m·s/rad: the check prints b* = 3.71e-5 rad from the exact
-    # sampled loop (tdbs/gap_loop.py; measured on the loaded machine); at 0.9 b* the run
-    # tracks (4.2 mm after the transient), at 1.1 b* it goes off track (26.7 mm), both
-    # joints in the 500 Hz cycle
-    b_star, runs = _margin_runs([], (0.9, 1.1))
-    assert 3.3e-5 < b_star < 4.2e-5
-    for run in runs.values():
-        assert np.all(_alternating(run) > 50.0)
+@pytest.mark.parametrize("gear", GEARS)
+def test_the_backlash_margin_holds_once_every_gear_is_in_its_cycle(gear):
+    # b* is where the loop with every gear in its cycle leaves the tolerance (docs/beyond.md,
+    # "A backlash margin"): runs of 3.2 s knocked at t = 1 s (each rotor's speed changed by
+    # 20 b / λ) track at 0.9 b* and go off track at 1.1 b*, there with both joints in the
+    # 500 Hz cycle. Measured, max error after the 1-s transient against the 14.1 mm
+    # tolerance, the Python / compiled controller: 7.9 / 7.9 and 69.1 / 69.1 mm (developed),
+    # 0.93 / 0.93 and 22.9 / 52.8 mm (μ = 5), 7.8 / 0.085 and 17.8 / 38.2 mm (k = 1e8). Not
+    # knocked, whether a run enters the cycle turns on rounding (the loop is multistable):
+    # with μ = 5 at 1.1 b* the Python controller's run tracks, the compiled one's does not
+    changed, printed = GEARS[gear]
+    sets, b_star = _margin(changed)
+    assert b_star == pytest.approx(printed, rel=0.05)
+    sets = [*sets, "simulation.duration=3.2"]
+    runs = {f: knocked_run(sets, f * b_star) for f in (0.9, 1.1)}
     assert runs[0.9].summary["status"] == "ok", runs[0.9].summary
     assert runs[1.1].summary["status"] == "off_track", runs[1.1].summary
-
-
-@pytest.mark.slow
-def test_past_the_backlash_margin_only_a_gear_the_cycle_leaves_out_tracks():
-    # the check of it, with the backstepping gain μ halved: b* = 3.60e-5 rad. b* is where the
-    # loop with every gear in the cycle leaves the tolerance; a gear that carries a steady
-    # torque may stay pressed on its side instead (its rest is stable: the loop at full
-    # stiffness), and the run may never put it in the cycle. Measured: 0.9 b* tracks (9.7 mm,
-    # both joints cycling); 1.1 b* tracks too (9.5 mm) with joint 2 out of the cycle
-    # (8.9 V against 115 V); 1.14 b* and 1.2 b* go off track (both cycling). Not sharp at
-    # 1.1: the run's boundary is 1.1–1.14 b* (docs/beyond.md)
-    b_star, runs = _margin_runs(["controller.mu=5"], (0.9, 1.1, 1.2))
-    assert 3.2e-5 < b_star < 4.0e-5
-    assert runs[0.9].summary["status"] == "ok", runs[0.9].summary
-    past = runs[1.1]
-    if past.summary["status"] == "ok":          # only with a gear left out of the cycle
-        assert min(_alternating(past)) < 20.0, _alternating(past)
-    assert runs[1.2].summary["status"] == "off_track", runs[1.2].summary
+    cycle = _alternating(runs[1.1], after=1.2)
+    assert np.all(cycle > 20.0), cycle
 
 
 @pytest.mark.slow
