@@ -76,6 +76,16 @@ def write_results(name: str, payload: dict, out: Path | None = None) -> Path:
     return path
 
 
+def per_period(walls, cpus, steps: int) -> dict:
+    """Wall and CPU times [s] of repeated runs of ``steps`` control periods, and their
+    medians per period [µs]."""
+    import statistics
+
+    return {"wall_s_all": list(walls), "cpu_s_all": list(cpus),
+            "us_per_period_wall": 1e6 * statistics.median(walls) / steps,
+            "us_per_period_cpu": 1e6 * statistics.median(cpus) / steps}
+
+
 def stats_us(samples_ns) -> dict:
     """Median, 99th percentile, mean and minimum of per-call times, in µs."""
     a = np.asarray(samples_ns, dtype=float) * 1e-3

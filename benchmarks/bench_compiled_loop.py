@@ -13,14 +13,13 @@ shared machine); the median of ``--repeats``.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import time
 import warnings
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import machine, print_machine, write_results  # noqa: E402
+from _common import machine, per_period, print_machine, write_results  # noqa: E402
 
 PICKUP = [("payload.mass", 2.0), ("payload.pickup_time", 5.0)]     # [kg], [s]
 #: (scenario, config, overrides, the FEATURES entries taken out, the loop that then runs):
@@ -64,9 +63,7 @@ def time_case(config: str, overrides, without, loop: str, duration: float,
     steps = summary["steps"]
     return {"loop": loop, "plant": summary["backend"]["plant"], "without": list(without),
             "status": summary["status"], "steps": steps,
-            "wall_s_all": walls, "cpu_s_all": cpus,
-            "us_per_period_wall": 1e6 * statistics.median(walls) / steps,
-            "us_per_period_cpu": 1e6 * statistics.median(cpus) / steps}
+            **per_period(walls, cpus, steps)}
 
 
 def main(argv=None) -> None:

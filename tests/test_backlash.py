@@ -57,26 +57,35 @@ GEARS = {"developed, k = 3e7": ([], 3.71e-5), "mu = 5": (["controller.mu=5"], 3.
          "k = 1e8": (["plant.actuators.all.stiffness=1e8"], 6.80e-5)}
 
 
+#: the times [s] the runs are knocked at, after the start's transient
+KNOCKS = tuple(round(1.0 + 0.05 * j, 2) for j in range(8))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("gear", GEARS)
 def test_the_backlash_margin_holds_once_every_gear_is_in_its_cycle(gear):
     # b* is where the loop with every gear in its cycle leaves the tolerance (docs/beyond.md,
-    # "A backlash margin"): runs of 3.2 s knocked at t = 1 s (each rotor's speed changed by
-    # 20 b / λ) track at 0.9 b* and go off track at 1.1 b*, there with both joints in the
-    # 500 Hz cycle. Measured, max error after the 1-s transient against the 14.1 mm
-    # tolerance, the Python / compiled controller: 7.9 / 7.9 and 69.1 / 69.1 mm (developed),
-    # 0.93 / 0.93 and 22.9 / 52.8 mm (μ = 5), 7.8 / 0.085 and 17.8 / 38.2 mm (k = 1e8). Not
-    # knocked, whether a run enters the cycle turns on rounding (the loop is multistable):
-    # with μ = 5 at 1.1 b* the Python controller's run tracks, the compiled one's does not
+    # "A backlash margin"). Runs of 3.2 s, each knocked once (every rotor's speed changed by
+    # 20 b / λ) at one of 8 times from 1 to 1.35 s: at 0.9 b* none leaves the 14.1 mm
+    # tolerance, at 1.1 b* some do, those with both joints in the 500 Hz cycle. Measured
+    # (the controller and plant compiled): 0.9 b*, 0 of 8 off track on each gear (at most
+    # 7.9, 8.4, 6.2 mm after the 1-s transient); 1.1 b*, 8, 4 and 5 of 8 off track (21-78
+    # mm); the others' cycle died out (0.2 mm) or, with k = 1e8, held just inside the
+    # tolerance (13.0, 13.5 mm). Which a knock gives turns on rounding: the loop is
+    # multistable (a 1-ulp change of the knock flips a run with k = 1e8 at 1.1 b*)
     changed, printed = GEARS[gear]
     sets, b_star = _margin(changed)
     assert b_star == pytest.approx(printed, rel=0.05)
     sets = [*sets, "simulation.duration=3.2"]
-    runs = {f: knocked_run(sets, f * b_star) for f in (0.9, 1.1)}
-    assert runs[0.9].summary["status"] == "ok", runs[0.9].summary
-    assert runs[1.1].summary["status"] == "off_track", runs[1.1].summary
-    cycle = _alternating(runs[1.1], after=1.2)
-    assert np.all(cycle > 20.0), cycle
+    below = [knocked_run(sets, 0.9 * b_star, at=at) for at in KNOCKS]
+    assert all(r.summary["status"] == "ok" for r in below), [r.summary for r in below]
+    above = [knocked_run(sets, 1.1 * b_star, at=at) for at in KNOCKS]
+    off = [r for r in above if r.summary["status"] == "off_track"]
+    assert off, [r.summary for r in above]
+    for run in off:
+        cycle = _alternating(run, after=1.6)
+        assert np.all(cycle > 20.0), cycle
+    assert all(r.summary["status"] in ("ok", "off_track") for r in above)
 
 
 @pytest.mark.slow

@@ -55,8 +55,8 @@ FEATURES = {
     "static friction": ("sign", "tanh", "constant"),
     "joints": JOINTS,
     # the plant's states beyond (q̇, q) (issue 31): the armature current ("current":
-    # inductance, current_limit; not the compliant gear's "rotor")
-    "plant states": ("current",),
+    # inductance, current_limit) and the compliant gear's "rotor" (stiffness)
+    "plant states": ("current", "rotor"),
     # what may change in the plant during a run: a payload picked up (payload.pickup_time:
     # the task frame's body's inertia set at the pick-up)
     "plant changes": ("payload pickup",),

@@ -119,12 +119,23 @@ def _electrical(drives) -> dict:
             "i_max": drives.current_limit}
 
 
+def _compliant(drives) -> dict:
+    """The compliant gears' parameters (``ActuatedRK4`` of :mod:`tdbs.sim.actuated`)."""
+    c = np.flatnonzero(drives.compliant)
+    return {"joints": [int(j) for j in c], "Jr": drives.armature[c],
+            "k": drives.stiffness[c], "c": drives.spring_damping[c],
+            "half": 0.5 * drives.backlash[c]}
+
+
 class CompiledRK4(_Compiled):
     """The plant's RK4 in C++ (``Plant`` of ``tdbs/kernel/src/plant.cpp``) on a
     :class:`~tdbs.sim.rk4.ResolvedPlant`: it advances the live state vector (q̇, q) of the
     plant in place and, with an inductance or a current limit (the plant state
     ``current``), the armature currents :attr:`current` [A] as :mod:`tdbs.sim.actuated`
-    integrates them (``step_electrical``)."""
+    integrates them (``step_electrical``); with a compliant gear (the plant state ``rotor``)
+    the rotors :attr:`rotor` and the currents of every joint as well
+    (``step_compliant``, ``src/compliant_plant.cpp``), the rotors' inertia out of the arm's
+    armature as in ``ActuatedRK4``."""
 
     unsupported = staticmethod(unsupported_plant)
 
@@ -132,20 +143,33 @@ class CompiledRK4(_Compiled):
         self.plant = plant
         n, drives = plant.robot.n, plant.robot.drives
         settings = _drives(drives)
-        electrical = "current" in plant.states
-        if electrical:
+        electrical, compliant = "current" in plant.states, "rotor" in plant.states
+        arm = arm_description(plant.robot)
+        #: the compliant joints, their stiffnesses and half backlashes (as Plant.reset reads)
+        self._c = np.flatnonzero(drives.compliant) if compliant else np.zeros(0, dtype=int)
+        self._k, self._half = drives.stiffness[self._c], 0.5 * drives.backlash[self._c]
+        if electrical or compliant:
             settings["electrical"] = _electrical(drives)
-        self._rk4 = load().Plant(arm_description(plant.robot), settings)
+        if compliant:
+            settings["compliant"] = _compliant(drives)
+            arm["armature"][self._c] = 0.0          # their rotors are states of their own
+        self._rk4 = load().Plant(arm, settings)
         #: the C++ object (the compiled loop steps it itself)
         self.native = self._rk4
         #: the live state (q̇, q) [rad/s, rad], advanced in place
         self.state = np.zeros(2 * n)
-        #: the armature currents [A] (zeros without the state), advanced in place; no rotor
-        self.current, self.rotor = np.zeros(n if electrical else 0), np.zeros(0)
-        self._c = np.zeros(0, dtype=int)  # the compliant joints (none), as Plant.reset reads
+        #: the armature currents [A] (zeros without the state), advanced in place
+        self.current = np.zeros(n if electrical or compliant else 0)
+        #: the rotors of the compliant joints (θ̇, θ) at the link scale [rad/s, rad]
+        self.rotor = np.zeros(2 * len(self._c))
         # step(u, t, h, steps): the C++ step on these arrays, with no Python frame in between
-        self.step = (functools.partial(self._rk4.step_electrical, self.state, self.current)
-                     if electrical else functools.partial(self._rk4.step, self.state))
+        if compliant:
+            self.step = functools.partial(self._rk4.step_compliant, self.state, self.rotor,
+                                          self.current)
+        elif electrical:
+            self.step = functools.partial(self._rk4.step_electrical, self.state, self.current)
+        else:
+            self.step = functools.partial(self._rk4.step, self.state)
 
     def set_body_inertia(self, joint: int, inertia) -> None:
         """Body ``joint``'s inertia (a ``pinocchio.Inertia``) from the next step on (a
@@ -154,14 +178,16 @@ class CompiledRK4(_Compiled):
                                    np.array(inertia.inertia))
 
     def memory(self) -> np.ndarray:
-        """Everything the next step depends on: (q̇, q, the currents), a copy (the layout of
-        ``ActuatedRK4.memory``, whose rotors a rigid arm has none of)."""
-        return np.concatenate([self.state, self.current])
+        """Everything the next step depends on: (q̇, q, the rotors, the currents), a copy
+        (the layout of ``ActuatedRK4.memory``)."""
+        return np.concatenate([self.state, self.rotor, self.current])
 
     def restore(self, memory) -> None:
         memory = np.asarray(memory, dtype=float)
-        self.state[...] = memory[:self.state.size]
-        self.current[...] = memory[self.state.size:]
+        a, b = self.state.size, self.state.size + self.rotor.size
+        self.state[...] = memory[:a]
+        self.rotor[...] = memory[a:b]
+        self.current[...] = memory[b:]
 
     def __reduce__(self):
         return (_rebuilt_rk4, (type(self), self.plant, self.memory()))

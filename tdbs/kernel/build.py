@@ -39,7 +39,8 @@ SOURCE_DIR = Path(__file__).with_name("src")
 SOURCES = {"dynamics.cpp": 1330, "module.cpp": 570, "plant.cpp": 270, "model_terms.cpp": 1280,
            "arm.cpp": 1040, "tdc.cpp": 780, "loop.cpp": 270, "strategy.cpp": 700,
            "task_laws.cpp": 800, "baselines.cpp": 800,
-           "adaptive.cpp": 800, "regressor.cpp": 1330, "sensors.cpp": 270}
+           "adaptive.cpp": 800, "regressor.cpp": 1330, "sensors.cpp": 270,
+           "compliant_plant.cpp": 270}
 #: the default memory budget of the compilers running at once [MiB]
 MEMORY_BUDGET_MB = 2000
 HEADERS = ("kernel.hpp", "arm_impl.hpp")

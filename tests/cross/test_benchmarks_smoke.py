@@ -12,6 +12,7 @@ import pytest
 from conftest import REPO
 
 BENCHMARKS = {
+    "bench_actuators.py": ("actuators", []),
     "bench_controller.py": ("controller", ["--robots", "elbow", "panda"]),
     "bench_simulation.py": ("simulation", []),
     "bench_controller_loops.py": ("controller_loops", ["--controllers", "joint_pid"]),
@@ -53,6 +54,13 @@ def test_benchmark_runs_quick_and_writes_its_results(script, tmp_path):
         assert [c["backend"] for c in data["cases"]] == (["python", "compiled"]
                                                          if kernel.available() else ["python"])
         assert all(c["periods"] > 0 and c["cpu_us_per_period"] > 0 for c in data["cases"])
+    elif name == "actuators":          # each drive the same run all in Python and on auto
+        by_drive = {}
+        for c in data["cases"]:
+            by_drive.setdefault(c["drive"], []).append(c["max_error_m"])
+        assert len(by_drive) == 9 and all(len(e) == 2 for e in by_drive.values())
+        for errors in by_drive.values():
+            assert errors[1] == pytest.approx(errors[0], rel=1e-9)
     elif name == "realtime":
         rt = data["scenarios"][0]["realtime"]
         assert rt["periods"] == 51 and 0 <= rt["missed"] <= rt["periods"]

@@ -1,7 +1,8 @@
-"""The compiled backend's FEATURES table decides for issue 31's actuator models: plants with
-a compliant gear's rotor run in Python with one notice (the armature current is compiled:
-tests/kernel/test_plant_states.py); the amplifier's delay and PWM run on the compiled loop,
-with the Python loop's results.
+"""The compiled backend's FEATURES table decides for issue 31's actuator models: the armature
+current and the compliant gear's rotor run on the compiled plant (tests/kernel/
+test_plant_states.py, test_compliant_plant.py), the whole loop carries the current but not
+the rotor (one notice); the amplifier's delay and PWM run on the compiled loop, with the
+Python loop's results.
 A whole run says once why it falls back, and only once: the plant's notice where the plant
 runs in Python, the loop's where the step and the plant run compiled but the loop cannot."""
 
@@ -23,29 +24,27 @@ needs_kernel = pytest.mark.skipif(not kernel.available(), reason="the compiled b
 def test_the_table_decides_for_the_plant_states(tmp_path, monkeypatch):
     plant = resolve_plant(one_link(tmp_path, inductance=1e-3, stiffness=1e4))
     assert plant.states == ("current", "rotor")
-    assert kernel.lacking_plant(plant) == "lacks the compliant gear's rotor (stiffness)"
+    assert kernel.lacking_plant(plant) is None
     features = dict(kernel.FEATURES)
     monkeypatch.setattr(kernel, "FEATURES", features)
+    features["plant states"] = ("current",)
+    assert kernel.lacking_plant(plant) == "lacks the compliant gear's rotor (stiffness)"
     features["plant states"] = ()
     assert kernel.lacking_plant(plant) == (
         "lacks the armature current (inductance, current_limit) and the compliant gear's "
         "rotor (stiffness)")
-    features["plant states"] = ("current", "rotor")
-    assert kernel.lacking_plant(plant) is None
     assert resolve_plant(one_link(tmp_path / "rigid")).states == ()
 
 
 @needs_kernel
-def test_a_plant_with_a_compliant_gear_runs_in_python_with_one_notice(tmp_path):
+def test_a_plant_with_a_compliant_gear_runs_compiled_without_a_notice(tmp_path):
     from tdbs.sim.plant import Plant
 
-    with warnings.catch_warnings(record=True) as said:
-        warnings.simplefilter("always")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", BackendNotice)
         compliant = Plant(one_link(tmp_path / "k", stiffness=1e4), 1e-3)
         electrical = Plant(one_link(tmp_path / "L", inductance=1e-3), 1e-3)
-    notices = [w for w in said if issubclass(w.category, BackendNotice)]
-    assert len(notices) == 1 and "lacks the compliant gear's rotor" in str(notices[0].message)
-    assert (compliant.backend, electrical.backend) == ("python", "compiled")
+    assert (compliant.backend, electrical.backend) == ("compiled", "compiled")
 
 
 def _notices(caught):
@@ -112,19 +111,32 @@ def test_a_delay_runs_on_the_compiled_loop_as_in_python(tmp_path, delays):
 
 
 @needs_kernel
-def test_a_run_of_a_plant_with_a_compliant_gear_falls_back_with_one_notice(tmp_path):
-    """``auto`` (what every command asks for): the controller compiled, the plant in Python,
-    one notice, the plant's; no second one for the loop. Asked for by name, the compiled
-    backend refuses such a plant (KernelError), as it refuses any subject it cannot run."""
-    why = "the compliant gear's rotor (stiffness)"
+def test_a_run_with_a_compliant_gear_runs_its_loop_in_python_with_one_notice(tmp_path,
+                                                                              monkeypatch):
+    """``auto`` (what every command asks for): the controller and the plant compiled, the
+    loop in Python (the whole-loop kernel does not carry the rotors), one notice, the
+    loop's. Taken out of FEATURES, the rotor sends the plant to Python with the plant's
+    notice instead, and the compiled backend asked for by name refuses it (KernelError), as
+    it refuses any subject it cannot run."""
     config = load_config(elbow_with(tmp_path, stiffness=1e4), [("simulation.duration", 0.02)])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = build(config).simulate()
+    assert _notices(caught) == ["the compiled loop lacks the plant's rotor: this run's loop "
+                                "runs in Python, its controller step and plant compiled (same "
+                                "results, slower)"]
+    assert result.summary["backend"] == {"controller": "compiled", "plant": "compiled",
+                                         "loop": "python"}
+    features = dict(kernel.FEATURES)
+    features["plant states"] = ("current",)
+    monkeypatch.setattr(kernel, "FEATURES", features)
+    why = "the compliant gear's rotor (stiffness)"
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = build(config).simulate()
     assert _notices(caught) == [f"the compiled backend lacks {why}: this plant runs in "
                                 "Python (same results, slower)"]
-    assert result.summary["backend"] == {"controller": "compiled", "plant": "python",
-                                         "loop": "python"}
+    assert result.summary["backend"]["plant"] == "python"
     with pytest.raises(KernelError, match=re.escape(f"cannot run this plant: lacks {why}")):
         build(config, "compiled").simulate()
 

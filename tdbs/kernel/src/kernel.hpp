@@ -199,6 +199,12 @@ struct PlantSettings {
   // F_d [N·m·s/rad], i_max [A] (inf: none)
   bool electrical = false, current_limited = false;
   VectorXd rate, R, Kb_r, Km_r, Bm_r2, Fd, i_max;
+  // the compliant gears' rotors as states (tdbs/sim/actuated.py; the current's parameters
+  // above are then given too): the compliant joints, their rotor inertias J_r [kg·m²] at
+  // the link scale (the arm's armature is 0 there), stiffnesses k [N·m/rad], spring
+  // dampings c [N·m·s/rad] and half backlashes b/2 [rad]
+  std::vector<int> compliant;
+  VectorXd Jr, k, c, half;
 };
 
 // The settings every task-space law shares (tdbs.control.task_law.TaskSpaceLaw, resolved by
@@ -296,6 +302,13 @@ class Plant {
   // ActuatedRK4.step for rigid joints: y = (q̇, q) and the currents i [A] in place
   void step_electrical(Eigen::Ref<VectorXd> y, Eigen::Ref<VectorXd> current, const CRef &u,
                        double t, double h, int steps);
+  // ActuatedRK4.step with compliant gears: y = (q̇, q), the rotors (θ̇, θ) of the compliant
+  // joints [rad/s, rad] and the currents i [A] of every joint in place (compliant_plant.cpp)
+  void step_compliant(Eigen::Ref<VectorXd> y, Eigen::Ref<VectorXd> rotor,
+                      Eigen::Ref<VectorXd> current, const CRef &u, double t, double h,
+                      int steps);
+  // ActuatedRK4.substeps: the RK4 sub-steps of a step h [s] at the joint angles q
+  int substeps(const VectorXd &q, double h);
 
   Arm arm;
   PlantSettings s;
@@ -310,6 +323,10 @@ class Plant {
   void electrical_derivative(const VectorXd &q, const VectorXd &dq, const CRef &u,
                              const VectorXd &i0, double t, const VectorXd &factor,
                              VectorXd &ddq);
+  // the link's F_d q̇ + F_s(q̇) + T_d(t) [N·m] (Drives.passive_torque without the motor's B)
+  VectorXd passive_torque(const VectorXd &dq, double t) const;
+  void compliant_derivative(const VectorXd &z, double t, const CRef &u, const VectorXd &i0,
+                            const VectorXd &factor, VectorXd &out);
   void set_step(double hs);
   double hs_ = -1.0;
   VectorXd first, middle, last, end;  // ActuatedRK4.set_step's factors

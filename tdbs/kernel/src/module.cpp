@@ -101,6 +101,14 @@ PlantSettings plant_of(const py::dict &d) {
     s.i_max = e["i_max"].cast<VectorXd>();
     s.current_limited = s.i_max.array().isFinite().any();
   }
+  if (d.contains("compliant")) {
+    const py::dict c = d["compliant"].cast<py::dict>();
+    s.compliant = c["joints"].cast<std::vector<int>>();
+    s.Jr = c["Jr"].cast<VectorXd>();
+    s.k = c["k"].cast<VectorXd>();
+    s.c = c["c"].cast<VectorXd>();
+    s.half = c["half"].cast<VectorXd>();
+  }
   return s;
 }
 
@@ -367,6 +375,10 @@ PYBIND11_MODULE(_tdbs_kernel, mod) {
       .def("step_electrical", &Plant::step_electrical, py::arg("y").noconvert(),
            py::arg("current").noconvert(), py::arg("u"), py::arg("t"), py::arg("h"),
            py::arg("steps") = 1)
+      .def("step_compliant", &Plant::step_compliant, py::arg("y").noconvert(),
+           py::arg("rotor").noconvert(), py::arg("current").noconvert(), py::arg("u"),
+           py::arg("t"), py::arg("h"), py::arg("steps") = 1)
+      .def("substeps", [](Plant &p, const VectorXd &q, double h) { return p.substeps(q, h); })
       .def("set_body_inertia", [](Plant &p, int joint, double mass, const Eigen::Vector3d &lever,
                                   const Eigen::Matrix3d &inertia) {
         p.arm.set_body_inertia(joint, mass, lever, inertia);

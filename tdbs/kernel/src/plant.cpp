@@ -92,6 +92,12 @@ void Plant::electrical_derivative(const VectorXd &q, const VectorXd &dq, const C
                                   const VectorXd &i0, double t, const VectorXd &factor,
                                   VectorXd &ddq) {
   const VectorXd i = stage_current(u, dq, i0, factor);
+  const VectorXd tau = (s.Km_r.cwiseProduct(i) - s.Bm_r2.cwiseProduct(dq)) - passive_torque(dq, t);
+  arm.forward_dynamics(q, dq, tau, ddq);
+}
+
+// F_d q̇ + F_s(q̇) + T_d(t), in the order ActuatedRK4._derivative sums them
+VectorXd Plant::passive_torque(const VectorXd &dq, double t) const {
   VectorXd friction = VectorXd::Zero(n);
   if (s.friction == 1) friction = s.Fs.cwiseProduct((dq.array() / s.vs).tanh().matrix());
   else if (s.friction == 2)
@@ -101,8 +107,7 @@ void Plant::electrical_derivative(const VectorXd &q, const VectorXd &dq, const C
   if (s.Td_constant.any() || disturbed)
     passive += s.Td_constant +
                s.Td_amplitude.cwiseProduct((s.Td_omega * t + s.Td_phase).array().sin().matrix());
-  const VectorXd tau = (s.Km_r.cwiseProduct(i) - s.Bm_r2.cwiseProduct(dq)) - passive;
-  arm.forward_dynamics(q, dq, tau, ddq);
+  return passive;
 }
 
 // ActuatedRK4.step with no compliant joint: RK4 on (q̇, q), the current exact per stage
