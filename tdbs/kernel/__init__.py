@@ -60,8 +60,8 @@ FEATURES = {
     # what may change in the plant during a run: a payload picked up (payload.pickup_time:
     # the task frame's body's inertia set at the pick-up)
     "plant changes": ("payload pickup",),
-    # the plant states the whole loop carries and logs (not the rotor)
-    "loop plant states": ("current",),
+    # the plant states the whole loop carries and logs
+    "loop plant states": ("current", "rotor"),
     # the whole closed loop (tdbs.kernel.loop): the path types (a pose around one of the
     # others) and task kinds it runs
     "loop references": ("circle", "line", "min_jerk", "pose"),

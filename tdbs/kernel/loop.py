@@ -157,10 +157,12 @@ class CompiledLoop:
         plant, law = self._plant, self._controller.law_backend.native
         rk4 = plant.rk4_backend.native
         current = plant.rk4_backend.current          # empty without the state
+        rotor = plant.rk4_backend.rotor              # empty without a compliant gear
         pending, delays = getattr(plant, "pending_buffer", (_NO_LOG, np.zeros(0, int)))
         delays = np.asarray(delays, dtype=np.int32)
         arrays = (state_log, log["x"], log["dx"], log["x_des"], log["dx_des"], log["u"],
-                  log["h_hat"], log.get("current", _NO_LOG), log.get("u_pending", _NO_LOG),
+                  log["h_hat"], log.get("current", _NO_LOG), log.get("rotor_q", _NO_LOG),
+                  log.get("rotor_dq", _NO_LOG), log.get("u_pending", _NO_LOG),
                   *(log.get(name, _NO_LOG) for name in ("q_meas", "dq_meas", "x_meas",
                                                         "dx_meas")))
         link = self._sensors
@@ -184,7 +186,8 @@ class CompiledLoop:
                 if link is not None:
                     link.hand(k, end)
                 done, u_applied = self._run(law, rk4, self.reference, native_sensors,
-                                            plant.state, current, pending, delays, *arrays,
+                                            plant.state, current, rotor, pending, delays,
+                                            *arrays,
                                             k0, k, end, N, period, substeps, plant.dt,
                                             max_error, plant.u_max, *pwm, tell_applied,
                                             u_applied)

@@ -33,6 +33,8 @@ def sensor_features(sensors) -> tuple[str, ...]:
     if sensors.velocity_resolution is not None:
         used.append("velocity register")
     used.append("task from the encoders" if sensors.task_source == "encoders" else "vision")
+    if getattr(sensors, "reads_rotors", False):
+        used.append("motor-side encoder on a compliant gear")
     return tuple(used)
 
 

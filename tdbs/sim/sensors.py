@@ -138,6 +138,11 @@ class Sensors:
         self._rng = np.random.default_rng(seed)
         self._rotor = None
 
+    @property
+    def reads_rotors(self) -> bool:
+        """Whether the encoders read the plant's compliant rotors (:meth:`attach`)."""
+        return self._rotor is not None
+
     def attach(self, plant) -> None:
         """Read a motor-side encoder (``encoder_side: motor``, with ``counts_per_rev``) on
         ``plant``'s rotors where its gears are compliant (issue 31): the angle and speed the

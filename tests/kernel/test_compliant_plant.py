@@ -9,8 +9,10 @@ of backlash's hysteresis run on whichever plant ``auto`` picks: tests/sim/test_a
   gear with an inductance and a current limit, a stiff backlashed gear and one compliant joint
   of two: the same links, rotors and currents to 1e-12 of their size, and the same sub-steps;
 - the memory (q̇, q, rotors, currents) moves between the backends;
-- Simulation 1 with such a gear, the controller compiled either way, on the compiled plant and
-  on the Python one: the same log to 1e-12 of its size.
+- Simulation 1 with such a gear, the controller compiled either way, on the compiled loop
+  (which carries and logs the rotors) and on the Python loop and plant: the same log to 1e-12
+  of its size; stopped and continued from its checkpoint, the compiled run is the whole run,
+  bit for bit.
 """
 
 import warnings
@@ -114,9 +116,23 @@ def test_simulation_1_runs_the_compiled_gear_as_the_python_one(tmp_path, monkeyp
         monkeypatch.setattr(kernel, "FEATURES", features)
         python_plant = build(config).simulate()
     assert compiled.summary["backend"] == {"controller": "compiled", "plant": "compiled",
-                                           "loop": "python"}
+                                           "loop": "compiled"}
     assert python_plant.summary["backend"] == {"controller": "compiled", "plant": "python",
                                                "loop": "python"}
     for name in ("q", "dq", "u", "rotor_q", "rotor_dq", "current"):
         if name in python_plant.arrays or name != "current":
             _close(python_plant.arrays[name], compiled.arrays[name], name)
+
+
+def test_a_compiled_run_with_a_compliant_gear_continues_bit_for_bit(tmp_path):
+    config = _config(tmp_path, "inductance and a current limit")
+    whole = build(config).simulate()
+    assert whole.summary["backend"]["loop"] == "compiled"
+    calls = iter(range(10**6))
+    first = build(config).simulate(stop=lambda: next(calls) >= 60)
+    assert first.status == "interrupted"
+    assert set(first.checkpoint["plant"]) == {"current", "rotor_q", "rotor_dq"}
+    rest = build(config).simulate(start=first.checkpoint)
+    for name in ("q", "dq", "u", "current", "rotor_q", "rotor_dq"):
+        joined = np.concatenate([first.arrays[name], rest.arrays[name]])
+        assert np.array_equal(joined, whole.arrays[name]), name

@@ -1,8 +1,7 @@
 """The compiled backend's FEATURES table decides for issue 31's actuator models: the armature
 current and the compliant gear's rotor run on the compiled plant (tests/kernel/
-test_plant_states.py, test_compliant_plant.py), the whole loop carries the current but not
-the rotor (one notice); the amplifier's delay and PWM run on the compiled loop, with the
-Python loop's results.
+test_plant_states.py, test_compliant_plant.py) and on the compiled loop, as do the amplifier's
+delay and PWM, with the Python loop's results.
 A whole run says once why it falls back, and only once: the plant's notice where the plant
 runs in Python, the loop's where the step and the plant run compiled but the loop cannot."""
 
@@ -111,22 +110,18 @@ def test_a_delay_runs_on_the_compiled_loop_as_in_python(tmp_path, delays):
 
 
 @needs_kernel
-def test_a_run_with_a_compliant_gear_runs_its_loop_in_python_with_one_notice(tmp_path,
-                                                                              monkeypatch):
-    """``auto`` (what every command asks for): the controller and the plant compiled, the
-    loop in Python (the whole-loop kernel does not carry the rotors), one notice, the
-    loop's. Taken out of FEATURES, the rotor sends the plant to Python with the plant's
-    notice instead, and the compiled backend asked for by name refuses it (KernelError), as
-    it refuses any subject it cannot run."""
+def test_a_run_with_a_compliant_gear_runs_whole_compiled_and_falls_back_by_the_table(
+        tmp_path, monkeypatch):
+    """``auto`` (what every command asks for): the controller, the plant and the loop
+    compiled, no notice. Taken out of FEATURES' plant states, the rotor sends the plant to
+    Python with the plant's one notice (no second one for the loop), and the compiled backend
+    asked for by name refuses it (KernelError), as it refuses any subject it cannot run."""
     config = load_config(elbow_with(tmp_path, stiffness=1e4), [("simulation.duration", 0.02)])
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", BackendNotice)
         result = build(config).simulate()
-    assert _notices(caught) == ["the compiled loop lacks the plant's rotor: this run's loop "
-                                "runs in Python, its controller step and plant compiled (same "
-                                "results, slower)"]
     assert result.summary["backend"] == {"controller": "compiled", "plant": "compiled",
-                                         "loop": "python"}
+                                         "loop": "compiled"}
     features = dict(kernel.FEATURES)
     features["plant states"] = ("current",)
     monkeypatch.setattr(kernel, "FEATURES", features)
@@ -142,6 +137,25 @@ def test_a_run_with_a_compliant_gear_runs_its_loop_in_python_with_one_notice(tmp
 
 
 @needs_kernel
+def test_a_motor_side_encoder_on_a_compliant_gear_runs_the_python_loop(tmp_path):
+    """The encoders then read the rotors (Sensors.attach), which the loop's C++ sensors do
+    not: the loop's one notice, the controller step and the plant compiled."""
+    config = load_config(elbow_with(tmp_path, stiffness=1e5, spring_damping=10.0),
+                         [("simulation.duration", 0.02),
+                          ("sensors.encoder.counts_per_rev", 4096),
+                          ("sensors.encoder.side", "motor")])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = build(config).simulate()
+    assert _notices(caught) == [
+        "the compiled loop lacks the sensors' motor-side encoder on a compliant gear: this "
+        "run's loop runs in Python, its controller step and plant compiled (same results, "
+        "slower)"]
+    assert result.summary["backend"] == {"controller": "compiled", "plant": "compiled",
+                                         "loop": "python"}
+
+
+@needs_kernel
 def test_a_rigid_run_with_every_part_compiled_gives_no_notice(tmp_path):
     config = load_config(elbow_with(tmp_path), [("simulation.duration", 0.02)])
     with warnings.catch_warnings():
@@ -154,7 +168,9 @@ def test_a_rigid_run_with_every_part_compiled_gives_no_notice(tmp_path):
 @pytest.mark.parametrize("capability,value,keys,log,lacks", [
     ("loop amplifier", "delay", {"delay": 1}, "u_pending", "the amplifier's delay"),
     ("loop amplifier", "pwm", {"pwm_bits": 10}, "u", "the amplifier's pwm"),
-    ("loop plant states", "current", {"inductance": 1e-3}, "current", "the plant's current")])
+    ("loop plant states", "current", {"inductance": 1e-3}, "current", "the plant's current"),
+    ("loop plant states", "rotor", {"stiffness": 1e5, "spring_damping": 10.0}, "rotor_q",
+     "the plant's rotor")])
 def test_each_loop_capability_of_the_actuators_decides(tmp_path, monkeypatch, capability,
                                                        value, keys, log, lacks):
     """Taken out of FEATURES, the loop runs in Python (step and plant still compiled) with

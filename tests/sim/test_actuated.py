@@ -153,7 +153,7 @@ def test_continuing_a_run_carries_the_actuator_states_bit_for_bit(tmp_path):
         warnings.simplefilter("ignore", BackendNotice)
         experiment = build(load_config(config, [("simulation.duration", 0.2)]))
         calls = iter(range(10**6))
-        first = experiment.simulate(stop=lambda: next(calls) >= 100)
+        first = experiment.simulate(stop=lambda: next(calls) >= 30)   # per period or per 1 %
         assert first.summary["status"] == "interrupted"
         assert set(first.checkpoint["plant"]) == {"current", "rotor_q", "rotor_dq",
                                                   "u_pending"}

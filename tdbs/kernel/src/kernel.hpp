@@ -407,6 +407,8 @@ using LogRef = Eigen::Ref<RowMatrixXd>;
 struct LoopLog {
   LogRef state, x, dx, x_des, dx_des, u, h_hat;
   LogRef current;    // the plant's armature currents (no columns without the state)
+  LogRef rotor_q, rotor_dq;  // the rotors at the link scale, a rigid joint's its link's
+                             // (no columns without a compliant gear)
   LogRef u_pending;  // the commands on their way, flattened (no columns without a delay)
   LogRef q_meas, dq_meas, x_meas, dx_meas;  // the sensors' readings (no columns without)
 };
@@ -423,12 +425,14 @@ struct Delay {
 // do: k_to, or the period where the state is not finite, the error exceeds max_error or the
 // law meets a singular Jacobian (the Python loop then does that period and says why).
 // y: the plant's live state (q̇, q); u_applied / has_applied: carried between calls.
-// current: the plant's live currents (Plant.step_electrical), empty without the state.
+// current: the plant's live currents (Plant.step_electrical), empty without the state;
+// rotor: the compliant joints' live rotors (θ̇, θ) (Plant.step_compliant), empty without.
 // pwm_step, pwm_limit: each joint's PWM quantum [V] (0: a continuous voltage) and the
 // drive's u_max [V] the levels lie within (Amplifier.apply).
 int run_loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensors,
              Eigen::Ref<VectorXd> y,
-             Eigen::Ref<VectorXd> current, Delay &delay, LoopLog &log, int k0, int k_from,
+             Eigen::Ref<VectorXd> current, Eigen::Ref<VectorXd> rotor, Delay &delay,
+             LoopLog &log, int k0, int k_from,
              int k_to, int N,
              double period, int substeps,
              double h, double max_error, const VectorXd &amp_max,

@@ -78,7 +78,8 @@ void Reference::position(double t, VectorXd &x, VectorXd &dx, VectorXd &ddx) con
 
 int run_loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensors,
              Eigen::Ref<VectorXd> y,
-             Eigen::Ref<VectorXd> current, Delay &delay, LoopLog &log, int k0, int k_from,
+             Eigen::Ref<VectorXd> current, Eigen::Ref<VectorXd> rotor, Delay &delay,
+             LoopLog &log, int k0, int k_from,
              int k_to, int N,
              double period, int substeps,
              double h, double max_error, const VectorXd &amp_max,
@@ -133,7 +134,16 @@ int run_loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensor
     log.dx_des.row(i) = dx_des.transpose();
     log.u.row(i) = u.transpose();
     log.h_hat.row(i) = law.h_hat.transpose();
-    if (plant.s.electrical) log.current.row(i) = current.transpose();  // of the sample
+    if (log.current.cols()) log.current.row(i) = current.transpose();  // of the sample
+    if (log.rotor_q.cols()) {  // Plant.rotor_q, rotor_dq of the sample
+      const int nc = int(plant.s.compliant.size());
+      log.rotor_q.row(i) = y.tail(n).transpose();
+      log.rotor_dq.row(i) = y.head(n).transpose();
+      for (int a = 0; a < nc; ++a) {
+        log.rotor_dq(i, plant.s.compliant[a]) = rotor[a];
+        log.rotor_q(i, plant.s.compliant[a]) = rotor[nc + a];
+      }
+    }
     if (dmax) {  // the commands on their way at the sample, flattened
       for (int r = 0; r < dmax; ++r) log.u_pending.row(i).segment(r * n, n) = delay.pending.row(r);
     }
@@ -145,7 +155,10 @@ int run_loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensor
         for (int r = 0; r + 1 < dmax; ++r) delay.pending.row(r) = delay.pending.row(r + 1);
         delay.pending.row(dmax - 1) = u.transpose();
       }
-      if (plant.s.electrical) plant.step_electrical(y, current, applied_now, t, h, substeps);
+      if (!plant.s.compliant.empty())
+        plant.step_compliant(y, rotor, current, applied_now, t, h, substeps);
+      else if (plant.s.electrical)
+        plant.step_electrical(y, current, applied_now, t, h, substeps);
       else plant.step(y, applied_now, t, h, substeps);
     }
   }

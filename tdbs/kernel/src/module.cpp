@@ -273,9 +273,11 @@ void sensors_restore(Sensors &s, const py::dict &d) {
 // run_loop on the caller's arrays (written in place); (the first period not done, u_applied)
 py::tuple loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensors,
                Eigen::Ref<VectorXd> y,
-               Eigen::Ref<VectorXd> current, Eigen::Ref<RowMatrixXd> pending,
+               Eigen::Ref<VectorXd> current, Eigen::Ref<VectorXd> rotor,
+               Eigen::Ref<RowMatrixXd> pending,
                const Eigen::VectorXi &delays, LogRef state, LogRef x, LogRef dx, LogRef x_des,
-               LogRef dx_des, LogRef u, LogRef h_hat, LogRef current_log, LogRef pending_log,
+               LogRef dx_des, LogRef u, LogRef h_hat, LogRef current_log, LogRef rotor_q_log,
+               LogRef rotor_dq_log, LogRef pending_log,
                LogRef q_meas, LogRef dq_meas, LogRef x_meas, LogRef dx_meas,
                int k0, int k_from,
                int k_to, int N, double period, int substeps, double h, double max_error,
@@ -284,10 +286,12 @@ py::tuple loop(Law &law, Plant &plant, const Reference &reference, Sensors *sens
                const py::object &u_applied) {
   bool has_applied = !u_applied.is_none();
   VectorXd applied = has_applied ? u_applied.cast<VectorXd>() : VectorXd::Zero(plant.n);
-  LoopLog log{state, x, dx, x_des, dx_des, u, h_hat, current_log, pending_log,
+  LoopLog log{state, x, dx, x_des, dx_des, u, h_hat, current_log, rotor_q_log, rotor_dq_log,
+              pending_log,
               q_meas, dq_meas, x_meas, dx_meas};
   Delay delay{pending, delays};
-  const int k = run_loop(law, plant, reference, sensors, y, current, delay, log, k0, k_from,
+  const int k = run_loop(law, plant, reference, sensors, y, current, rotor, delay, log, k0,
+                         k_from,
                          k_to, N, period,
                          substeps, h, max_error, amp_max, pwm_step, pwm_limit, tell_applied,
                          applied,
@@ -400,9 +404,11 @@ PYBIND11_MODULE(_tdbs_kernel, mod) {
         return py::make_tuple(x, dx, ddx);
       });
   mod.def("run_loop", &loop, py::arg("law"), py::arg("plant"), py::arg("reference"),
-          py::arg("sensors").none(true), py::arg("y"), py::arg("current"), py::arg("pending"),
+          py::arg("sensors").none(true), py::arg("y"), py::arg("current"), py::arg("rotor"),
+          py::arg("pending"),
           py::arg("delays"), py::arg("state"), py::arg("x"), py::arg("dx"), py::arg("x_des"),
           py::arg("dx_des"), py::arg("u"), py::arg("h_hat"), py::arg("current_log"),
+          py::arg("rotor_q_log"), py::arg("rotor_dq_log"),
           py::arg("pending_log"), py::arg("q_meas"), py::arg("dq_meas"), py::arg("x_meas"),
           py::arg("dx_meas"), py::arg("k0"), py::arg("k_from"), py::arg("k_to"), py::arg("N"),
           py::arg("period"), py::arg("substeps"), py::arg("h"), py::arg("max_error"),
