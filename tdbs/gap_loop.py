@@ -83,6 +83,9 @@ class GapLoop:
         rest = tau / k + np.sign(tau) * half         # δ̄: the deflection that carries τ̄
         self._theta, self._q = TH, comp
         self._low, self._high = -half - rest, half - rest   # the gap, in the deviation θ − q
+        self._deflection = np.zeros((nc, N))                 # x ↦ θ − q of each gear
+        self._deflection[np.arange(nc), TH] = 1.0
+        self._deflection[np.arange(nc), comp] = -1.0
         if substeps is None:
             substeps = contact_substeps(loop)
         dt = loop.period / substeps
@@ -133,9 +136,18 @@ class GapLoop:
         E = expm(M * dt)
         return E[:N, :N], E[:N, N:N + n], E[:N, -1]
 
-    def _region(self, x):
-        d = x[self._theta] - x[self._q]
-        return tuple(np.where(d > self._high, 1, np.where(d < self._low, -1, 0)).tolist())
+    def _region(self, x) -> bytes:
+        """The gears' region at x as a key: which are above their gap, which below (the
+        step's hot path: one product and two comparisons)."""
+        d = self._deflection @ x
+        return (d > self._high).tobytes() + (d < self._low).tobytes()
+
+    def _sides(self, key: bytes) -> tuple[int, ...]:
+        """The region of a :meth:`_region` key, per gear −1, 0, 1 (below, in, above)."""
+        gears = len(self._high)
+        above = np.frombuffer(key[:gears], dtype=bool).astype(int)
+        below = np.frombuffer(key[gears:], dtype=bool).astype(int)
+        return tuple((above - below).tolist())
 
     def command(self, s):
         """The law's clipped command uₖ [V] (a deviation from ū) in the sampled state s."""
@@ -156,15 +168,16 @@ class GapLoop:
         out = self._T @ s                          # the law's rows; the plant's replaced below
         out[self._u] = u
         x = s[:self.N]
-        held = {}
+        held = {}                                  # region → (Φ, Γ v + g) of this period
         for _ in range(self._substeps):
             region = self._region(x)
-            if region not in self._maps:
-                self._maps[region] = self._step_map(region)
-            P, Gv, g = self._maps[region]
-            if region not in held:
-                held[region] = Gv @ v + g
-            x = P @ x + held[region]
+            step = held.get(region)
+            if step is None:
+                if region not in self._maps:
+                    self._maps[region] = self._step_map(self._sides(region))
+                P, Gv, g = self._maps[region]
+                step = held[region] = (P, Gv @ v + g)
+            x = step[0] @ x + step[1]
         out[:self.N] = x
         return out, u
 
