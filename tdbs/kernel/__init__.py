@@ -68,7 +68,7 @@ FEATURES = {
     "loop task kinds": ("position", "pose"),
     # the measurement models of tdbs.sim.sensors it reads (tdbs.kernel.loop_sensors: every one)
     "loop sensors": ("encoder", "velocity difference", "velocity register", "vision",
-                     "task from the encoders"),
+                     "task from the encoders", "motor-side encoder on a compliant gear"),
     # the plant's changes during a run it carries
     "loop plant changes": ("payload pickup",),
     # the amplifier the loop applies: the clip to ±u_max, the PWM quantisation and the delay

@@ -47,7 +47,8 @@ def _settings(sensors) -> dict:
             "pose": sensors.size == 7, "every": int(sensors.every), "delay": int(sensors.delay),
             "m": int(sensors.m), "period": float(sensors.period), "noise": sensors.noise,
             "orientation_noise": sensors.orientation_noise,
-            "velocity_noise": sensors.velocity_noise}
+            "velocity_noise": sensors.velocity_noise,
+            "reads_rotors": bool(getattr(sensors, "reads_rotors", False))}
 
 
 class SensorLink:

@@ -137,22 +137,40 @@ def test_a_run_with_a_compliant_gear_runs_whole_compiled_and_falls_back_by_the_t
 
 
 @needs_kernel
-def test_a_motor_side_encoder_on_a_compliant_gear_runs_the_python_loop(tmp_path):
-    """The encoders then read the rotors (Sensors.attach), which the loop's C++ sensors do
-    not: the loop's one notice, the controller step and the plant compiled."""
+def test_a_motor_side_encoder_on_a_compliant_gear_runs_on_the_compiled_loop(tmp_path,
+                                                                            monkeypatch):
+    """The encoders then read the rotors (Sensors.attach): the loop's C++ sensors read them
+    too, no notice, the Python loop's log (the readings included) to 1e-12; taken out of
+    FEATURES' loop sensors, the loop's one notice and the same log."""
     config = load_config(elbow_with(tmp_path, stiffness=1e5, spring_damping=10.0),
-                         [("simulation.duration", 0.02),
+                         [("simulation.duration", 0.2),
                           ("sensors.encoder.counts_per_rev", 4096),
                           ("sensors.encoder.side", "motor")])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", BackendNotice)
+        compiled = build(config).simulate()
+    assert compiled.summary["backend"] == {"controller": "compiled", "plant": "compiled",
+                                           "loop": "compiled"}
+    python = build(config, "python").simulate()
+    # the readings are the rotors' (quantised), not the links'
+    a = python.arrays
+    assert np.abs(a["q_meas"] - a["rotor_q"]).max() < 2e-5 < np.abs(a["q_meas"] - a["q"]).max()
+    features = dict(kernel.FEATURES)
+    features["loop sensors"] = tuple(f for f in features["loop sensors"]
+                                     if f != "motor-side encoder on a compliant gear")
+    monkeypatch.setattr(kernel, "FEATURES", features)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = build(config).simulate()
+        python_loop = build(config).simulate()
     assert _notices(caught) == [
         "the compiled loop lacks the sensors' motor-side encoder on a compliant gear: this "
         "run's loop runs in Python, its controller step and plant compiled (same results, "
         "slower)"]
-    assert result.summary["backend"] == {"controller": "compiled", "plant": "compiled",
-                                         "loop": "python"}
+    for name in ("q", "dq", "u", "q_meas", "dq_meas", "x_meas", "rotor_q", "rotor_dq"):
+        for other in (python, python_loop):
+            ref = other.arrays[name]
+            np.testing.assert_allclose(compiled.arrays[name], ref, rtol=0,
+                                       atol=1e-12 * max(1.0, np.abs(ref).max()), err_msg=name)
 
 
 @needs_kernel

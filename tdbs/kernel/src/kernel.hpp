@@ -384,6 +384,7 @@ struct SensorState {
 struct Sensors {
   bool quantised = false, difference = false, rounded = false, encoders = false;
   bool task_difference = false, pose = false;
+  bool rotors = false;  // the encoders read the compliant rotors (Sensors.reads_rotors)
   VectorXd resolution;             // Δ at the joint [rad]
   double velocity_resolution = 0;  // Δ_v [rad/s]
   int every = 1, delay = 0, m = 0, p = 0;

@@ -88,7 +88,7 @@ int run_loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensor
   const int n = plant.n, m = reference.m, dmax = int(delay.pending.rows());
   const int size = reference.pose ? 7 : m, p = reference.pose ? 3 : m;
   VectorXd q(n), dq(n), x(size), dx(m), x_des(size), dx_des(m), ddx_des(m), u(n);
-  VectorXd q_m(n), dq_m(n), x_m(size), dx_m(m);
+  VectorXd q_m(n), dq_m(n), x_m(size), dx_m(m), q_read(n), dq_read(n);
   SensorState before;
   const VectorXd amp_min = -amp_max;
   for (int k = k_from; k < k_to; ++k) {
@@ -109,7 +109,16 @@ int run_loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensor
     try {
       if (sensors) {  // the period's reading (undone if the law stops the run here)
         before = sensors->state;
-        sensors->read(k, q, dq, x, dx, plant.arm, q_m, dq_m, x_m, dx_m);
+        q_read = q;
+        dq_read = dq;
+        if (sensors->rotors) {  // a motor-side encoder on a compliant gear: θ, θ̇
+          const int nc = int(plant.s.compliant.size());
+          for (int a = 0; a < nc; ++a) {
+            dq_read[plant.s.compliant[a]] = rotor[a];
+            q_read[plant.s.compliant[a]] = rotor[nc + a];
+          }
+        }
+        sensors->read(k, q_read, dq_read, x, dx, plant.arm, q_m, dq_m, x_m, dx_m);
         log.q_meas.row(i) = q_m.transpose();
         log.dq_meas.row(i) = dq_m.transpose();
         log.x_meas.row(i) = x_m.transpose();

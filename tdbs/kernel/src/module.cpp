@@ -228,6 +228,7 @@ Sensors sensors_of(const py::dict &d) {
   s.noise = d["noise"].cast<double>();
   s.orientation_noise = d["orientation_noise"].cast<double>();
   s.velocity_noise = d["velocity_noise"].cast<double>();
+  s.rotors = d["reads_rotors"].cast<bool>();
   return s;
 }
 
