@@ -195,6 +195,10 @@ def test_each_loop_sensor_capability_decides(capability, monkeypatch):
                  ("sensors.velocity_resolution", 0.02), ("sensors.vision", VISION)]
     if capability == "task from the encoders":
         overrides.append(("sensors.task", "encoders"))
+    if capability == "motor-side encoder on a compliant gear":   # the encoders read rotors
+        overrides += [("sensors.encoder", {"counts_per_rev": 4096, "side": "motor"}),
+                      ("plant.actuators.all.stiffness", 1e5),
+                      ("plant.actuators.all.spring_damping", 10.0)]
     config = _config("elbow", overrides, 0.05)
     _without(monkeypatch, "loop sensors", capability)
     with warnings.catch_warnings(record=True) as caught:
