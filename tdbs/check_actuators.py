@@ -14,6 +14,10 @@ from .finding import Finding
 __all__ = ["actuator_findings"]
 
 
+#: what an L/R or delay margin says when the loop is unstable without either
+_FIRST = "another margin fails first (the gears' stiffness, the sensors or the gains)"
+
+
 def actuator_findings(experiment, D_hat_of, K_hat, Q, t, path=None) -> list[Finding]:
     """The actuator margins of the module's docstring (:func:`tdbs.margins.path_margins`) as
     findings, against the drives' own values (the largest of them; the paper's drives: told,
@@ -40,15 +44,17 @@ def actuator_findings(experiment, D_hat_of, K_hat, Q, t, path=None) -> list[Find
     margin = 1.0 - own / tau if tau > 0 else -1.0
     out.append(Finding(
         "armature L/R", own, tau, margin, at, "ok" if margin > 0 else "fail",
-        f"the largest L/R of every drive the estimate survives: {ms(tau)} (now {ms(own)})",
-        informative=own == 0))
+        f"the largest L/R of every drive the estimate survives: {ms(tau)} (now {ms(own)})"
+        if tau > 0 else f"the estimate is unstable already without inductance (now "
+        f"{ms(own)}): {_FIRST}", informative=own == 0))
     delay, at = margins["delay"]
     own = int(np.max(d.delay))
     margin = (delay - own + 1) / max(delay + 1, 1)
     out.append(Finding(
         "command delay", own, delay, margin, at, "ok" if margin > 0 else "fail",
         f"the largest delay of every command the estimate survives: {delay} periods "
-        f"(now {own})", informative=own == 0))
+        f"(now {own})" if delay >= 0 else f"the estimate is unstable already without a delay "
+        f"(now {own} periods): {_FIRST}", informative=own == 0))
     if margins.get("stiffness") is not None:
         k, at = margins["stiffness"]
         own = float(np.min(d.stiffness))

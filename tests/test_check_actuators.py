@@ -53,3 +53,18 @@ def test_backlash_on_an_unstable_gear_is_said_to_have_no_margin():
                           "plant.actuators.all.backlash=1e-3"])
     assert "gear backlash" not in rows and not report.ok
     assert "backlash 0.001 rad: no margin" in rows["not in the margins"].text
+
+
+def test_a_loop_unstable_without_inductance_or_delay_says_so_not_a_negative_margin():
+    # a motor-side encoder on gears of 3e7 N·m/rad: the estimate's loop is unstable with no
+    # inductance and no delay at all (its stiffness margin is 9e8, docs/beyond.md); the L/R
+    # and delay rows say that, not "survives 0 ms" or "-1 periods"
+    report, rows = _rows(["plant.actuators.all.stiffness=3e7",
+                          "plant.actuators.all.spring_damping=100",
+                          "sensors.encoder.counts_per_rev=4096",
+                          "sensors.encoder.side=motor"])
+    assert rows["gear stiffness"].status == "fail" and not report.ok
+    for name in ("armature L/R", "command delay"):
+        row = rows[name]
+        assert row.status == "fail" and "unstable already without" in row.text, row.text
+        assert "another margin fails first" in row.text and "-1" not in row.text
