@@ -205,15 +205,13 @@ def test_vanishing_inductance_gives_simulation_1(tmp_path):
 
 @pytest.mark.slow
 def test_a_stiff_gear_gives_simulation_1(tmp_path):
-    # k → ∞ (10⁸ N·m/rad, damped ζ ≈ 0.1: 70 RK4 sub-steps a period, so 2 s of the run, about
-    # a minute; the 10 s took 13 min on the loaded 2-core machine): the rigid gear's 2.004 mm
-    # (the start-up's) and its error after the first second over the same 2 s, to the digit
-    stiff = _run(elbow_with(tmp_path, stiffness=1e8, spring_damping=1400.0), 2.0).summary
-    rigid = _run(CONFIGS / "elbow.yaml", 2.0).summary
-    assert stiff["status"] == rigid["status"] == "ok"
-    assert round(stiff["max_error_m"] * 1e3, 3) == round(rigid["max_error_m"] * 1e3, 3) == 2.004
-    assert round(stiff["max_error_after_transient_m"] * 1e3, 3) == \
-        round(rigid["max_error_after_transient_m"] * 1e3, 3)
+    # k → ∞ (10⁸ N·m/rad, damped ζ ≈ 0.1: 70 RK4 sub-steps a period): Simulation 1's whole
+    # 10 s gives the rigid gear's 2.004 / 0.085 mm (configs/elbow.yaml) to the printed digit.
+    # 2.3 s on the compiled loop; in Python about 5 min idle, 13 min on the loaded machine
+    s = _run(elbow_with(tmp_path, stiffness=1e8, spring_damping=1400.0), 10.0).summary
+    assert s["status"] == "ok"
+    assert round(s["max_error_m"] * 1e3, 3) == 2.004
+    assert round(s["max_error_after_transient_m"] * 1e3, 3) == 0.085
 
 
 def test_a_rigid_joints_rotor_is_its_link(tmp_path):
