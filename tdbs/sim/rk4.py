@@ -51,7 +51,8 @@ class ResolvedPlant:
         disturbed: the disturbance T_d(t) of Eq. (45) has a non-zero amplitude.
         states: the actuator states the plant carries beyond (q̇, q) (issue 31):
             ``current`` (an inductance or a current limit), ``rotor`` (a compliant gear);
-            () for the paper's drives. Python integrates them in :mod:`tdbs.sim.actuated`.
+            () for the paper's drives. Python integrates them in :mod:`tdbs.sim.actuated`,
+            the compiled backend as it does (``src/plant.cpp``, ``src/compliant_plant.cpp``).
         pickup: a body's inertia changes during the run (a payload picked up,
             :mod:`tdbs.sim.payload`): the backend must take ``set_body_inertia``.
     """
