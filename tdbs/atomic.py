@@ -39,7 +39,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 __all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "replace_files",
-           "readable", "staging_folder", "discard", "PREVIOUS"]
+           "readable", "staging_folder", "discard", "remove_if_empty", "PREVIOUS"]
 
 #: the earlier set of files, whole, while a replacement runs (or after one was cut short)
 PREVIOUS = ".tdbs-previous"
@@ -117,6 +117,16 @@ def staging_folder(folder, tag: str) -> Path:
 def discard(staging) -> None:
     """Remove a staging folder (after its swap, or when the new set is given up)."""
     shutil.rmtree(staging, ignore_errors=True)
+
+
+def remove_if_empty(folder) -> bool:
+    """Remove ``folder`` if it holds nothing (one made for a command that was then refused);
+    a folder with anything in it is left as it is. Whether it was removed."""
+    try:
+        Path(folder).rmdir()
+    except OSError:
+        return False
+    return True
 
 
 def replace_files(folder, staging, earlier: Iterable[str], *, order: Iterable[str] = (),

@@ -214,15 +214,25 @@ def _study_reads(cases) -> list[str]:
 
 def locks_study(func):
     """A decorator: ``func`` runs holding the lock of its study folder, its argument ``out``
-    (:mod:`tdbs.run_folder`), so that its cases, tables and plots have one writer."""
+    (:mod:`tdbs.run_folder`), so that its cases, tables and plots have one writer. A folder
+    it made for a study refused before writing anything (a bound, a config error) is removed
+    again, empty: a refused command leaves nothing behind."""
     signature = inspect.signature(func)
 
     @functools.wraps(func)
     def locked(*args, **kwargs):
+        from .atomic import remove_if_empty
         from .run_folder import lock
 
-        with lock(_study_folder(signature.bind(*args, **kwargs).arguments["out"]), "study"):
-            return func(*args, **kwargs)
+        out = Path(signature.bind(*args, **kwargs).arguments["out"])
+        made = not out.exists()
+        try:
+            with lock(_study_folder(out), "study"):
+                return func(*args, **kwargs)
+        except BaseException:
+            if made:
+                remove_if_empty(out)         # only if empty: what was written stays
+            raise
 
     return locked
 

@@ -169,16 +169,24 @@ def test_check_refuses_more_points_than_its_bound_at_once(count, unit):
         check(experiment, samples=2.5)
 
 
-def test_monte_carlo_tune_and_sweep_bound_their_runs_before_planning():
+def test_monte_carlo_tune_and_sweep_bound_their_runs_before_planning(tmp_path):
     from tdbs.montecarlo import make_samples
     from tdbs.sweep import make_cases
     from tdbs.tune import tune
 
     with pytest.raises(ConfigError, match="1e\\+06 samples, more than the 100,000"):
         make_samples(CONFIGS / "elbow_montecarlo.yaml", 1_000_000, 0)
+    out = tmp_path / "study"
     with pytest.raises(ConfigError, match="trials, more than the 50,000") as info:
-        tune(CONFIGS / "elbow_montecarlo.yaml", "unused", trials=60_000, robust=1)
+        tune(CONFIGS / "elbow_montecarlo.yaml", out, trials=60_000, robust=1)
     assert "1 + --robust" in str(info.value)
+    assert not out.exists()          # refused: the folder it made for the study is gone
+    kept = tmp_path / "kept"
+    (kept / "notes.txt").parent.mkdir()
+    (kept / "notes.txt").write_text("mine")
+    with pytest.raises(ConfigError):
+        tune(CONFIGS / "elbow_montecarlo.yaml", kept, trials=60_000, robust=1)
+    assert (kept / "notes.txt").read_text() == "mine"   # a folder it did not make: kept
     axis = "controller.rho=" + ",".join(str(v) for v in range(400))
     with pytest.raises(ConfigError, match="1.6e\\+05 cases"):
         make_cases([CONFIGS / "elbow.yaml"], [axis, axis.replace("rho", "mu")])
