@@ -119,9 +119,9 @@ def _electrical(drives) -> dict:
             "i_max": drives.current_limit}
 
 
-def _compliant(drives) -> dict:
-    """The compliant gears' parameters (``ActuatedRK4`` of :mod:`tdbs.sim.actuated`)."""
-    c = np.flatnonzero(drives.compliant)
+def _compliant(drives, c) -> dict:
+    """The parameters of the compliant gears ``c`` (``ActuatedRK4`` of
+    :mod:`tdbs.sim.actuated`)."""
     return {"joints": [int(j) for j in c], "Jr": drives.armature[c],
             "k": drives.stiffness[c], "c": drives.spring_damping[c],
             "half": 0.5 * drives.backlash[c]}
@@ -151,7 +151,7 @@ class CompiledRK4(_Compiled):
         if electrical or compliant:
             settings["electrical"] = _electrical(drives)
         if compliant:
-            settings["compliant"] = _compliant(drives)
+            settings["compliant"] = _compliant(drives, self._c)
             arm["armature"][self._c] = 0.0          # their rotors are states of their own
         self._rk4 = load().Plant(arm, settings)
         #: the C++ object (the compiled loop steps it itself)

@@ -109,16 +109,18 @@ int run_loop(Law &law, Plant &plant, const Reference &reference, Sensors *sensor
     try {
       if (sensors) {  // the period's reading (undone if the law stops the run here)
         before = sensors->state;
-        q_read = q;
-        dq_read = dq;
         if (sensors->rotors) {  // a motor-side encoder on a compliant gear: θ, θ̇
           const int nc = int(plant.s.compliant.size());
+          q_read = q;
+          dq_read = dq;
           for (int a = 0; a < nc; ++a) {
             dq_read[plant.s.compliant[a]] = rotor[a];
             q_read[plant.s.compliant[a]] = rotor[nc + a];
           }
+          sensors->read(k, q_read, dq_read, x, dx, plant.arm, q_m, dq_m, x_m, dx_m);
+        } else {
+          sensors->read(k, q, dq, x, dx, plant.arm, q_m, dq_m, x_m, dx_m);
         }
-        sensors->read(k, q_read, dq_read, x, dx, plant.arm, q_m, dq_m, x_m, dx_m);
         log.q_meas.row(i) = q_m.transpose();
         log.dq_meas.row(i) = dq_m.transpose();
         log.x_meas.row(i) = x_m.transpose();
